@@ -1,0 +1,12 @@
+find_package(CLI11 REQUIRED)
+# Every library the command line uses. Folders that exist are linked.
+set(_magist3r_exe_deps magist3r_util magist3r_geometry)
+foreach(lib io synthetic nn frontend alignment loop backend map eval)
+  if(TARGET magist3r_${lib})
+    list(APPEND _magist3r_exe_deps magist3r_${lib})
+  endif()
+endforeach()
+file(GLOB _magist3r_cmd_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cc")
+add_executable(magist3r main.cc ${_magist3r_cmd_sources})
+target_link_libraries(magist3r PRIVATE ${_magist3r_exe_deps} CLI11::CLI11 ${OpenCV_LIBS})
+set_target_properties(magist3r PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")

@@ -1,0 +1,13 @@
+// The subcommands of the `magist3r` binary. Each lives in its own cmd_*.cc
+// and adds itself to the CLI11 app; main.cc calls every Add*Command.
+#pragma once
+
+namespace CLI {
+class App;
+}
+
+namespace magist3r::cli {
+
+void AddInfoCommand(CLI::App& app);
+
+}  // namespace magist3r::cli

@@ -1,0 +1,25 @@
+// Small string helpers used by file readers: splitting, trimming and number
+// parsing that reports the file and line of a bad value.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace magist3r {
+
+std::string Trim(std::string_view s);
+// Splits on any run of whitespace; no empty fields.
+std::vector<std::string> SplitWhitespace(std::string_view s);
+// Splits on `sep`, keeping empty fields.
+std::vector<std::string> Split(std::string_view s, char sep);
+bool StartsWith(std::string_view s, std::string_view prefix);
+bool EndsWith(std::string_view s, std::string_view suffix);
+std::string ToLower(std::string_view s);
+
+// Parses the whole of `s` as a number; on failure throws magist3r::Error
+// "<where>: expected a number, got '<s>'". `where` is e.g. "traj.txt:12".
+double ParseDouble(std::string_view s, std::string_view where);
+long long ParseInt(std::string_view s, std::string_view where);
+
+}  // namespace magist3r
