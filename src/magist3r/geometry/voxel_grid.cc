@@ -1,0 +1,79 @@
+#include "magist3r/geometry/voxel_grid.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <unordered_map>
+#include <vector>
+
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+namespace {
+
+struct Accumulator {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Vector3d color = Eigen::Vector3d::Zero();
+  double confidence = 0;
+  int count = 0;
+};
+
+std::uint64_t VoxelKey(const Eigen::Vector3f& p, double inv_voxel) {
+  // 21 bits per axis, offset so that negative coordinates fit.
+  auto q = [&](float v) {
+    const auto i = static_cast<std::int64_t>(std::floor(v * inv_voxel)) + (1 << 20);
+    return static_cast<std::uint64_t>(std::clamp<std::int64_t>(i, 0, (1 << 21) - 1));
+  };
+  return (q(p.x()) << 42) | (q(p.y()) << 21) | q(p.z());
+}
+
+}  // namespace
+
+PointCloud VoxelDownsample(const PointCloud& cloud, double voxel_size) {
+  MAGIST3R_REQUIRE(voxel_size > 0 && std::isfinite(voxel_size),
+                   "voxel size must be positive, got ", voxel_size);
+  const double inv = 1.0 / voxel_size;
+  std::unordered_map<std::uint64_t, Accumulator> voxels;
+  voxels.reserve(cloud.size() / 4 + 16);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f& p = cloud.points[i];
+    if (!p.allFinite()) continue;
+    Accumulator& a = voxels[VoxelKey(p, inv)];
+    a.sum += p.cast<double>();
+    if (cloud.HasColors()) a.color += cloud.colors[i].cast<double>();
+    if (cloud.HasConfidence()) a.confidence += cloud.confidence[i];
+    a.count++;
+  }
+  std::vector<std::pair<std::uint64_t, const Accumulator*>> sorted;
+  sorted.reserve(voxels.size());
+  for (const auto& [key, acc] : voxels) sorted.emplace_back(key, &acc);
+  std::sort(sorted.begin(), sorted.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  PointCloud out;
+  out.points.reserve(sorted.size());
+  if (cloud.HasColors()) out.colors.reserve(sorted.size());
+  if (cloud.HasConfidence()) out.confidence.reserve(sorted.size());
+  for (const auto& [key, acc] : sorted) {
+    const double n = acc->count;
+    out.points.push_back((acc->sum / n).cast<float>());
+    if (cloud.HasColors())
+      out.colors.push_back((acc->color / n).array().round().cast<std::uint8_t>().matrix());
+    if (cloud.HasConfidence()) out.confidence.push_back(static_cast<float>(acc->confidence / n));
+  }
+  return out;
+}
+
+PointCloud VoxelDownsampleToBudget(const PointCloud& cloud, double initial_voxel,
+                                   std::size_t max_points, double* used_voxel) {
+  MAGIST3R_REQUIRE(max_points > 0, "point budget must be positive");
+  double voxel = initial_voxel;
+  PointCloud out = VoxelDownsample(cloud, voxel);
+  while (out.size() > max_points) {
+    voxel *= 1.25;
+    out = VoxelDownsample(cloud, voxel);
+  }
+  if (used_voxel != nullptr) *used_voxel = voxel;
+  return out;
+}
+
+}  // namespace magist3r
