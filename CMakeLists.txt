@@ -25,6 +25,10 @@ find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio features2d calib3d)
+# Imported targets are visible only below the folder that finds them, and the
+# magist3r binary links every layer: find the shared ones here.
+find_package(Open3D REQUIRED)
+find_package(Ceres REQUIRED)
 if(MAGIST3R_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)

@@ -1,0 +1,26 @@
+#include "magist3r/frontend/point_map_source.h"
+
+#include <cmath>
+#include <limits>
+
+namespace magist3r {
+
+std::int64_t SanitizePrediction(FramePrediction& frame) {
+  std::int64_t bad = 0;
+  const std::size_t n = frame.depth.data.size();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (std::size_t i = 0; i < n; ++i) {
+    const float d = frame.depth.data[i];
+    const float c = i < frame.confidence.data.size() ? frame.confidence.data[i] : 0.f;
+    const bool point_bad = i < frame.point_map.size() && !frame.point_map[i].allFinite() && d > 0;
+    if (!std::isfinite(d) || !std::isfinite(c) || point_bad) {
+      ++bad;
+      frame.depth.data[i] = 0.f;
+      if (i < frame.confidence.data.size()) frame.confidence.data[i] = 0.f;
+      if (i < frame.point_map.size()) frame.point_map[i] = Eigen::Vector3f::Constant(nan);
+    }
+  }
+  return bad;
+}
+
+}  // namespace magist3r

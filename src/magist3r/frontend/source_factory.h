@@ -1,0 +1,28 @@
+// Creating point-map sources by name.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "magist3r/frontend/point_map_source.h"
+#include "magist3r/frontend/rgbd_source.h"
+#include "magist3r/frontend/simulated_source.h"
+
+namespace magist3r {
+
+struct PointMapSourceOptions {
+  // "simulated" or "rgbd".
+  std::string name = "simulated";
+  SimulatedSourceOptions simulated;
+  RgbdSourceOptions rgbd;
+
+  void Check() const;
+};
+
+// Names CreatePointMapSource accepts.
+std::string PointMapSourceNames();
+
+// One source per agent (sources are not shared between threads).
+std::unique_ptr<PointMapSource> CreatePointMapSource(const PointMapSourceOptions& options);
+
+}  // namespace magist3r

@@ -1,0 +1,30 @@
+// Test-only: a small analytic scene as an AgentSequence (a textured box room
+// with two boxes inside, ray-cast in closed form), so that frontend, alignment
+// and map tests do not depend on a dataset on disk. Exact ground-truth depth
+// and poses; the camera walks on a circle and looks around.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "magist3r/io/dataset.h"
+
+namespace magist3r::testing {
+
+struct BoxRoomOptions {
+  int width = 96;
+  int height = 72;
+  double hfov_deg = 90.0;
+  int num_frames = 60;
+  // Radius of the camera's circle (m) and angle travelled over all frames (rad).
+  double radius = 0.6;
+  double arc = 3.0;
+  // Frames in this list fail to read (to test skipping).
+  std::vector<int> corrupt_frames;
+  std::string name = "agent_0";
+};
+
+std::unique_ptr<AgentSequence> MakeBoxRoomSequence(const BoxRoomOptions& options = {});
+
+}  // namespace magist3r::testing

@@ -1,0 +1,4 @@
+magist3r_library(map
+  SOURCES agent_map.cc agent_pipeline.cc reconstruction.cc
+  DEPS magist3r_alignment magist3r_frontend magist3r_io nlohmann_json::nlohmann_json)
+magist3r_test(map_test SOURCES agent_pipeline_test.cc DEPS magist3r_map magist3r_testing)

@@ -1,0 +1,101 @@
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "magist3r/util/check.h"
+
+#include "magist3r/frontend/simulated_source.h"
+#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/geometry/umeyama.h"
+#include "magist3r/map/agent_pipeline.h"
+
+namespace magist3r {
+namespace {
+
+// Camera-centre RMSE after a Sim(3) alignment to the ground truth, and the
+// length of the ground-truth path (both metres).
+std::pair<double, double> AteSim3(const AgentSequence& seq, const AgentMap& map, int segment) {
+  const Trajectory t = map.SegmentTrajectory(segment);
+  const std::vector<int> frames = map.SegmentFrames(segment);
+  std::vector<Eigen::Vector3d> est, gt;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    est.push_back(t[i].world_from_cam.translation);
+    gt.push_back(seq.GroundTruthWorldFromCam(frames[i])->translation);
+  }
+  const Sim3Alignment a = EstimateSim3(est, gt);
+  EXPECT_TRUE(a.success);
+  double length = 0;
+  for (std::size_t i = 1; i < gt.size(); ++i) length += (gt[i] - gt[i - 1]).norm();
+  return {a.rms_residual, length};
+}
+
+AgentPipelineOptions SmallOptions() {
+  AgentPipelineOptions o;
+  o.window.frame_stride = 2;
+  o.window.window_size = 5;
+  o.window.overlap = 1;
+  o.progress = false;
+  return o;
+}
+
+TEST(AgentPipeline, ReconstructsTheBoxRoomTrajectory) {
+  const auto seq = testing::MakeBoxRoomSequence();
+  SimulatedSourceOptions so;
+  so.width = 64;
+  SimulatedSource source(so);
+  AgentPipeline pipeline(*seq, source, SmallOptions());
+  pipeline.Run();
+  const AgentMap& map = pipeline.map();
+  EXPECT_EQ(map.NumSegments(), 1);
+  EXPECT_EQ(pipeline.stats().failed_merges, 0);
+  EXPECT_EQ(map.SegmentFrames(0).size(), 30u);  // frames 0, 2, ..., 58
+  const auto [ate, length] = AteSim3(*seq, map, 0);
+  // The simulated source errs by ~1 % in depth and pose per window; chained
+  // over 15 windows the drift stays within a few percent of the path length.
+  EXPECT_LT(ate, 0.03 * length) << "ATE " << ate << " m over " << length << " m";
+  EXPECT_GT(map.SegmentCloud(0, 0.0).size(), 1000u);
+  EXPECT_GT(pipeline.stats().max_submap_bytes, 0u);
+}
+
+TEST(AgentPipeline, CorruptFramesAreSkippedAndCounted) {
+  testing::BoxRoomOptions ro;
+  ro.corrupt_frames = {6};  // inside a window, not a shared frame
+  const auto seq = testing::MakeBoxRoomSequence(ro);
+  SimulatedSourceOptions so;
+  so.width = 64;
+  SimulatedSource source(so);
+  AgentPipeline pipeline(*seq, source, SmallOptions());
+  pipeline.Run();
+  EXPECT_EQ(pipeline.stats().frames_skipped, 1);
+  EXPECT_EQ(pipeline.map().NumSegments(), 1);
+  const auto frames = pipeline.map().SegmentFrames(0);
+  EXPECT_EQ(std::count(frames.begin(), frames.end(), 6), 0);
+  EXPECT_EQ(frames.size(), 29u);
+}
+
+TEST(AgentPipeline, ABrokenMergeStartsANewSegment) {
+  testing::BoxRoomOptions ro;
+  ro.corrupt_frames = {8};  // the frame windows 0 and 1 share
+  const auto seq = testing::MakeBoxRoomSequence(ro);
+  SimulatedSourceOptions so;
+  so.width = 64;
+  SimulatedSource source(so);
+  AgentPipeline pipeline(*seq, source, SmallOptions());
+  pipeline.Run();
+  EXPECT_EQ(pipeline.stats().failed_merges, 1);
+  EXPECT_EQ(pipeline.map().NumSegments(), 2);
+  EXPECT_EQ(pipeline.map().Segment(0), 0);
+  EXPECT_EQ(pipeline.map().Segment(1), 1);
+  EXPECT_FALSE(pipeline.stats().warnings.empty());
+}
+
+TEST(AgentPipeline, UnknownAlignerIsAnError) {
+  AgentPipelineOptions o = SmallOptions();
+  o.aligner_name = "nope";
+  const auto seq = testing::MakeBoxRoomSequence();
+  SimulatedSource source(SimulatedSourceOptions{});
+  EXPECT_THROW(AgentPipeline(*seq, source, o), Error);
+}
+
+}  // namespace
+}  // namespace magist3r
