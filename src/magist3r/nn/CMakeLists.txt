@@ -1,0 +1,50 @@
+# LibTorch networks. The only folder that includes torch headers; the public
+# API (vggt/vggt_runner.h, vggt/vggt_config.h, vggt/preprocess.h) is torch-free,
+# so torch is linked privately.
+if(NOT MAGIST3R_WITH_TORCH)
+  return()
+endif()
+# Debian's libtorch-dev: /usr/lib/x86_64-linux-gnu/cmake/Torch/TorchConfig.cmake
+find_package(Torch REQUIRED)
+
+# io/safetensors.cc belongs to magist3r_io; while io/CMakeLists.txt does not
+# list it (or io is not built), it is compiled here.
+set(_magist3r_nn_safetensors ../io/safetensors.cc)
+if(TARGET magist3r_io)
+  get_target_property(_magist3r_io_sources magist3r_io SOURCES)
+  if("safetensors.cc" IN_LIST _magist3r_io_sources)
+    set(_magist3r_nn_safetensors "")
+  endif()
+endif()
+
+magist3r_library(nn
+  SOURCES
+    ${_magist3r_nn_safetensors}
+    vggt/vggt_config.cc
+    vggt/layers.cc
+    vggt/dinov2.cc
+    vggt/aggregator.cc
+    vggt/camera_head.cc
+    vggt/dpt_head.cc
+    vggt/vggt_model.cc
+    vggt/weights.cc
+    vggt/preprocess.cc
+  DEPS magist3r_util magist3r_geometry nlohmann_json::nlohmann_json Eigen3::Eigen)
+if(TARGET magist3r_io)
+  target_link_libraries(magist3r_nn PUBLIC magist3r_io)
+endif()
+target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
+# torch/torch.h is most of the compile time: one precompiled header for the folder.
+target_precompile_headers(magist3r_nn PRIVATE <torch/torch.h>)
+
+# The safetensors reader/writer (io/safetensors.*) is tested here with the VGGT code.
+magist3r_test(safetensors_test SOURCES ../io/safetensors_test.cc DEPS magist3r_nn)
+
+magist3r_test(vggt_test
+  SOURCES
+    vggt/vggt_config_test.cc
+    vggt/vggt_structure_test.cc
+  DEPS magist3r_nn ${TORCH_LIBRARIES})
+if(TARGET vggt_test)
+  target_precompile_headers(vggt_test PRIVATE <torch/torch.h>)
+endif()

@@ -1,0 +1,69 @@
+#include "magist3r/nn/vggt/dinov2.h"
+
+#include <cmath>
+
+#include "magist3r/util/check.h"
+
+namespace magist3r::vggt {
+
+PatchEmbedConvImpl::PatchEmbedConvImpl(int64_t patch, int64_t dim, const torch::TensorOptions& opts) {
+  proj = register_module("proj", Conv2d(3, dim, patch, patch, 0, true, opts));
+}
+
+torch::Tensor PatchEmbedConvImpl::forward(const torch::Tensor& images) {
+  return proj(images).flatten(2).transpose(1, 2);
+}
+
+DinoV2Impl::DinoV2Impl(int64_t img_size, int64_t patch, int64_t dim, int64_t depth, int64_t num_heads,
+                       double mlp_ratio, int64_t num_registers, const torch::TensorOptions& opts)
+    : patch_size(patch), num_register_tokens(num_registers) {
+  const int64_t grid = img_size / patch;
+  cls_token = register_parameter("cls_token", EmptyParam({1, 1, dim}, opts), false);
+  pos_embed = register_parameter("pos_embed", EmptyParam({1, grid * grid + 1, dim}, opts), false);
+  if (num_registers > 0)
+    register_tokens = register_parameter("register_tokens", EmptyParam({1, num_registers, dim}, opts), false);
+  mask_token = register_parameter("mask_token", EmptyParam({1, dim}, opts), false);
+  patch_embed = register_module("patch_embed", PatchEmbedConv(patch, dim, opts));
+  blocks = register_module("blocks", torch::nn::ModuleList());
+  for (int64_t i = 0; i < depth; ++i) {
+    // DINOv2 blocks: LayerNorm eps 1e-6, no qk-norm, no RoPE.
+    Block block(dim, num_heads, mlp_ratio, /*qk_norm=*/false, 1e-6, opts);
+    blocks->push_back(block);
+    block_list.push_back(block);
+  }
+  norm = register_module("norm", LayerNorm(dim, 1e-6, true, opts));
+}
+
+torch::Tensor DinoV2Impl::InterpolatePosEmbed(int64_t grid_h, int64_t grid_w) {
+  const int64_t n = pos_embed.size(1) - 1;
+  const int64_t m = static_cast<int64_t>(std::llround(std::sqrt(static_cast<double>(n))));
+  MAGIST3R_CHECK(m * m == n, "position embedding is not square");
+  if (grid_h == m && grid_w == m) return pos_embed;
+  const int64_t dim = pos_embed.size(2);
+  torch::Tensor pe = pos_embed.to(torch::kFloat32);
+  torch::Tensor cls = pe.narrow(1, 0, 1);
+  torch::Tensor patch = pe.narrow(1, 1, n).reshape({1, m, m, dim}).permute({0, 3, 1, 2});
+  // F.interpolate(mode="bicubic", antialias=True, size=(h, w)), align_corners=False.
+  patch = at::_upsample_bicubic2d_aa(patch, {grid_h, grid_w}, /*align_corners=*/false, c10::nullopt,
+                                     c10::nullopt);
+  patch = patch.permute({0, 2, 3, 1}).reshape({1, grid_h * grid_w, dim});
+  return torch::cat({cls, patch}, 1).to(pos_embed.scalar_type());
+}
+
+torch::Tensor DinoV2Impl::forward(const torch::Tensor& images, const AttentionContext& ctx) {
+  const int64_t b = images.size(0);
+  const int64_t gh = images.size(2) / patch_size, gw = images.size(3) / patch_size;
+  torch::Tensor x = patch_embed(images);
+  x = torch::cat({cls_token.expand({b, -1, -1}), x}, 1);
+  x = x + InterpolatePosEmbed(gh, gw);
+  if (num_register_tokens > 0) {
+    x = torch::cat({x.narrow(1, 0, 1), register_tokens.expand({b, -1, -1}), x.narrow(1, 1, x.size(1) - 1)}, 1);
+  }
+  AttentionContext plain = ctx;
+  plain.rope = nullptr;
+  for (auto& block : block_list) x = block(x, plain);
+  x = norm(x);
+  return x.narrow(1, 1 + num_register_tokens, x.size(1) - 1 - num_register_tokens);
+}
+
+}  // namespace magist3r::vggt

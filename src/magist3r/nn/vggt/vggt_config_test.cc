@@ -1,0 +1,69 @@
+#include "magist3r/nn/vggt/vggt_config.h"
+
+#include <string>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+namespace {
+
+using ::testing::HasSubstr;
+
+const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+
+std::string ErrorOf(const std::string& json) {
+  try {
+    VggtConfig::FromJsonText(json, "test.json");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(VggtConfig, DefaultIsTheReleasedModel) {
+  VggtConfig c;
+  c.Check();
+  EXPECT_EQ(c.embed_dim, 1024);
+  EXPECT_EQ(c.depth, 24);
+  EXPECT_EQ(c.UsedLayers(), (std::vector<int>{4, 11, 17, 23}));
+  const VggtConfig released = VggtConfig::FromFile(kParity + "vggt_1b.json");
+  EXPECT_EQ(released.ToJson(), c.ToJson());
+}
+
+TEST(VggtConfig, ReadsDevJsonAsIs) {
+  const VggtConfig c = VggtConfig::FromFile(kParity + "dev.json");
+  EXPECT_EQ(c.embed_dim, 64);
+  EXPECT_EQ(c.depth, 4);
+  EXPECT_EQ(c.patch_embed_depth, 2);
+  EXPECT_EQ(c.camera_trunk_depth, 2);
+  EXPECT_EQ(c.camera_num_heads, 4);
+  EXPECT_EQ(c.dpt_features, 32);
+  EXPECT_EQ(c.dpt_out_channels, (std::vector<int>{16, 32, 64, 64}));
+  EXPECT_EQ(c.dpt_intermediate_layer_idx, (std::vector<int>{0, 1, 2, 3}));
+  EXPECT_EQ(c.UsedLayers(), (std::vector<int>{0, 1, 2, 3}));
+  // Round trip.
+  EXPECT_EQ(VggtConfig::FromJsonText(c.ToJson(), "x").ToJson(), c.ToJson());
+}
+
+TEST(VggtConfig, ErrorsNameTheField) {
+  EXPECT_THAT(ErrorOf("{\"embed_dim\": 64, \"bogus\": 1}"), HasSubstr("unknown VGGT config field 'bogus'"));
+  EXPECT_THAT(ErrorOf("{\"depth\": \"four\"}"), HasSubstr("'depth' has the wrong type"));
+  EXPECT_THAT(ErrorOf("{\"num_heads\": 7}"), HasSubstr("VggtConfig.num_heads"));
+  EXPECT_THAT(ErrorOf("{\"dpt_intermediate_layer_idx\": [1, 2, 3, 30]}"),
+              HasSubstr("dpt_intermediate_layer_idx entry 30"));
+  EXPECT_THAT(ErrorOf("{\"patch_embed\": \"conv\"}"), HasSubstr("VggtConfig.patch_embed"));
+  EXPECT_THAT(ErrorOf("[1]"), HasSubstr("test.json"));
+  EXPECT_THAT(ErrorOf("{"), HasSubstr("not valid JSON"));
+  try {
+    VggtConfig::FromFile("/nonexistent/c.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/c.json"));
+  }
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -1,0 +1,104 @@
+#include "magist3r/nn/vggt/weights.h"
+
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "magist3r/util/check.h"
+
+namespace magist3r::vggt {
+namespace {
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+void AppendList(std::ostringstream& os, const char* title, const std::vector<std::string>& items) {
+  if (items.empty()) return;
+  constexpr std::size_t kMax = 40;
+  os << "\n  " << title << " (" << items.size() << "):";
+  for (std::size_t i = 0; i < items.size() && i < kMax; ++i) os << "\n    " << items[i];
+  if (items.size() > kMax) os << "\n    ... and " << items.size() - kMax << " more";
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, std::vector<int64_t>>> ParameterShapes(const torch::nn::Module& module) {
+  std::vector<std::pair<std::string, std::vector<int64_t>>> out;
+  for (const auto& item : module.named_parameters(/*recurse=*/true)) {
+    out.emplace_back(item.key(), item.value().sizes().vec());
+  }
+  return out;
+}
+
+std::string DetectWeightPrefix(const SafetensorsFile& file) {
+  if (file.Contains("aggregator.camera_token")) return "";
+  if (file.Contains("w.aggregator.camera_token")) return "w.";
+  ThrowError(file.path(),
+             " does not look like VGGT weights: no tensor 'aggregator.camera_token' (nor "
+             "'w.aggregator.camera_token'). Convert the released model.pt with "
+             "scripts/convert_vggt_checkpoint.py");
+}
+
+void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix) {
+  torch::NoGradGuard no_grad;
+  auto params = module.named_parameters(/*recurse=*/true);
+  std::vector<std::string> missing, mis_shaped, unexpected;
+  std::set<std::string> known;
+  for (const auto& item : params) {
+    const std::string name = prefix + item.key();
+    known.insert(name);
+    if (!file.Contains(name)) {
+      missing.push_back(item.key() + " " + ShapeToString(item.value().sizes().vec()));
+      continue;
+    }
+    const TensorView& view = file.Get(name);
+    if (view.shape != item.value().sizes().vec()) {
+      mis_shaped.push_back(item.key() + ": file " + ShapeToString(view.shape) + ", model " +
+                           ShapeToString(item.value().sizes().vec()));
+    }
+  }
+  for (const auto& [name, view] : file.tensors()) {
+    if (name.compare(0, prefix.size(), prefix) != 0 || known.count(name)) continue;
+    const std::string local = name.substr(prefix.size());
+    if (local.rfind("track_head.", 0) == 0) continue;  // not ported, allowed
+    unexpected.push_back(local + " " + ShapeToString(view.shape));
+  }
+  if (!missing.empty() || !mis_shaped.empty() || !unexpected.empty()) {
+    std::ostringstream os;
+    os << "VGGT weights " << file.path() << " do not match the model configuration"
+       << (prefix.empty() ? "" : " (tensor prefix '" + prefix + "')") << ":";
+    AppendList(os, "missing", missing);
+    AppendList(os, "wrong shape", mis_shaped);
+    AppendList(os, "unexpected", unexpected);
+    os << "\n  (is the --config right for this checkpoint?)";
+    throw Error(os.str());
+  }
+  for (auto& item : params) {
+    torch::Tensor& param = item.value();
+    const TensorView& view = file.Get(prefix + item.key());
+    torch::Tensor cpu = torch::empty(param.sizes(), torch::TensorOptions().dtype(torch::kFloat32));
+    view.CopyToFloat(cpu.data_ptr<float>());
+    param.copy_(cpu.to(param.options()));
+  }
+}
+
+void RandomizeWeights(torch::nn::Module& module, uint64_t seed) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(seed);
+  for (auto& item : module.named_parameters(true)) {
+    const std::string& name = item.key();
+    torch::Tensor& p = item.value();
+    if (EndsWith(name, ".bias")) {
+      p.zero_();
+    } else if (EndsWith(name, ".gamma")) {
+      p.fill_(0.01);
+    } else if (p.dim() == 1 && EndsWith(name, ".weight")) {  // LayerNorm
+      p.fill_(1.0);
+    } else {
+      p.normal_(0.0, 0.02);
+    }
+  }
+}
+
+}  // namespace magist3r::vggt
