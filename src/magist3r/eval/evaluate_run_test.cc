@@ -1,0 +1,283 @@
+// End-to-end evaluation of a run folder against a Replica-layout dataset
+// written to disk here (64x48 camera, a wall at z = 6 m).
+#include "magist3r/eval/evaluate_run.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "magist3r/eval/report.h"
+#include "magist3r/geometry/lie.h"
+#include "magist3r/io/camera_json.h"
+#include "magist3r/io/image_io.h"
+#include "magist3r/io/ply.h"
+#include "magist3r/util/check.h"
+
+namespace fs = std::filesystem;
+
+namespace magist3r {
+namespace {
+
+constexpr double kWallZ = 6.0;
+const PinholeCamera kCamera(40, 40, 31.5, 23.5, 64, 48);
+const Sim3d kEstFromGt(0.4, SO3Exp(Eigen::Vector3d(-0.3, 0.6, 0.2)), Eigen::Vector3d(0.5, 1, -2));
+
+std::string Message(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+struct Fixture {
+  fs::path root, scene, run;
+  // Ground-truth poses per agent, and the exact ATE RMSE of the estimate.
+  std::vector<std::vector<Rigid3d>> gt_poses;
+  std::vector<std::vector<Rigid3d>> est_poses;  // in the estimate's frame
+  double rmse_a = 0, rmse_joint = 0;
+};
+
+Eigen::Quaterniond LookRotation(int i) { return SO3Exp(Eigen::Vector3d(0.05 * std::sin(i), 0.08 * std::cos(i), 0.1)); }
+
+DepthImage RenderWall(const Rigid3d& world_from_cam) {
+  DepthImage d(kCamera.width, kCamera.height, 1, 0.0f);
+  const Eigen::Matrix3d R = world_from_cam.RotationMatrix();
+  for (int y = 0; y < d.height; ++y)
+    for (int x = 0; x < d.width; ++x) {
+      const Eigen::Vector3d ray = R * kCamera.Ray(Eigen::Vector2d(x, y));
+      const double lambda = (kWallZ - world_from_cam.translation.z()) / ray.z();
+      d.at(x, y) = static_cast<float>(lambda);  // z-depth, since ray has unit z in the camera
+    }
+  return d;
+}
+
+void WriteAgent(const fs::path& dir, const std::vector<Rigid3d>& poses) {
+  fs::create_directories(dir / "results");
+  std::ofstream traj(dir / "traj.txt");
+  traj.precision(17);
+  for (std::size_t f = 0; f < poses.size(); ++f) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "frame%06zu.jpg", f);
+    RgbImage rgb(kCamera.width, kCamera.height, 3, static_cast<std::uint8_t>(20 * f));
+    WriteRgbImage((dir / "results" / name).string(), rgb);
+    std::snprintf(name, sizeof(name), "depth%06zu.png", f);
+    WriteDepthPng((dir / "results" / name).string(), RenderWall(poses[f]), 6553.5);
+    const Eigen::Matrix4d m = poses[f].ToMatrix4();
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) traj << m(r, c) << (r == 3 && c == 3 ? "\n" : " ");
+  }
+}
+
+void WriteEstimate(const std::string& path, const AgentSequence& agent,
+                   const std::vector<Rigid3d>& est, bool frame_index = false, double dt = 0) {
+  Trajectory t;
+  for (int f = 0; f < static_cast<int>(est.size()); ++f)
+    t.push_back({(frame_index ? double(f) : agent.Timestamp(f)) + dt, est[f]});
+  WriteTumTrajectory(path, t);
+}
+
+// Agent a: cube corners, each twice, ground truth offset by +-e_k u_k (the
+// offsets cancel in the alignment, so ATE RMSE is known exactly). Agent b: a
+// curve, estimate exact.
+Fixture MakeFixture(const std::string& name) {
+  Fixture fx;
+  fx.root = fs::path(::testing::TempDir()) / ("magist3r_eval_" + name);
+  fs::remove_all(fx.root);
+  fx.scene = fx.root / "scene";
+  fx.run = fx.root / "run";
+  fs::create_directories(fx.run);
+  fx.gt_poses.resize(2);
+  fx.est_poses.resize(2);
+  double sum_sq = 0;
+  int n = 0;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d corner(k & 1 ? 1.0 : -1.0, k & 2 ? 0.5 : -0.5, k & 4 ? 1.0 : -1.0);
+    const double e = 0.005 * (k + 1);
+    const Eigen::Vector3d u = Eigen::Vector3d(std::sin(k + 1.0), std::cos(3.0 * k), 0.3 * k).normalized();
+    for (int s : {1, -1}) {
+      fx.gt_poses[0].push_back(Rigid3d(LookRotation(n), corner + s * e * u));
+      fx.est_poses[0].push_back(kEstFromGt.TransformPose(Rigid3d(LookRotation(n), corner)));
+      sum_sq += e * e;
+      ++n;
+    }
+  }
+  fx.rmse_a = std::sqrt(sum_sq / n);
+  for (int i = 0; i < 10; ++i) {
+    const Rigid3d p(LookRotation(i + 3), Eigen::Vector3d(0.3 * i - 1.5, 0.2 * std::sin(i), 0.1 * i));
+    fx.gt_poses[1].push_back(p);
+    fx.est_poses[1].push_back(kEstFromGt.TransformPose(p));
+  }
+  fx.rmse_joint = std::sqrt(sum_sq / (n + 10));
+  WriteAgent(fx.scene / "agent_a", fx.gt_poses[0]);
+  WriteAgent(fx.scene / "agent_b", fx.gt_poses[1]);
+  WriteCameraJson((fx.scene / "camera.json").string(), kCamera);
+  return fx;
+}
+
+EvalOptions FastOptions() {
+  EvalOptions o;
+  o.gt_cloud.frame_stride = 2;
+  o.gt_cloud.pixel_stride = 1;
+  o.gt_cloud.voxel_size = 0.05;
+  o.reconstruction.num_threads = 2;
+  return o;
+}
+
+TEST(EvaluateRun, EndToEndKnownErrorsAndReports) {
+  const Fixture fx = MakeFixture("e2e");
+  const auto dataset = OpenDataset(fx.scene.string());
+  ASSERT_EQ(dataset->agents.size(), 2u);
+  WriteEstimate(AgentTrajectoryPath(fx.run.string(), "agent_a"), dataset->Agent("agent_a"), fx.est_poses[0]);
+  WriteEstimate(AgentTrajectoryPath(fx.run.string(), "agent_b"), dataset->Agent("agent_b"), fx.est_poses[1]);
+  // The estimated cloud: the ground-truth cloud moved 1 cm off the wall (along
+  // its normal), in the estimate's frame.
+  const EvalOptions opt = FastOptions();
+  const std::vector<Eigen::Vector3f> gt_cloud = BuildGroundTruthCloud(*dataset, opt.gt_cloud);
+  ASSERT_GT(gt_cloud.size(), 100u);
+  for (const auto& p : gt_cloud) ASSERT_NEAR(p.z(), kWallZ, 1e-3);
+  PointCloud est_cloud;
+  for (const auto& p : gt_cloud) est_cloud.points.push_back(p + Eigen::Vector3f(0, 0, -0.01f));
+  est_cloud.points = TransformPoints(kEstFromGt, est_cloud.points);
+  WritePly((fx.run / "map.ply").string(), est_cloud);
+
+  const EvalResult r = EvaluateRun(*dataset, fx.run.string(), opt);
+  const TrajectoryMetrics& t = r.trajectory;
+  ASSERT_EQ(t.agents.size(), 2u);
+  // TUM files store 9 significant digits... the tolerance covers their rounding.
+  EXPECT_NEAR(t.agents[0].ate.rmse, fx.rmse_a, 1e-6);
+  EXPECT_LT(t.agents[1].ate.rmse, 1e-6);
+  EXPECT_NEAR(t.ate_joint.rmse, fx.rmse_joint, 1e-6);
+  EXPECT_NEAR(t.joint_gt_from_est.scale, 1.0 / kEstFromGt.scale, 1e-6);
+  ASSERT_TRUE(r.reconstruction.has_value());
+  EXPECT_NEAR(r.reconstruction->accuracy, 0.01, 5e-4);
+  EXPECT_NEAR(r.reconstruction->completeness, 0.01, 5e-4);
+  EXPECT_DOUBLE_EQ(r.reconstruction->completion_ratio, 1.0);
+  EXPECT_DOUBLE_EQ(r.reconstruction->fscore, 1.0);
+  EXPECT_EQ(r.est_cloud_path, (fx.run / "map.ply").string());
+
+  const fs::path out = fx.root / "out";
+  WriteEvalReports(r, out.string());
+  std::ifstream jf(out / "metrics.json");
+  const nlohmann::json j = nlohmann::json::parse(jf);
+  EXPECT_EQ(j["alignment"], "sim3");
+  EXPECT_NEAR(j["joint"]["ate_rmse_cm"].get<double>(), 100 * fx.rmse_joint, 1e-4);
+  EXPECT_EQ(j["agents"].size(), 2u);
+  EXPECT_EQ(j["agents"][0]["name"], "agent_a");
+  EXPECT_NEAR(j["agents"][0]["ate_rmse_cm"].get<double>(), 100 * fx.rmse_a, 1e-4);
+  EXPECT_NEAR(j["reconstruction"]["accuracy_cm"].get<double>(), 1.0, 0.05);
+  std::ifstream mf(out / "metrics.md");
+  const std::string md((std::istreambuf_iterator<char>(mf)), std::istreambuf_iterator<char>());
+  EXPECT_NE(md.find("| agent_a | 16 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("all (joint)"), std::string::npos);
+  std::ifstream hf(out / "report.html");
+  const std::string html((std::istreambuf_iterator<char>(hf)), std::istreambuf_iterator<char>());
+  std::size_t svgs = 0;
+  for (std::size_t p = html.find("<svg"); p != std::string::npos; p = html.find("<svg", p + 1)) ++svgs;
+  EXPECT_EQ(svgs, 2u);
+  EXPECT_NE(html.find("agent_b GT"), std::string::npos);
+  EXPECT_NE(html.find("stroke-dasharray"), std::string::npos);
+  // The wall is at constant z and cameras spread in x and y... the map uses
+  // the two axes of largest camera spread: x and z for this trajectory.
+  EXPECT_NE(html.find("x [m]"), std::string::npos);
+
+  // SE(3) on a scaled estimate is much worse than Sim(3).
+  EvalOptions se3 = opt;
+  se3.trajectory.alignment = AlignmentMode::kSe3;
+  se3.evaluate_reconstruction = false;
+  const EvalResult rs = EvaluateRun(*dataset, fx.run.string(), se3);
+  EXPECT_GT(rs.trajectory.ate_joint.rmse, 0.3);
+  EXPECT_FALSE(rs.reconstruction.has_value());
+
+  // gt_points.ply in the dataset folder is used in "auto" mode.
+  PointCloud shifted;
+  for (const auto& p : gt_cloud) shifted.points.push_back(p + Eigen::Vector3f(0, 0, 0.03f));
+  WritePly((fx.scene / "gt_points.ply").string(), shifted);
+  const EvalResult rp = EvaluateRun(*dataset, fx.run.string(), opt);
+  EXPECT_EQ(rp.gt_cloud_origin, (fx.scene / "gt_points.ply").string());
+  EXPECT_NEAR(rp.reconstruction->accuracy, 0.04, 5e-4);
+  EvalOptions depth = opt;
+  depth.gt_cloud_source = "depth";
+  EXPECT_NEAR(EvaluateRun(*dataset, fx.run.string(), depth).reconstruction->accuracy, 0.01, 5e-4);
+  fs::remove_all(fx.root);
+}
+
+TEST(EvaluateRun, FrameIndexAssociation) {
+  const Fixture fx = MakeFixture("index");
+  const auto dataset = OpenDataset(fx.scene.string());
+  WriteEstimate(AgentTrajectoryPath(fx.run.string(), "agent_a"), dataset->Agent("agent_a"), fx.est_poses[0], true);
+  WriteEstimate(AgentTrajectoryPath(fx.run.string(), "agent_b"), dataset->Agent("agent_b"), fx.est_poses[1], true);
+  EvalOptions opt = FastOptions();
+  opt.evaluate_reconstruction = false;
+  opt.association.mode = AssociationMode::kFrameIndex;
+  const EvalResult r = EvaluateRun(*dataset, fx.run.string(), opt);
+  EXPECT_NEAR(r.trajectory.ate_joint.rmse, fx.rmse_joint, 1e-6);
+  fs::remove_all(fx.root);
+}
+
+TEST(EvaluateRun, BadInputNamesTheFile) {
+  const Fixture fx = MakeFixture("bad");
+  const auto dataset = OpenDataset(fx.scene.string());
+  const std::string run = fx.run.string();
+  const std::string path_a = AgentTrajectoryPath(run, "agent_a");
+  const std::string path_b = AgentTrajectoryPath(run, "agent_b");
+  EvalOptions opt = FastOptions();
+  WriteEstimate(path_a, dataset->Agent("agent_a"), fx.est_poses[0]);
+
+  // Missing agent trajectory.
+  std::string m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find(path_b), std::string::npos) << m;
+  EXPECT_NE(m.find("missing trajectory"), std::string::npos) << m;
+  // Empty trajectory (header only).
+  WriteTumTrajectory(path_b, {});
+  m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find(path_b), std::string::npos) << m;
+  EXPECT_NE(m.find("empty"), std::string::npos) << m;
+  // Too few associated poses: timestamps far from the ground truth.
+  WriteEstimate(path_b, dataset->Agent("agent_b"), fx.est_poses[1], false, 100.0);
+  m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find(path_b), std::string::npos) << m;
+  EXPECT_NE(m.find("only 0"), std::string::npos) << m;
+  // No cloud.
+  WriteEstimate(path_b, dataset->Agent("agent_b"), fx.est_poses[1]);
+  m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find("map.ply"), std::string::npos) << m;
+  EXPECT_NE(m.find("global.ply"), std::string::npos) << m;
+  // global.ply is accepted when map.ply is absent.
+  PointCloud c;
+  c.points = {{0, 0, 6}, {1, 0, 6}, {0, 1, 6}};
+  WritePly((fx.run / "global.ply").string(), c);
+  EXPECT_EQ(FindRunCloud(run), (fx.run / "global.ply").string());
+  // --gt-cloud ply without gt_points.ply; unknown source.
+  opt.gt_cloud_source = "ply";
+  m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find("gt_points.ply"), std::string::npos) << m;
+  opt.gt_cloud_source = "mesh";
+  m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find("gt_cloud_source"), std::string::npos) << m;
+  // Missing run folder.
+  m = Message([&] { EvaluateRun(*dataset, (fx.root / "nope").string(), FastOptions()); });
+  EXPECT_NE(m.find("nope"), std::string::npos) << m;
+  fs::remove_all(fx.root);
+}
+
+TEST(Report, SvgPlotAndAxes) {
+  std::vector<Eigen::Vector3d> pts = {{0, 0, 0}, {5, 0.1, 1}, {2, -0.1, 4}};
+  EXPECT_EQ(LargestSpreadAxes(pts), std::make_pair(0, 2));
+  pts = {{0, 0, 0}, {0.1, 5, 1}, {-0.1, 2, 4}};
+  EXPECT_EQ(LargestSpreadAxes(pts), std::make_pair(1, 2));
+  SvgSeries s{"a <b>", "#123456", true, {{0, 0}, {1, 2}, {3, 1}}};
+  const std::string svg = SvgLinePlot({s}, "t", "x [m]", "y [m]", true);
+  EXPECT_EQ(svg.rfind("<svg", 0), 0u);
+  EXPECT_NE(svg.find("</svg>"), std::string::npos);
+  EXPECT_NE(svg.find("a &lt;b&gt;"), std::string::npos);
+  EXPECT_NE(svg.find("#123456"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -1,0 +1,349 @@
+#include "magist3r/eval/report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "magist3r/util/check.h"
+
+namespace fs = std::filesystem;
+
+namespace magist3r {
+namespace {
+
+constexpr double kCm = 100.0;
+const char* const kPalette[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
+                                "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"};
+
+std::string Color(std::size_t i) { return kPalette[i % (sizeof(kPalette) / sizeof(*kPalette))]; }
+
+std::string Fmt(double v, int precision = 2) {
+  if (!std::isfinite(v)) return "n/a";
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*f", precision, v);
+  return buf;
+}
+
+std::string Escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+nlohmann::json StatsCm(const ErrorStats& s, const std::string& prefix) {
+  nlohmann::json j;
+  j[prefix + "rmse_cm"] = s.rmse * kCm;
+  j[prefix + "mean_cm"] = s.mean * kCm;
+  j[prefix + "median_cm"] = s.median * kCm;
+  j[prefix + "std_cm"] = s.std * kCm;
+  j[prefix + "min_cm"] = s.min * kCm;
+  j[prefix + "max_cm"] = s.max * kCm;
+  return j;
+}
+
+nlohmann::json TransformJson(const Sim3d& T) {
+  const Eigen::Quaterniond& q = T.rotation;
+  return {{"scale", T.scale},
+          {"rotation_xyzw", {q.x(), q.y(), q.z(), q.w()}},
+          {"translation", {T.translation.x(), T.translation.y(), T.translation.z()}}};
+}
+
+// A "nice" tick step for a range.
+double TickStep(double range, int target = 6) {
+  if (!(range > 0)) return 1.0;
+  const double raw = range / target;
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+std::string TickLabel(double v, double step) {
+  const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+  if (std::abs(v) < step * 1e-6) v = 0;
+  return Fmt(v, decimals);
+}
+
+}  // namespace
+
+std::pair<int, int> LargestSpreadAxes(const std::vector<Eigen::Vector3d>& points) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero(), var = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  if (!points.empty()) mean /= points.size();
+  for (const auto& p : points) var += (p - mean).cwiseAbs2();
+  int smallest = 0;
+  for (int k = 1; k < 3; ++k)
+    if (var(k) < var(smallest)) smallest = k;
+  // Ties (e.g. no points) keep x and z, the floor plane of OpenCV-style frames.
+  if (var.isZero()) smallest = 1;
+  const int a = smallest == 0 ? 1 : 0;
+  const int b = smallest == 2 ? 1 : 2;
+  return {a, b};
+}
+
+std::string SvgLinePlot(const std::vector<SvgSeries>& series, const std::string& title,
+                        const std::string& x_label, const std::string& y_label, bool equal_aspect,
+                        int width, int height) {
+  const double left = 70, right = 160, top = 36, bottom = 50;
+  const double pw = width - left - right, ph = height - top - bottom;
+  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+  for (const auto& s : series)
+    for (const auto& p : s.points) {
+      if (!p.allFinite()) continue;
+      x0 = std::min(x0, p.x());
+      x1 = std::max(x1, p.x());
+      y0 = std::min(y0, p.y());
+      y1 = std::max(y1, p.y());
+    }
+  if (!(x0 <= x1)) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  if (x1 - x0 < 1e-9) x0 -= 0.5, x1 += 0.5;
+  if (y1 - y0 < 1e-9) y0 -= 0.5, y1 += 0.5;
+  // 4% margin.
+  const double mx = 0.04 * (x1 - x0), my = 0.04 * (y1 - y0);
+  x0 -= mx, x1 += mx, y0 -= my, y1 += my;
+  if (equal_aspect) {
+    const double scale = std::max((x1 - x0) / pw, (y1 - y0) / ph);
+    const double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
+    x0 = cx - 0.5 * scale * pw, x1 = cx + 0.5 * scale * pw;
+    y0 = cy - 0.5 * scale * ph, y1 = cy + 0.5 * scale * ph;
+  }
+  auto X = [&](double x) { return left + (x - x0) / (x1 - x0) * pw; };
+  auto Y = [&](double y) { return top + (y1 - y) / (y1 - y0) * ph; };
+
+  std::ostringstream o;
+  o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height
+    << "\" viewBox=\"0 0 " << width << " " << height
+    << "\" font-family=\"sans-serif\" font-size=\"12\">\n";
+  o << "<rect x=\"0\" y=\"0\" width=\"" << width << "\" height=\"" << height
+    << "\" fill=\"white\"/>\n";
+  o << "<text x=\"" << left + pw / 2 << "\" y=\"20\" text-anchor=\"middle\" font-size=\"14\">"
+    << Escape(title) << "</text>\n";
+  o << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << pw << "\" height=\"" << ph
+    << "\" fill=\"none\" stroke=\"#444\"/>\n";
+  const double sx = TickStep(x1 - x0), sy = TickStep(y1 - y0);
+  for (double v = std::ceil(x0 / sx) * sx; v <= x1 + 1e-12; v += sx) {
+    o << "<line x1=\"" << X(v) << "\" y1=\"" << top << "\" x2=\"" << X(v) << "\" y2=\""
+      << top + ph << "\" stroke=\"#ddd\"/>";
+    o << "<text x=\"" << X(v) << "\" y=\"" << top + ph + 16 << "\" text-anchor=\"middle\">"
+      << TickLabel(v, sx) << "</text>\n";
+  }
+  for (double v = std::ceil(y0 / sy) * sy; v <= y1 + 1e-12; v += sy) {
+    o << "<line x1=\"" << left << "\" y1=\"" << Y(v) << "\" x2=\"" << left + pw << "\" y2=\""
+      << Y(v) << "\" stroke=\"#ddd\"/>";
+    o << "<text x=\"" << left - 6 << "\" y=\"" << Y(v) + 4 << "\" text-anchor=\"end\">"
+      << TickLabel(v, sy) << "</text>\n";
+  }
+  o << "<text x=\"" << left + pw / 2 << "\" y=\"" << height - 12 << "\" text-anchor=\"middle\">"
+    << Escape(x_label) << "</text>\n";
+  o << "<text transform=\"translate(16," << top + ph / 2
+    << ") rotate(-90)\" text-anchor=\"middle\">" << Escape(y_label) << "</text>\n";
+  for (std::size_t k = 0; k < series.size(); ++k) {
+    const SvgSeries& s = series[k];
+    o << "<polyline fill=\"none\" stroke=\"" << s.color << "\" stroke-width=\"1.6\""
+      << (s.dashed ? " stroke-dasharray=\"5,3\"" : "") << " points=\"";
+    for (const auto& p : s.points)
+      if (p.allFinite()) o << Fmt(X(p.x()), 1) << "," << Fmt(Y(p.y()), 1) << " ";
+    o << "\"/>\n";
+    const double ly = top + 14 + 18 * k;
+    o << "<line x1=\"" << left + pw + 10 << "\" y1=\"" << ly - 4 << "\" x2=\"" << left + pw + 34
+      << "\" y2=\"" << ly - 4 << "\" stroke=\"" << s.color << "\" stroke-width=\"2\""
+      << (s.dashed ? " stroke-dasharray=\"5,3\"" : "") << "/>";
+    o << "<text x=\"" << left + pw + 40 << "\" y=\"" << ly << "\">" << Escape(s.label)
+      << "</text>\n";
+  }
+  o << "</svg>\n";
+  return o.str();
+}
+
+nlohmann::json MetricsToJson(const EvalResult& r) {
+  const TrajectoryMetrics& t = r.trajectory;
+  nlohmann::json j;
+  j["ground_truth"] = r.gt_path;
+  j["run"] = r.run_dir;
+  j["alignment"] = ToString(t.alignment);
+  j["association"] = ToString(r.options.association.mode);
+  j["rpe_delta"] = t.rpe_delta;
+  int total = 0;
+  for (const auto& a : t.agents) total += a.num_poses;
+  nlohmann::json joint = StatsCm(t.ate_joint, "ate_");
+  joint["num_poses"] = total;
+  joint["gt_from_est"] = TransformJson(t.joint_gt_from_est);
+  j["joint"] = joint;
+  j["agents"] = nlohmann::json::array();
+  for (const auto& a : t.agents) {
+    nlohmann::json aj = StatsCm(a.ate, "ate_");
+    aj["name"] = a.agent;
+    aj["num_poses"] = a.num_poses;
+    aj.update(StatsCm(a.ate_joint, "ate_joint_"));
+    aj.update(StatsCm(a.rpe_translation, "rpe_trans_"));
+    aj["rpe_rot_rmse_deg"] = a.rpe_rotation_deg.rmse;
+    aj["rpe_rot_mean_deg"] = a.rpe_rotation_deg.mean;
+    aj["rpe_pairs"] = a.rpe_translation.count;
+    aj["gt_from_est"] = TransformJson(a.gt_from_est);
+    j["agents"].push_back(aj);
+  }
+  if (r.reconstruction) {
+    const ReconstructionMetrics& m = *r.reconstruction;
+    j["reconstruction"] = {
+        {"accuracy_cm", m.accuracy * kCm},
+        {"accuracy_median_cm", m.accuracy_median * kCm},
+        {"completeness_cm", m.completeness * kCm},
+        {"completeness_median_cm", m.completeness_median * kCm},
+        {"completion_ratio", m.completion_ratio},
+        {"completion_threshold_cm", m.completion_threshold * kCm},
+        {"precision", m.precision},
+        {"recall", m.recall},
+        {"fscore", m.fscore},
+        {"fscore_threshold_cm", m.fscore_threshold * kCm},
+        {"num_est_points", m.num_est_points},
+        {"num_gt_points", m.num_gt_points},
+        {"est_cloud", r.est_cloud_path},
+        {"gt_cloud", r.gt_cloud_origin},
+    };
+  } else {
+    j["reconstruction"] = nullptr;
+  }
+  return j;
+}
+
+std::string MetricsMarkdown(const EvalResult& r) {
+  const TrajectoryMetrics& t = r.trajectory;
+  std::ostringstream o;
+  o << "# Evaluation\n\n";
+  o << "Ground truth `" << r.gt_path << "`, run `" << r.run_dir << "`, alignment `"
+    << ToString(t.alignment) << "`, association by " << ToString(r.options.association.mode)
+    << ", RPE delta " << t.rpe_delta << ".\n\n";
+  o << "## Trajectories (cm, degrees)\n\n";
+  o << "| agent | poses | ATE RMSE | ATE mean | ATE max | ATE RMSE (joint align) | RPE trans RMSE | "
+       "RPE rot RMSE (deg) | scale |\n";
+  o << "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
+  int total = 0;
+  for (const auto& a : t.agents) {
+    total += a.num_poses;
+    o << "| " << a.agent << " | " << a.num_poses << " | " << Fmt(a.ate.rmse * kCm) << " | "
+      << Fmt(a.ate.mean * kCm) << " | " << Fmt(a.ate.max * kCm) << " | "
+      << Fmt(a.ate_joint.rmse * kCm) << " | " << Fmt(a.rpe_translation.rmse * kCm) << " | "
+      << Fmt(a.rpe_rotation_deg.rmse, 3) << " | " << Fmt(a.gt_from_est.scale, 4) << " |\n";
+  }
+  o << "| **all (joint)** | " << total << " | " << Fmt(t.ate_joint.rmse * kCm) << " | "
+    << Fmt(t.ate_joint.mean * kCm) << " | " << Fmt(t.ate_joint.max * kCm) << " | "
+    << Fmt(t.ate_joint.rmse * kCm) << " | | | " << Fmt(t.joint_gt_from_est.scale, 4) << " |\n\n";
+  if (r.reconstruction) {
+    const ReconstructionMetrics& m = *r.reconstruction;
+    o << "## Reconstruction (cm)\n\n";
+    o << "| accuracy | completeness | completion ratio (<" << Fmt(m.completion_threshold * kCm, 0)
+      << " cm) | precision | recall | F-score (<" << Fmt(m.fscore_threshold * kCm, 0)
+      << " cm) | est points | GT points |\n";
+    o << "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
+    o << "| " << Fmt(m.accuracy * kCm) << " | " << Fmt(m.completeness * kCm) << " | "
+      << Fmt(m.completion_ratio * 100, 1) << "% | " << Fmt(m.precision * 100, 1) << "% | "
+      << Fmt(m.recall * 100, 1) << "% | " << Fmt(m.fscore * 100, 1) << "% | " << m.num_est_points
+      << " | " << m.num_gt_points << " |\n\n";
+    o << "Estimated cloud `" << r.est_cloud_path << "`; ground-truth cloud from "
+      << r.gt_cloud_origin << ".\n";
+  } else {
+    o << "Reconstruction not evaluated.\n";
+  }
+  return o.str();
+}
+
+std::string ReportHtml(const EvalResult& r) {
+  std::vector<Eigen::Vector3d> all_gt;
+  for (const auto& p : r.plots) all_gt.insert(all_gt.end(), p.gt_positions.begin(), p.gt_positions.end());
+  const auto [a, b] = LargestSpreadAxes(all_gt);
+  const char* axis_name[] = {"x", "y", "z"};
+  std::vector<SvgSeries> map_series, error_series;
+  for (std::size_t k = 0; k < r.plots.size(); ++k) {
+    const AgentPlotData& p = r.plots[k];
+    SvgSeries gt{p.agent + " GT", Color(k), true, {}};
+    SvgSeries est{p.agent + " est", Color(k), false, {}};
+    SvgSeries err{p.agent, Color(k), false, {}};
+    for (std::size_t i = 0; i < p.gt_positions.size(); ++i) {
+      gt.points.emplace_back(p.gt_positions[i](a), p.gt_positions[i](b));
+      est.points.emplace_back(p.est_positions[i](a), p.est_positions[i](b));
+      err.points.emplace_back(p.timestamps[i] - p.timestamps.front(), p.errors[i] * kCm);
+    }
+    map_series.push_back(std::move(gt));
+    map_series.push_back(std::move(est));
+    error_series.push_back(std::move(err));
+  }
+  std::string md = MetricsMarkdown(r);
+  std::ostringstream o;
+  o << "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>magist3r evaluation</title>\n"
+       "<style>body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:"
+       "collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}"
+       "td:first-child,th:first-child{text-align:left}</style></head><body>\n";
+  o << "<h1>magist3r evaluation</h1>\n<p>Ground truth <code>" << Escape(r.gt_path)
+    << "</code>, run <code>" << Escape(r.run_dir) << "</code>, alignment <b>"
+    << ToString(r.trajectory.alignment) << "</b> (one alignment for all agents in the plots).</p>\n";
+  // Tables, from the same numbers as metrics.md.
+  const TrajectoryMetrics& t = r.trajectory;
+  o << "<h2>Trajectories</h2>\n<table><tr><th>agent</th><th>poses</th><th>ATE RMSE (cm)</th>"
+       "<th>ATE RMSE, joint alignment (cm)</th><th>RPE trans RMSE (cm)</th><th>RPE rot RMSE "
+       "(deg)</th><th>scale</th></tr>\n";
+  int total = 0;
+  for (const auto& ag : t.agents) {
+    total += ag.num_poses;
+    o << "<tr><td>" << Escape(ag.agent) << "</td><td>" << ag.num_poses << "</td><td>"
+      << Fmt(ag.ate.rmse * kCm) << "</td><td>" << Fmt(ag.ate_joint.rmse * kCm) << "</td><td>"
+      << Fmt(ag.rpe_translation.rmse * kCm) << "</td><td>" << Fmt(ag.rpe_rotation_deg.rmse, 3)
+      << "</td><td>" << Fmt(ag.gt_from_est.scale, 4) << "</td></tr>\n";
+  }
+  o << "<tr><td><b>all (joint)</b></td><td>" << total << "</td><td></td><td><b>"
+    << Fmt(t.ate_joint.rmse * kCm) << "</b></td><td></td><td></td><td>"
+    << Fmt(t.joint_gt_from_est.scale, 4) << "</td></tr></table>\n";
+  if (r.reconstruction) {
+    const ReconstructionMetrics& m = *r.reconstruction;
+    o << "<h2>Reconstruction</h2>\n<table><tr><th>accuracy (cm)</th><th>completeness (cm)</th>"
+         "<th>completion ratio</th><th>precision</th><th>recall</th><th>F-score</th></tr>\n<tr><td>"
+      << Fmt(m.accuracy * kCm) << "</td><td>" << Fmt(m.completeness * kCm) << "</td><td>"
+      << Fmt(m.completion_ratio * 100, 1) << "%</td><td>" << Fmt(m.precision * 100, 1)
+      << "%</td><td>" << Fmt(m.recall * 100, 1) << "%</td><td>" << Fmt(m.fscore * 100, 1)
+      << "%</td></tr></table>\n<p>Thresholds: completion " << Fmt(m.completion_threshold * kCm, 1)
+      << " cm, F-score " << Fmt(m.fscore_threshold * kCm, 1) << " cm; " << m.num_est_points
+      << " estimated and " << m.num_gt_points << " ground-truth points (" << Escape(r.gt_cloud_origin)
+      << ").</p>\n";
+  }
+  o << "<h2>Top-down view</h2>\n"
+    << SvgLinePlot(map_series, "Trajectories (dashed: ground truth)",
+                   std::string(axis_name[a]) + " [m]", std::string(axis_name[b]) + " [m]", true,
+                   760, 560);
+  o << "<h2>Position error along each trajectory</h2>\n"
+    << SvgLinePlot(error_series, "Absolute position error (joint alignment)",
+                   r.options.association.mode == AssociationMode::kFrameIndex
+                       ? "frames since first pose"
+                       : "time since first pose [s]",
+                   "error [cm]", false, 760, 360);
+  o << "<h2>metrics.md</h2>\n<pre>" << Escape(md) << "</pre>\n</body></html>\n";
+  return o.str();
+}
+
+void WriteEvalReports(const EvalResult& result, const std::string& out_dir) {
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  MAGIST3R_REQUIRE(fs::is_directory(out_dir, ec), out_dir, ": cannot create the output folder");
+  auto write = [&](const std::string& name, const std::string& text) {
+    const std::string path = (fs::path(out_dir) / name).string();
+    std::ofstream f(path, std::ios::binary);
+    MAGIST3R_REQUIRE(f.good(), path, ": cannot open for writing");
+    f << text;
+    f.close();
+    MAGIST3R_REQUIRE(!f.fail(), path, ": write failed");
+  };
+  write("metrics.json", MetricsToJson(result).dump(2) + "\n");
+  write("metrics.md", MetricsMarkdown(result));
+  write("report.html", ReportHtml(result));
+}
+
+}  // namespace magist3r
