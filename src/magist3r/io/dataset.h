@@ -41,8 +41,9 @@ struct DatasetOptions {
   std::string format = "auto";
   // Keep every `stride`-th frame of the source (>= 1).
   int stride = 1;
-  // For "images" and "video": frames per second used to make timestamps, and
-  // the camera when none is known (horizontal field of view in degrees).
+  // For "images" and "video": frames per second used to make timestamps (a
+  // video uses its container's rate when it reports one), and the camera when
+  // none is known (horizontal field of view in degrees).
   double fps = 30.0;
   double default_hfov_deg = 60.0;
   // For "tum": maximum |t_rgb - t_depth| (and to ground truth) in seconds.
@@ -60,7 +61,8 @@ struct Dataset {
   const AgentSequence& Agent(const std::string& name) const;
 };
 
-// Opens the dataset at `path` (a folder, or a video file for "video").
+// Opens the dataset at `path` (a folder, or a video file for "video"). The
+// formats and their layouts are described in io/dataset_formats.h.
 std::unique_ptr<Dataset> OpenDataset(const std::string& path, const DatasetOptions& options = {});
 
 }  // namespace magist3r

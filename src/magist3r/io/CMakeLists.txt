@@ -1,0 +1,24 @@
+magist3r_library(io
+  SOURCES
+    camera_json.cc
+    colmap_writer.cc
+    dataset.cc
+    file_sequence.cc
+    file_utils.cc
+    image_cv.cc
+    image_io.cc
+    ply.cc
+    replica_dataset.cc
+    safetensors.cc
+    trajectory.cc
+    tum_dataset.cc
+    image_folder_dataset.cc
+    video_dataset.cc
+  DEPS magist3r_geometry ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
+magist3r_test(io_test
+  SOURCES
+    image_io_test.cc
+    writers_test.cc
+    dataset_test.cc
+    io_test_util.cc
+  DEPS magist3r_io)

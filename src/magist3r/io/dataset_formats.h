@@ -1,0 +1,59 @@
+// The dataset readers behind OpenDataset (io/dataset.h), callable directly.
+// Each throws magist3r::Error naming the file or folder and the problem.
+//
+// "replica" / "aria" (ReplicaMultiagent / AriaMultiagent):
+//   SCENE/<agent>/results/frame%06d.jpg, depth%06d.png (16-bit, metres =
+//   value / 6553.5), SCENE/<agent>/traj.txt (one camera-to-world 4x4 per line,
+//   16 numbers row-major, OpenCV axes; the first NumFrames poses are used),
+//   optional SCENE/<agent>/timestamps.txt (one time in seconds per line).
+//   Agents are the sorted subfolders that contain results/ (SCENE itself when
+//   it contains results/). Without depth PNGs the agent has no depth; without
+//   traj.txt no ground truth. camera.json (io/camera_json.h) in the agent
+//   folder, else in SCENE, overrides the defaults: Replica 1200x680 fx=fy=600
+//   cx=599.5 cy=339.5; Aria 512x512 fx=fy=280 cx=cy=255.5. `format` "auto"
+//   picks Aria when the first frame is 512x512.
+// "tum" (TUM RGB-D): rgb.txt, optional depth.txt and groundtruth.txt
+//   (timestamp tx ty tz qx qy qz qw). Each RGB frame is paired with the nearest
+//   depth frame (dropped when none is within tum_max_time_difference) and the
+//   nearest ground-truth pose within that tolerance (none: no pose for the
+//   frame). Depth = value / 5000. Default camera fr1 (517.3 516.5 318.6 255.3,
+//   640x480), overridden by camera.json in the folder. One agent named after
+//   the folder.
+// "images": the .jpg/.jpeg/.png files of a folder sorted by name, one agent
+//   named after the folder; camera.json in the folder, else a centred camera
+//   with default_hfov_deg; timestamps index / fps.
+// "video": one video file (one agent named after the file stem), or a folder of
+//   video files (one agent each, sorted by name). Decoded with OpenCV's FFmpeg
+//   back end; the frames are counted by decoding the whole video once at open,
+//   so NumFrames() is what actually decodes even when the container claims
+//   more (then the last decoded frame is dropped as well: FFmpeg turns a cut
+//   last packet into a partly grey frame without an error). Reading is
+//   sequential (reading backwards reopens the file). camera.json beside the
+//   video, else default_hfov_deg. Timestamps use
+//   the container's frame rate (DatasetOptions::fps when it reports none).
+// The stride of DatasetOptions applies to every format (timestamps keep the
+// source frame's time).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "magist3r/io/dataset.h"
+
+namespace magist3r {
+
+// `format`: "replica", "aria" or "auto".
+std::unique_ptr<Dataset> OpenReplicaDataset(const std::string& scene, const std::string& format,
+                                            const DatasetOptions& options);
+std::unique_ptr<Dataset> OpenTumDataset(const std::string& folder, const DatasetOptions& options);
+std::unique_ptr<Dataset> OpenImageFolderDataset(const std::string& folder,
+                                                const DatasetOptions& options);
+std::unique_ptr<Dataset> OpenVideoDataset(const std::string& path, const DatasetOptions& options);
+
+// True for the file extensions treated as videos (.mp4 .avi .mov .mkv .webm
+// .m4v .mpg .mpeg .wmv .flv, any case).
+bool HasVideoExtension(const std::string& path);
+// True for .jpg, .jpeg and .png (any case).
+bool HasImageExtension(const std::string& path);
+
+}  // namespace magist3r

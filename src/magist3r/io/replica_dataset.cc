@@ -1,0 +1,182 @@
+// ReplicaMultiagent / AriaMultiagent reader (see dataset_formats.h).
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+
+#include "magist3r/io/camera_json.h"
+#include "magist3r/io/dataset_formats.h"
+#include "magist3r/io/file_sequence.h"
+#include "magist3r/io/file_utils.h"
+#include "magist3r/io/image_io.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/logging.h"
+#include "magist3r/util/strings.h"
+
+namespace fs = std::filesystem;
+
+namespace magist3r {
+namespace {
+
+constexpr double kReplicaDepthScale = 6553.5;
+
+PinholeCamera ReplicaCamera() { return PinholeCamera(600, 600, 599.5, 339.5, 1200, 680); }
+PinholeCamera AriaCamera() { return PinholeCamera(280, 280, 255.5, 255.5, 512, 512); }
+
+// "frame000012.jpg" with prefix "frame" -> 12; -1 if the name does not match.
+long long NumberedName(const fs::path& file, const std::string& prefix) {
+  const std::string stem = file.stem().string();
+  if (!StartsWith(stem, prefix) || stem.size() == prefix.size()) return -1;
+  for (std::size_t i = prefix.size(); i < stem.size(); ++i)
+    if (!std::isdigit(static_cast<unsigned char>(stem[i]))) return -1;
+  return std::stoll(stem.substr(prefix.size()));
+}
+
+struct Numbered {
+  long long index;
+  std::string path;
+};
+
+std::vector<Rigid3d> ReadReplicaPoses(const std::string& path) {
+  std::vector<Rigid3d> poses;
+  for (const TextLine& line : ReadDataLines(path)) {
+    const std::string where = StrCat(path, ":", line.number);
+    const std::vector<std::string> f = SplitWhitespace(line.text);
+    MAGIST3R_REQUIRE(f.size() == 16, where,
+                     ": expected 16 numbers (a row-major 4x4 camera-to-world matrix), got ",
+                     f.size());
+    Eigen::Matrix4d m;
+    for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = ParseDouble(f[i], where);
+    const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+    const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+    MAGIST3R_REQUIRE(ortho < 1e-2 && R.determinant() > 0, where,
+                     ": the upper-left 3x3 block is not a rotation matrix");
+    MAGIST3R_REQUIRE((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-6,
+                     where, ": the last row of the 4x4 matrix must be 0 0 0 1");
+    poses.push_back(Rigid3d::FromMatrix4(m));
+  }
+  return poses;
+}
+
+std::vector<double> ReadTimestamps(const std::string& path) {
+  std::vector<double> t;
+  for (const TextLine& line : ReadDataLines(path)) {
+    const std::vector<std::string> f = SplitWhitespace(line.text);
+    t.push_back(ParseDouble(f[0], StrCat(path, ":", line.number)));
+  }
+  return t;
+}
+
+std::unique_ptr<AgentSequence> OpenAgent(const fs::path& agent_dir, const fs::path& scene_dir,
+                                         std::string* format, const DatasetOptions& options) {
+  const fs::path results = agent_dir / "results";
+  RequireDirectory(results, "results folder");
+  std::vector<Numbered> rgb, depth;
+  for (const fs::path& f : ListFiles(results)) {
+    const long long fi = HasImageExtension(f.string()) ? NumberedName(f, "frame") : -1;
+    if (fi >= 0) rgb.push_back({fi, f.string()});
+    const long long di = LowerExtension(f) == ".png" ? NumberedName(f, "depth") : -1;
+    if (di >= 0) depth.push_back({di, f.string()});
+  }
+  auto by_index = [](const Numbered& a, const Numbered& b) { return a.index < b.index; };
+  std::sort(rgb.begin(), rgb.end(), by_index);
+  std::sort(depth.begin(), depth.end(), by_index);
+  MAGIST3R_REQUIRE(!rgb.empty(), results.string(), ": no RGB frames (frame%06d.jpg) in it");
+  if (depth.empty()) {
+    MAGIST3R_LOG(WARNING) << results.string() << ": no depth%06d.png files, agent has no depth";
+  } else {
+    MAGIST3R_REQUIRE(depth.size() == rgb.size(), results.string(), ": ", rgb.size(),
+                     " RGB frames (frame*.jpg) but ", depth.size(),
+                     " depth maps (depth*.png); the counts must agree");
+    for (std::size_t i = 0; i < rgb.size(); ++i)
+      MAGIST3R_REQUIRE(rgb[i].index == depth[i].index, results.string(), ": RGB frame ",
+                       rgb[i].path, " has no depth map with the same number (next depth is ",
+                       depth[i].path, ")");
+  }
+
+  std::vector<Rigid3d> poses;
+  const fs::path traj = agent_dir / "traj.txt";
+  std::error_code ec;
+  if (fs::exists(traj, ec)) {
+    poses = ReadReplicaPoses(traj.string());
+    MAGIST3R_REQUIRE(poses.size() >= rgb.size(), traj.string(), ": has ", poses.size(),
+                     " poses but ", results.string(), " has ", rgb.size(),
+                     " frames; need a pose per frame");
+  } else {
+    MAGIST3R_LOG(WARNING) << traj.string() << " not found: agent has no ground truth";
+  }
+
+  std::vector<double> times;
+  const fs::path times_path = agent_dir / "timestamps.txt";
+  if (fs::exists(times_path, ec)) {
+    times = ReadTimestamps(times_path.string());
+    MAGIST3R_REQUIRE(times.size() >= rgb.size(), times_path.string(), ": has ", times.size(),
+                     " timestamps but ", results.string(), " has ", rgb.size(), " frames");
+  }
+
+  // Camera: camera.json (agent folder, then scene folder), else by format.
+  std::optional<CameraFile> cam_file;
+  for (const fs::path& dir : {agent_dir, scene_dir}) {
+    if (fs::exists(dir / "camera.json", ec)) {
+      cam_file = ReadCameraJson((dir / "camera.json").string());
+      break;
+    }
+  }
+  int w = 0, h = 0;
+  ReadImageSize(rgb[0].path, &w, &h);
+  if (*format == "auto") *format = (w == 512 && h == 512) ? "aria" : "replica";
+  PinholeCamera camera = *format == "aria" ? AriaCamera() : ReplicaCamera();
+  double depth_scale = kReplicaDepthScale;
+  if (cam_file) {
+    camera = cam_file->camera;
+    if (cam_file->depth_scale) depth_scale = *cam_file->depth_scale;
+  }
+  MAGIST3R_REQUIRE(w == camera.width && h == camera.height, rgb[0].path, ": image is ", w, "x",
+                   h, " but the ", cam_file ? "camera.json" : *format + " default",
+                   " camera is ", camera.width, "x", camera.height,
+                   (cam_file ? "" : "; put a camera.json in the scene folder"));
+
+  std::vector<FileFrame> frames;
+  for (std::size_t i = 0; i < rgb.size(); i += options.stride) {
+    FileFrame f;
+    f.timestamp = times.empty() ? static_cast<double>(i) / options.fps : times[i];
+    f.rgb_path = rgb[i].path;
+    if (!depth.empty()) f.depth_path = depth[i].path;
+    if (!poses.empty()) f.world_from_cam = poses[i];
+    frames.push_back(std::move(f));
+  }
+  return std::make_unique<FileSequence>(agent_dir.filename().string(), camera, depth_scale,
+                                        std::move(frames));
+}
+
+}  // namespace
+
+std::unique_ptr<Dataset> OpenReplicaDataset(const std::string& scene, const std::string& format,
+                                            const DatasetOptions& options) {
+  options.Check();
+  MAGIST3R_REQUIRE(format == "replica" || format == "aria" || format == "auto",
+                   "OpenReplicaDataset: format must be replica, aria or auto, got '", format, "'");
+  RequireDirectory(scene, "scene folder");
+  fs::path scene_dir = fs::path(scene);
+  if (scene_dir.filename().empty()) scene_dir = scene_dir.parent_path();  // trailing '/'
+  std::error_code ec;
+  std::vector<fs::path> agent_dirs;
+  fs::path camera_dir = scene_dir;
+  if (fs::is_directory(scene_dir / "results", ec)) {
+    agent_dirs.push_back(scene_dir);  // a single agent folder
+    camera_dir = scene_dir.parent_path();
+  } else {
+    for (const fs::path& sub : ListSubdirectories(scene_dir))
+      if (fs::is_directory(sub / "results", ec)) agent_dirs.push_back(sub);
+  }
+  MAGIST3R_REQUIRE(!agent_dirs.empty(), scene,
+                   ": no agent folders (subfolders containing results/) in the scene");
+  auto dataset = std::make_unique<Dataset>();
+  dataset->root = scene;
+  std::string resolved = format;
+  for (const fs::path& dir : agent_dirs)
+    dataset->agents.push_back(OpenAgent(dir, camera_dir, &resolved, options));
+  dataset->format = resolved;
+  return dataset;
+}
+
+}  // namespace magist3r
