@@ -44,6 +44,7 @@ magist3r_test(vggt_test
   SOURCES
     vggt/vggt_config_test.cc
     vggt/vggt_structure_test.cc
+    vggt/vggt_parity_test.cc
   DEPS magist3r_nn ${TORCH_LIBRARIES})
 if(TARGET vggt_test)
   target_precompile_headers(vggt_test PRIVATE <torch/torch.h>)
