@@ -17,21 +17,21 @@
 
 namespace magist3r {
 
-void ReconstructionOptions::Check() const {
+void RunOptions::Check() const {
   source.Check();
   pipeline.Check();
   MAGIST3R_REQUIRE(map_voxel_fraction > 0 && map_voxel_fraction < 1,
                    "option map_voxel_fraction must be in (0, 1), got ", map_voxel_fraction);
 }
 
-int ReconstructionResult::TotalFrames() const {
+int RunResult::TotalFrames() const {
   int n = 0;
   for (const AgentResult& a : agents) n += a.stats.frames_used - a.stats.frames_skipped;
   return n;
 }
 
-ReconstructionResult ReconstructAgents(const Dataset& dataset, const std::vector<std::string>& agents,
-                                       const ReconstructionOptions& options) {
+RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::string>& agents,
+                                       const RunOptions& options) {
   options.Check();
   std::vector<const AgentSequence*> seqs;
   if (agents.size() == 1 && agents[0] == "all") {
@@ -84,7 +84,7 @@ ReconstructionResult ReconstructAgents(const Dataset& dataset, const std::vector
   if (error) std::rethrow_exception(error);
   bar.Finish();
 
-  ReconstructionResult result;
+  RunResult result;
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     AgentResult a;
     a.agent = seqs[i]->name();
@@ -131,8 +131,8 @@ nlohmann::json StatsJson(const AgentRunStats& s) {
 
 }  // namespace
 
-nlohmann::json WriteRunOutputs(const std::string& out_dir, const ReconstructionResult& result,
-                               const ReconstructionOptions& options,
+nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& result,
+                               const RunOptions& options,
                                const nlohmann::json& options_json) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -175,7 +175,7 @@ nlohmann::json WriteRunOutputs(const std::string& out_dir, const ReconstructionR
   return run;
 }
 
-std::string RunSummary(const ReconstructionResult& result) {
+std::string RunSummary(const RunResult& result) {
   std::string s;
   char buf[256];
   for (const AgentResult& a : result.agents) {

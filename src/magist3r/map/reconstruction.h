@@ -23,7 +23,7 @@
 
 namespace magist3r {
 
-struct ReconstructionOptions {
+struct RunOptions {
   PointMapSourceOptions source;
   AgentPipelineOptions pipeline;
   // Agents processed at once (<= 0: one per core).
@@ -40,7 +40,7 @@ struct AgentResult {
   AgentRunStats stats;
 };
 
-struct ReconstructionResult {
+struct RunResult {
   std::vector<AgentResult> agents;
   double seconds = 0;
   std::int64_t peak_rss_bytes = 0;
@@ -48,19 +48,19 @@ struct ReconstructionResult {
 };
 
 // `agents`: names, or {"all"}. Throws naming an unknown agent.
-ReconstructionResult ReconstructAgents(const Dataset& dataset, const std::vector<std::string>& agents,
-                                       const ReconstructionOptions& options);
+RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::string>& agents,
+                                       const RunOptions& options);
 
 // The export voxel for an agent map (see map_voxel_fraction).
 double MapVoxelSize(const AgentMap& map, double map_voxel_fraction);
 
 // Writes the files listed above into `out_dir` (created if needed) and
 // returns run.json's content. `options_json` is stored as given.
-nlohmann::json WriteRunOutputs(const std::string& out_dir, const ReconstructionResult& result,
-                               const ReconstructionOptions& options,
+nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& result,
+                               const RunOptions& options,
                                const nlohmann::json& options_json);
 
 // A short human summary (one line per agent plus totals).
-std::string RunSummary(const ReconstructionResult& result);
+std::string RunSummary(const RunResult& result);
 
 }  // namespace magist3r
