@@ -45,7 +45,8 @@ magist3r_test(vggt_test
     vggt/vggt_config_test.cc
     vggt/vggt_structure_test.cc
     vggt/vggt_parity_test.cc
-  DEPS magist3r_nn ${TORCH_LIBRARIES})
+    vggt/preprocess_test.cc
+  DEPS magist3r_nn ${TORCH_LIBRARIES} ${OpenCV_LIBS})
 if(TARGET vggt_test)
   target_precompile_headers(vggt_test PRIVATE <torch/torch.h>)
 endif()
