@@ -211,10 +211,12 @@ void RequireImageShape(const std::string& path, int width, int height, int chann
 }  // namespace
 
 RgbImage ReadRgbImage(const std::string& path) {
-  cv::Mat bgr = DecodeFile(path, cv::IMREAD_COLOR);
-  cv::Mat rgb;
+  const cv::Mat bgr = DecodeFile(path, cv::IMREAD_COLOR);
+  RgbImage image(bgr.cols, bgr.rows, 3);
+  cv::Mat rgb(image.height, image.width, CV_8UC3, image.data.data());  // writes into image
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  return RgbFromCvMat(rgb);
+  MAGIST3R_CHECK(rgb.data == image.data.data());
+  return image;
 }
 
 void WriteRgbImage(const std::string& path, const RgbImage& image, int jpeg_quality) {

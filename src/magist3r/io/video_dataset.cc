@@ -120,9 +120,11 @@ class VideoSequence : public AgentSequence {
     MAGIST3R_REQUIRE(bgr.cols == camera_.width && bgr.rows == camera_.height, path_, ": frame ",
                      source, " is ", bgr.cols, "x", bgr.rows, ", earlier frames are ",
                      camera_.width, "x", camera_.height);
-    cv::Mat rgb;
+    RgbImage image(bgr.cols, bgr.rows, 3);
+    cv::Mat rgb(image.height, image.width, CV_8UC3, image.data.data());  // writes into image
     cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-    return RgbFromCvMat(rgb);
+    MAGIST3R_CHECK(rgb.data == image.data.data());
+    return image;
   }
 
  private:
