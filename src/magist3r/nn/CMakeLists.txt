@@ -29,6 +29,7 @@ magist3r_library(nn
     vggt/vggt_model.cc
     vggt/weights.cc
     vggt/preprocess.cc
+    vggt/vggt_runner.cc
   DEPS magist3r_util magist3r_geometry nlohmann_json::nlohmann_json Eigen3::Eigen)
 if(TARGET magist3r_io)
   target_link_libraries(magist3r_nn PUBLIC magist3r_io)
@@ -46,6 +47,7 @@ magist3r_test(vggt_test
     vggt/vggt_structure_test.cc
     vggt/vggt_parity_test.cc
     vggt/preprocess_test.cc
+    vggt/vggt_runner_test.cc
   DEPS magist3r_nn ${TORCH_LIBRARIES} ${OpenCV_LIBS})
 if(TARGET vggt_test)
   target_precompile_headers(vggt_test PRIVATE <torch/torch.h>)
