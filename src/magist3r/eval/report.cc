@@ -41,8 +41,8 @@ std::string Escape(const std::string& s) {
   return out;
 }
 
-nlohmann::json StatsCm(const ErrorStats& s, const std::string& prefix) {
-  nlohmann::json j;
+nlohmann::ordered_json StatsCm(const ErrorStats& s, const std::string& prefix) {
+  nlohmann::ordered_json j;
   j[prefix + "rmse_cm"] = s.rmse * kCm;
   j[prefix + "mean_cm"] = s.mean * kCm;
   j[prefix + "median_cm"] = s.median * kCm;
@@ -52,9 +52,9 @@ nlohmann::json StatsCm(const ErrorStats& s, const std::string& prefix) {
   return j;
 }
 
-nlohmann::json TransformJson(const Sim3d& T) {
+nlohmann::ordered_json TransformJson(const Sim3d& T) {
   const Eigen::Quaterniond& q = T.rotation;
-  return {{"scale", T.scale},
+  return nlohmann::ordered_json{{"scale", T.scale},
           {"rotation_xyzw", {q.x(), q.y(), q.z(), q.w()}},
           {"translation", {T.translation.x(), T.translation.y(), T.translation.z()}}};
 }
@@ -166,9 +166,9 @@ std::string SvgLinePlot(const std::vector<SvgSeries>& series, const std::string&
   return o.str();
 }
 
-nlohmann::json MetricsToJson(const EvalResult& r) {
+nlohmann::ordered_json MetricsToJson(const EvalResult& r) {
   const TrajectoryMetrics& t = r.trajectory;
-  nlohmann::json j;
+  nlohmann::ordered_json j;
   j["ground_truth"] = r.gt_path;
   j["run"] = r.run_dir;
   j["alignment"] = ToString(t.alignment);
@@ -176,15 +176,16 @@ nlohmann::json MetricsToJson(const EvalResult& r) {
   j["rpe_delta"] = t.rpe_delta;
   int total = 0;
   for (const auto& a : t.agents) total += a.num_poses;
-  nlohmann::json joint = StatsCm(t.ate_joint, "ate_");
+  nlohmann::ordered_json joint = StatsCm(t.ate_joint, "ate_");
   joint["num_poses"] = total;
   joint["gt_from_est"] = TransformJson(t.joint_gt_from_est);
   j["joint"] = joint;
-  j["agents"] = nlohmann::json::array();
+  j["agents"] = nlohmann::ordered_json::array();
   for (const auto& a : t.agents) {
-    nlohmann::json aj = StatsCm(a.ate, "ate_");
+    nlohmann::ordered_json aj;
     aj["name"] = a.agent;
     aj["num_poses"] = a.num_poses;
+    aj.update(StatsCm(a.ate, "ate_"));
     aj.update(StatsCm(a.ate_joint, "ate_joint_"));
     aj.update(StatsCm(a.rpe_translation, "rpe_trans_"));
     aj["rpe_rot_rmse_deg"] = a.rpe_rotation_deg.rmse;
@@ -195,7 +196,7 @@ nlohmann::json MetricsToJson(const EvalResult& r) {
   }
   if (r.reconstruction) {
     const ReconstructionMetrics& m = *r.reconstruction;
-    j["reconstruction"] = {
+    j["reconstruction"] = nlohmann::ordered_json{
         {"accuracy_cm", m.accuracy * kCm},
         {"accuracy_median_cm", m.accuracy_median * kCm},
         {"completeness_cm", m.completeness * kCm},

@@ -14,7 +14,7 @@
 
 namespace magist3r {
 
-nlohmann::json MetricsToJson(const EvalResult& result);
+nlohmann::ordered_json MetricsToJson(const EvalResult& result);
 std::string MetricsMarkdown(const EvalResult& result);
 std::string ReportHtml(const EvalResult& result);
 

@@ -9,5 +9,6 @@ class App;
 namespace magist3r::cli {
 
 void AddInfoCommand(CLI::App& app);
+void AddEvalCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

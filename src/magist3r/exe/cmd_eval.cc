@@ -1,0 +1,104 @@
+// `magist3r eval --gt DATASET --est RUN_DIR [--align sim3|se3|none] [--out DIR]`:
+// trajectory and reconstruction metrics of a run against a dataset's ground
+// truth; writes metrics.json, metrics.md and report.html.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "magist3r/eval/evaluate_run.h"
+#include "magist3r/eval/report.h"
+#include "magist3r/exe/commands.h"
+#include "magist3r/io/dataset.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/timer.h"
+
+namespace magist3r::cli {
+
+namespace {
+struct EvalArgs {
+  std::string gt, est, out, align = "sim3", assoc = "timestamp", format = "auto";
+  std::string gt_cloud = "auto";
+  bool no_recon = false;
+  EvalOptions options;
+};
+}  // namespace
+
+void AddEvalCommand(CLI::App& app) {
+  auto args = std::make_shared<EvalArgs>();
+  EvalOptions& o = args->options;
+  auto* cmd = app.add_subcommand(
+      "eval", "Evaluate a run against ground truth (ATE/RPE, accuracy/completeness/F-score)");
+  cmd->add_option("--gt", args->gt, "Ground-truth dataset (any layout OpenDataset reads)")
+      ->required();
+  cmd->add_option("--est", args->est,
+                  "Run folder: <agent>.tum per agent and map.ply or global.ply")
+      ->required();
+  cmd->add_option("--out", args->out, "Output folder (default: the run folder)");
+  cmd->add_option("--align", args->align, "Alignment: sim3 (with scale), se3 or none")
+      ->capture_default_str();
+  cmd->add_option("--format", args->format, "Dataset layout (auto, replica, aria, tum, ...)")
+      ->capture_default_str();
+  cmd->add_option("--assoc", args->assoc,
+                  "Pose association: timestamp (nearest within --max-dt) or index (the "
+                  "timestamp column holds frame indices)")
+      ->capture_default_str();
+  cmd->add_option("--max-dt", o.association.max_time_difference,
+                  "Largest timestamp difference for a match, seconds")
+      ->capture_default_str();
+  cmd->add_option("--rpe-delta", o.trajectory.rpe_delta, "RPE step, in associated poses")
+      ->capture_default_str();
+  cmd->add_flag("--no-recon", args->no_recon, "Evaluate trajectories only");
+  cmd->add_option("--gt-cloud", args->gt_cloud,
+                  "GT cloud: auto (DATASET/gt_points.ply if present, else depth), depth, ply")
+      ->capture_default_str();
+  cmd->add_option("--gt-frame-stride", o.gt_cloud.frame_stride,
+                  "GT cloud from depth: every k-th frame")
+      ->capture_default_str();
+  cmd->add_option("--gt-pixel-stride", o.gt_cloud.pixel_stride,
+                  "GT cloud from depth: every k-th pixel")
+      ->capture_default_str();
+  cmd->add_option("--gt-voxel", o.gt_cloud.voxel_size, "GT cloud voxel size, metres")
+      ->capture_default_str();
+  cmd->add_option("--gt-max-depth", o.gt_cloud.max_depth, "GT cloud: ignore depth above (0: none)")
+      ->capture_default_str();
+  cmd->add_option("--est-voxel", o.est_voxel_size,
+                  "Voxel-downsample the estimated cloud first, metres (0: no)")
+      ->capture_default_str();
+  cmd->add_option("--completion-threshold", o.reconstruction.completion_threshold,
+                  "Completion ratio threshold, metres")
+      ->capture_default_str();
+  cmd->add_option("--fscore-threshold", o.reconstruction.fscore_threshold,
+                  "Precision/recall/F-score threshold, metres")
+      ->capture_default_str();
+  cmd->add_option("--threads", o.reconstruction.num_threads, "Threads (0: all cores)")
+      ->capture_default_str();
+  cmd->callback([args] {
+    EvalOptions options = args->options;
+    options.trajectory.alignment = ParseAlignmentMode(args->align, "--align");
+    options.association.mode = ParseAssociationMode(args->assoc, "--assoc");
+    options.gt_cloud_source = args->gt_cloud;
+    options.evaluate_reconstruction = !args->no_recon;
+    MAGIST3R_REQUIRE(args->gt_cloud == "auto" || args->gt_cloud == "depth" ||
+                         args->gt_cloud == "ply",
+                     "--gt-cloud: unknown source '", args->gt_cloud,
+                     "' (expected auto, depth or ply)");
+    options.Check();
+    Timer timer;
+    DatasetOptions dataset_options;
+    dataset_options.format = args->format;
+    const std::unique_ptr<Dataset> dataset = OpenDataset(args->gt, dataset_options);
+    const EvalResult result = EvaluateRun(*dataset, args->est, options);
+    const std::string out = args->out.empty() ? args->est : args->out;
+    WriteEvalReports(result, out);
+    std::printf("%s\n", MetricsMarkdown(result).c_str());
+    const std::filesystem::path o(out);
+    std::printf("wrote %s, %s, %s (%.1f s)\n", (o / "metrics.json").string().c_str(),
+                (o / "metrics.md").string().c_str(), (o / "report.html").string().c_str(),
+                timer.Seconds());
+  });
+}
+
+}  // namespace magist3r::cli
