@@ -52,3 +52,10 @@ magist3r_test(vggt_test
 if(TARGET vggt_test)
   target_precompile_headers(vggt_test PRIVATE <torch/torch.h>)
 endif()
+
+# `magist3r vggt` (exe/cmd_vggt.cc) on the dev vectors, without the rest of
+# the binary (exe/CMakeLists.txt globs cmd_*.cc into the magist3r binary).
+find_package(CLI11 REQUIRED)
+magist3r_test(vggt_cli_test
+  SOURCES ../exe/vggt_cli_test.cc ../exe/cmd_vggt.cc
+  DEPS magist3r_nn CLI11::CLI11)
