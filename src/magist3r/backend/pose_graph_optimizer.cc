@@ -1,0 +1,332 @@
+#include "magist3r/backend/pose_graph_optimizer.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <iomanip>
+#include <memory>
+#include <sstream>
+
+#include <ceres/loss_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <ceres/types.h>
+
+#include "magist3r/backend/sim3_edge_cost.h"
+#include "magist3r/backend/sim3_manifold.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/logging.h"
+#include "magist3r/util/timer.h"
+
+namespace magist3r {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+
+bool OneOf(const std::string& value, std::initializer_list<const char*> allowed) {
+  return std::any_of(allowed.begin(), allowed.end(), [&](const char* a) { return value == a; });
+}
+
+ceres::LinearSolverType ToLinearSolver(const std::string& name) {
+  if (name == "sparse_normal_cholesky") return ceres::SPARSE_NORMAL_CHOLESKY;
+  if (name == "dense_normal_cholesky") return ceres::DENSE_NORMAL_CHOLESKY;
+  if (name == "dense_qr") return ceres::DENSE_QR;
+  return ceres::CGNR;
+}
+
+ceres::SparseLinearAlgebraLibraryType ToSparseLibrary(const std::string& name) {
+  if (name == "suite_sparse") return ceres::SUITE_SPARSE;
+  if (name == "eigen_sparse") return ceres::EIGEN_SPARSE;
+  // auto
+  if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
+    return ceres::SUITE_SPARSE;
+  }
+  return ceres::EIGEN_SPARSE;
+}
+
+struct EdgeResidual {
+  double whitened = 0;   // |L e|
+  double rotation = 0;   // |phi|, radians
+  double log_scale = 0;  // |sigma|
+};
+
+std::vector<EdgeResidual> ComputeResiduals(const PoseGraph& graph,
+                                           const std::vector<Matrix7d>& sqrt_info) {
+  std::vector<EdgeResidual> out(graph.NumEdges());
+  for (int i = 0; i < graph.NumEdges(); ++i) {
+    const PoseGraphEdge& e = graph.edge(i);
+    const Vector7d r = Sim3EdgeError(graph.WorldFromNode(e.target), graph.WorldFromNode(e.source),
+                                     e.target_from_source);
+    out[i].whitened = (sqrt_info[i] * r).norm();
+    out[i].rotation = r.segment<3>(3).norm();
+    out[i].log_scale = std::abs(r(6));
+  }
+  return out;
+}
+
+std::vector<PoseGraphEdgeStats> EdgeStats(const PoseGraph& graph,
+                                          const std::vector<EdgeResidual>& before,
+                                          const std::vector<EdgeResidual>& after,
+                                          double loss_scale) {
+  std::array<PoseGraphEdgeStats, kNumPoseGraphEdgeTypes> s{};
+  for (int t = 0; t < kNumPoseGraphEdgeTypes; ++t) s[t].type = static_cast<PoseGraphEdgeType>(t);
+  for (int i = 0; i < graph.NumEdges(); ++i) {
+    PoseGraphEdgeStats& st = s[static_cast<int>(graph.edge(i).type)];
+    const EdgeResidual &b = before[i], &a = after[i];
+    st.count += 1;
+    st.whitened_rms_before += b.whitened * b.whitened;
+    st.whitened_rms_after += a.whitened * a.whitened;
+    st.whitened_max_before = std::max(st.whitened_max_before, b.whitened);
+    st.whitened_max_after = std::max(st.whitened_max_after, a.whitened);
+    st.above_loss_scale_before += b.whitened > loss_scale ? 1 : 0;
+    st.above_loss_scale_after += a.whitened > loss_scale ? 1 : 0;
+    st.rotation_deg_rms_before += b.rotation * b.rotation;
+    st.rotation_deg_rms_after += a.rotation * a.rotation;
+    st.log_scale_rms_before += b.log_scale * b.log_scale;
+    st.log_scale_rms_after += a.log_scale * a.log_scale;
+  }
+  std::vector<PoseGraphEdgeStats> out;
+  for (PoseGraphEdgeStats& st : s) {
+    if (st.count == 0) continue;
+    const double n = st.count;
+    st.whitened_rms_before = std::sqrt(st.whitened_rms_before / n);
+    st.whitened_rms_after = std::sqrt(st.whitened_rms_after / n);
+    st.rotation_deg_rms_before = std::sqrt(st.rotation_deg_rms_before / n) * kRadToDeg;
+    st.rotation_deg_rms_after = std::sqrt(st.rotation_deg_rms_after / n) * kRadToDeg;
+    st.log_scale_rms_before = std::sqrt(st.log_scale_rms_before / n);
+    st.log_scale_rms_after = std::sqrt(st.log_scale_rms_after / n);
+    out.push_back(st);
+  }
+  return out;
+}
+
+std::string LossName(const PoseGraphOptions& o) {
+  if (o.loss == "none") return "none";
+  std::ostringstream os;
+  os << o.loss << "(" << o.loss_scale << ")";
+  return os.str();
+}
+
+}  // namespace
+
+void PoseGraphOptions::Check() const {
+  MAGIST3R_REQUIRE(max_iterations >= 1, "PoseGraphOptions.max_iterations must be >= 1, got ",
+                   max_iterations);
+  MAGIST3R_REQUIRE(std::isfinite(function_tolerance) && function_tolerance >= 0,
+                   "PoseGraphOptions.function_tolerance must be finite and >= 0, got ",
+                   function_tolerance);
+  MAGIST3R_REQUIRE(std::isfinite(gradient_tolerance) && gradient_tolerance >= 0,
+                   "PoseGraphOptions.gradient_tolerance must be finite and >= 0, got ",
+                   gradient_tolerance);
+  MAGIST3R_REQUIRE(std::isfinite(parameter_tolerance) && parameter_tolerance >= 0,
+                   "PoseGraphOptions.parameter_tolerance must be finite and >= 0, got ",
+                   parameter_tolerance);
+  MAGIST3R_REQUIRE(OneOf(loss, {"none", "huber", "cauchy"}), "PoseGraphOptions.loss must be ",
+                   "none, huber or cauchy, got '", loss, "'");
+  MAGIST3R_REQUIRE(std::isfinite(loss_scale) && loss_scale > 0,
+                   "PoseGraphOptions.loss_scale must be finite and > 0, got ", loss_scale);
+  MAGIST3R_REQUIRE(
+      OneOf(linear_solver, {"sparse_normal_cholesky", "dense_normal_cholesky", "dense_qr", "cgnr"}),
+      "PoseGraphOptions.linear_solver must be sparse_normal_cholesky, dense_normal_cholesky, ",
+      "dense_qr or cgnr, got '", linear_solver, "'");
+  MAGIST3R_REQUIRE(OneOf(sparse_library, {"auto", "suite_sparse", "eigen_sparse"}),
+                   "PoseGraphOptions.sparse_library must be auto, suite_sparse or eigen_sparse, ",
+                   "got '", sparse_library, "'");
+  MAGIST3R_REQUIRE(num_threads >= 1, "PoseGraphOptions.num_threads must be >= 1, got ",
+                   num_threads);
+}
+
+std::vector<double> WhitenedEdgeResiduals(const PoseGraph& graph) {
+  std::vector<Matrix7d> sqrt_info(graph.NumEdges());
+  for (int i = 0; i < graph.NumEdges(); ++i) sqrt_info[i] = SqrtInformation(graph.edge(i).information);
+  std::vector<double> out;
+  for (const EdgeResidual& r : ComputeResiduals(graph, sqrt_info)) out.push_back(r.whitened);
+  return out;
+}
+
+PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* graph) {
+  MAGIST3R_CHECK(graph != nullptr);
+  options.Check();
+  const Timer timer;
+  PoseGraphSummary summary;
+  const int n = graph->NumNodes();
+  summary.num_nodes = n;
+  summary.num_edges = graph->NumEdges();
+  summary.loss = LossName(options);
+
+  // Components, anchoring and gauge.
+  summary.components = graph->ConnectedComponents();
+  const PoseGraphComponents& comps = summary.components;
+  summary.component_anchored.assign(comps.NumComponents(), false);
+  std::vector<int> edges_in_component(comps.NumComponents(), 0);
+  for (const PoseGraphEdge& e : graph->edges()) ++edges_in_component[comps.component_of_node[e.target]];
+  for (int i = 0; i < n; ++i) {
+    const PoseGraphNode& node = graph->node(i);
+    summary.num_fixed_nodes += node.fixed ? 1 : 0;
+    summary.num_metric_nodes += (node.metric || options.metric) ? 1 : 0;
+    if (node.fixed) summary.component_anchored[comps.component_of_node[i]] = true;
+  }
+  std::vector<bool> held(n, false);
+  for (int i = 0; i < n; ++i) held[i] = graph->node(i).fixed;
+  for (int c = 0; c < comps.NumComponents(); ++c) {
+    if (summary.component_anchored[c] || edges_in_component[c] == 0) continue;
+    const int gauge = comps.nodes[c].front();
+    summary.gauge_nodes.push_back(gauge);
+    held[gauge] = true;
+  }
+  summary.node_anchored.resize(n);
+  for (int i = 0; i < n; ++i) {
+    summary.node_anchored[i] = summary.component_anchored[comps.component_of_node[i]];
+  }
+
+  std::vector<Matrix7d> sqrt_info(graph->NumEdges());
+  for (int i = 0; i < graph->NumEdges(); ++i) {
+    sqrt_info[i] = SqrtInformation(graph->edge(i).information);
+  }
+  const std::vector<EdgeResidual> before = ComputeResiduals(*graph, sqrt_info);
+
+  if (graph->NumEdges() == 0) {
+    summary.termination = "NO_EDGES";
+    summary.message = "the graph has no edges";
+    summary.usable = true;
+    summary.linear_solver = "none";
+    summary.seconds = timer.Seconds();
+    return summary;
+  }
+
+  // Parameters and problem.
+  std::vector<std::array<double, kSim3ParameterSize>> params(n);
+  for (int i = 0; i < n; ++i) Sim3ToParameters(graph->WorldFromNode(i), params[i].data());
+  Sim3Manifold sim3_manifold(/*fixed_scale=*/false);
+  Sim3Manifold se3_manifold(/*fixed_scale=*/true);
+  std::unique_ptr<ceres::LossFunction> loss;
+  if (options.loss == "huber") loss = std::make_unique<ceres::HuberLoss>(options.loss_scale);
+  if (options.loss == "cauchy") loss = std::make_unique<ceres::CauchyLoss>(options.loss_scale);
+
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<bool> in_problem(n, false);
+  for (int i = 0; i < graph->NumEdges(); ++i) {
+    const PoseGraphEdge& e = graph->edge(i);
+    problem.AddResidualBlock(new Sim3EdgeCost(e.target_from_source, sqrt_info[i]), loss.get(),
+                             params[e.target].data(), params[e.source].data());
+    in_problem[e.target] = in_problem[e.source] = true;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!in_problem[i]) continue;
+    const bool metric = options.metric || graph->node(i).metric;
+    problem.SetManifold(params[i].data(), metric ? &se3_manifold : &sim3_manifold);
+    if (held[i]) {
+      problem.SetParameterBlockConstant(params[i].data());
+    } else {
+      ++summary.num_variable_nodes;
+    }
+  }
+
+  ceres::Solver::Options solver_options;
+  solver_options.minimizer_type = ceres::TRUST_REGION;
+  solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  solver_options.linear_solver_type = ToLinearSolver(options.linear_solver);
+  if (solver_options.linear_solver_type == ceres::SPARSE_NORMAL_CHOLESKY) {
+    const ceres::SparseLinearAlgebraLibraryType lib = ToSparseLibrary(options.sparse_library);
+    MAGIST3R_REQUIRE(ceres::IsSparseLinearAlgebraLibraryTypeAvailable(lib),
+                     "PoseGraphOptions.sparse_library: Ceres was built without ",
+                     ceres::SparseLinearAlgebraLibraryTypeToString(lib));
+    solver_options.sparse_linear_algebra_library_type = lib;
+    summary.linear_solver = StrCat(ceres::LinearSolverTypeToString(solver_options.linear_solver_type),
+                                   " (", ceres::SparseLinearAlgebraLibraryTypeToString(lib), ")");
+  } else {
+    if (solver_options.linear_solver_type == ceres::CGNR) {
+      solver_options.preconditioner_type = ceres::JACOBI;
+    }
+    summary.linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
+  }
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.gradient_tolerance = options.gradient_tolerance;
+  solver_options.parameter_tolerance = options.parameter_tolerance;
+  solver_options.num_threads = options.num_threads;
+  solver_options.minimizer_progress_to_stdout = options.verbose;
+  solver_options.logging_type = options.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+  std::string why;
+  MAGIST3R_CHECK(solver_options.IsValid(&why), "invalid Ceres options: ", why);
+
+  ceres::Solver::Summary ceres_summary;
+  const Timer solve_timer;
+  ceres::Solve(solver_options, &problem, &ceres_summary);
+  summary.solver_seconds = solve_timer.Seconds();
+  summary.initial_cost = ceres_summary.initial_cost;
+  summary.final_cost = ceres_summary.final_cost;
+  summary.iterations = ceres_summary.num_successful_steps + ceres_summary.num_unsuccessful_steps;
+  summary.successful_iterations = ceres_summary.num_successful_steps;
+  summary.termination = ceres::TerminationTypeToString(ceres_summary.termination_type);
+  summary.message = ceres_summary.message;
+  summary.usable = ceres_summary.IsSolutionUsable();
+
+  if (summary.usable) {
+    for (int i = 0; i < n; ++i) {
+      if (!in_problem[i] || held[i]) continue;
+      Sim3d t = Sim3FromParameters(params[i].data());
+      // A metric node's scale is exactly its old one.
+      if (options.metric || graph->node(i).metric) t.scale = graph->WorldFromNode(i).scale;
+      graph->SetWorldFromNode(i, t);
+    }
+  }
+  const std::vector<EdgeResidual> after = ComputeResiduals(*graph, sqrt_info);
+  summary.edge_stats = EdgeStats(*graph, before, after, options.loss_scale);
+  summary.seconds = timer.Seconds();
+  if (options.verbose) {
+    MAGIST3R_LOG(INFO) << summary.FullReport();
+  }
+  return summary;
+}
+
+std::string PoseGraphSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "pose graph: " << num_nodes << " nodes, " << num_edges << " edges, cost "
+     << std::setprecision(6) << initial_cost << " -> " << final_cost << ", " << iterations
+     << " iterations, " << std::fixed << std::setprecision(3) << seconds << " s, " << termination;
+  return os.str();
+}
+
+std::string PoseGraphSummary::FullReport() const {
+  std::ostringstream os;
+  os << BriefReport() << "\n";
+  os << "  nodes: " << num_variable_nodes << " optimised, " << num_fixed_nodes << " fixed, "
+     << gauge_nodes.size() << " gauge, " << num_metric_nodes << " metric (SE(3))\n";
+  int anchored = 0;
+  for (const bool a : component_anchored) anchored += a ? 1 : 0;
+  os << "  components: " << components.NumComponents() << " (" << anchored
+     << " anchored to a fixed node)";
+  if (!gauge_nodes.empty()) {
+    os << "; gauge nodes:";
+    for (const int g : gauge_nodes) os << " " << g;
+  }
+  os << "\n";
+  os << "  solver: Levenberg-Marquardt, " << linear_solver << ", loss " << loss << ", "
+     << successful_iterations << " successful steps, " << std::fixed << std::setprecision(3)
+     << solver_seconds << " s in Ceres\n";
+  os << "  termination: " << termination << " (" << message << ")\n";
+  if (!edge_stats.empty()) {
+    os << "  residuals          edges   whitened rms      whitened max    above loss scale"
+          "   rotation rms (deg)   |log scale| rms\n";
+    os << "                             before   after    before   after    before  after"
+          "     before   after       before   after\n";
+    for (const PoseGraphEdgeStats& s : edge_stats) {
+      os << "  " << std::left << std::setw(16) << PoseGraphEdgeTypeName(s.type) << std::right
+         << std::setw(7) << s.count << std::fixed << std::setprecision(3) << std::setw(10)
+         << s.whitened_rms_before << std::setw(8) << s.whitened_rms_after << std::setw(10)
+         << s.whitened_max_before << std::setw(8) << s.whitened_max_after << std::setw(10)
+         << s.above_loss_scale_before << std::setw(7) << s.above_loss_scale_after
+         << std::setw(11) << s.rotation_deg_rms_before << std::setw(8)
+         << s.rotation_deg_rms_after << std::setw(13) << std::setprecision(4)
+         << s.log_scale_rms_before << std::setw(8) << s.log_scale_rms_after << "\n";
+    }
+  }
+  return os.str();
+}
+
+}  // namespace magist3r

@@ -1,0 +1,122 @@
+// Levenberg-Marquardt on a PoseGraph (Ceres), with a robust loss per edge.
+//
+//   PoseGraphOptions options;            // defaults: Huber, sparse Cholesky
+//   options.loss = "cauchy";
+//   PoseGraphSummary summary = OptimizePoseGraph(options, &graph);
+//   MAGIST3R_LOG(INFO) << summary.FullReport();
+//
+// Gauge: every connected component that holds no fixed node gets its smallest
+// node fixed for the solve (reported in PoseGraphSummary::gauge_nodes; the
+// node's own `fixed` flag is left as it was). Components are never tied
+// together: nodes without a path to a fixed node keep their own frame.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "magist3r/backend/pose_graph.h"
+
+namespace magist3r {
+
+struct PoseGraphOptions {
+  // Most Levenberg-Marquardt iterations (>= 1).
+  int max_iterations = 100;
+  // Stop when a step decreases the cost by less than this fraction (>= 0).
+  double function_tolerance = 1e-8;
+  // Stop when the max-norm of the projected gradient is below this (>= 0).
+  double gradient_tolerance = 1e-10;
+  // Stop when a step is smaller than this relative to the parameters (>= 0).
+  double parameter_tolerance = 1e-8;
+  // Robust loss on each edge's whitened residual (its Mahalanobis norm):
+  // "none", "huber" or "cauchy".
+  std::string loss = "huber";
+  // Where the loss starts to down-weight, in whitened units (> 0). The
+  // default is the square root of the 95% quantile of chi-square with 7
+  // degrees of freedom, so residuals that fit their information are left
+  // as plain least squares.
+  double loss_scale = 3.75;
+  // Ceres linear solver: "sparse_normal_cholesky", "dense_normal_cholesky",
+  // "dense_qr" or "cgnr" (conjugate gradients, Jacobi preconditioner).
+  std::string linear_solver = "sparse_normal_cholesky";
+  // Sparse library for sparse_normal_cholesky: "auto" (SuiteSparse when
+  // Ceres was built with it, as Debian 12's is, else Eigen's sparse
+  // Cholesky; the summary names the one used), "suite_sparse" or
+  // "eigen_sparse" (an error where Ceres lacks it).
+  std::string sparse_library = "auto";
+  // Threads for Jacobian evaluation and the linear solver (>= 1).
+  int num_threads = 1;
+  // SE(3) graph: every node is metric (scale held) whatever its own flag.
+  bool metric = false;
+  // Print Ceres' per-iteration progress to stdout and the full report to
+  // the log.
+  bool verbose = false;
+
+  // Throws magist3r::Error naming the first bad field.
+  void Check() const;
+};
+
+// Residual statistics of the edges of one type, at the initial and the final
+// poses. "Whitened" is the norm of L * Log(meas^-1 T_t^-1 T_s), L^T L = information.
+struct PoseGraphEdgeStats {
+  PoseGraphEdgeType type = PoseGraphEdgeType::kIntraAgentMerge;
+  int count = 0;
+  double whitened_rms_before = 0, whitened_rms_after = 0;
+  double whitened_max_before = 0, whitened_max_after = 0;
+  // Edges whose whitened norm exceeds options.loss_scale (the robust loss
+  // down-weights them; counted for "none" too).
+  int above_loss_scale_before = 0, above_loss_scale_after = 0;
+  // RMS rotation angle of the residual, degrees.
+  double rotation_deg_rms_before = 0, rotation_deg_rms_after = 0;
+  // RMS |log scale| of the residual.
+  double log_scale_rms_before = 0, log_scale_rms_after = 0;
+};
+
+struct PoseGraphSummary {
+  int num_nodes = 0;
+  int num_edges = 0;
+  int num_fixed_nodes = 0;   // fixed by the caller
+  int num_metric_nodes = 0;  // scale held
+  int num_variable_nodes = 0;  // optimised (in an edge, not fixed, not a gauge)
+  PoseGraphComponents components;
+  // Per component: does it hold a node the caller fixed?
+  std::vector<bool> component_anchored;
+  // Per node: is it connected (through edges) to a node the caller fixed?
+  std::vector<bool> node_anchored;
+  // The nodes fixed automatically, one per component with edges and no
+  // fixed node.
+  std::vector<int> gauge_nodes;
+
+  // Ceres cost, 0.5 * sum of the robustified squared whitened residuals.
+  double initial_cost = 0;
+  double final_cost = 0;
+  int iterations = 0;             // successful and unsuccessful steps
+  int successful_iterations = 0;
+  double seconds = 0;             // whole call, including the statistics
+  double solver_seconds = 0;      // Ceres Solve alone
+  // "CONVERGENCE", "NO_CONVERGENCE", "FAILURE", "USER_SUCCESS",
+  // "USER_FAILURE", or "NO_EDGES" (nothing to solve, no Ceres call).
+  std::string termination;
+  std::string message;            // Ceres' reason for stopping
+  // False when Ceres failed; the poses are then left unchanged.
+  bool usable = false;
+  std::string linear_solver;      // e.g. "SPARSE_NORMAL_CHOLESKY (SUITE_SPARSE)"
+  std::string loss;               // e.g. "huber(3.75)"
+  // One entry per edge type present in the graph, in enum order.
+  std::vector<PoseGraphEdgeStats> edge_stats;
+
+  // One line: nodes, edges, cost before/after, iterations, time, termination.
+  std::string BriefReport() const;
+  // Several lines: the brief report, gauge and components, and a table of
+  // the per-type residual statistics before and after.
+  std::string FullReport() const;
+};
+
+// Optimises the poses of `graph` in place (fixed nodes and gauge nodes do
+// not move; metric nodes keep their scale). Throws magist3r::Error for bad
+// options (options.Check()) or a sparse library that Ceres lacks.
+PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* graph);
+
+// Whitened residual norm of every edge at the graph's current poses.
+std::vector<double> WhitenedEdgeResiduals(const PoseGraph& graph);
+
+}  // namespace magist3r
