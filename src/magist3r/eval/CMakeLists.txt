@@ -4,3 +4,7 @@ magist3r_library(eval
 magist3r_test(eval_test
   SOURCES trajectory_eval_test.cc reconstruction_eval_test.cc evaluate_run_test.cc
   DEPS magist3r_eval)
+
+# Kernel timings (docs/benchmarks.md, "Geometry and evaluation"); a tool, not a test.
+add_executable(eval_benchmark eval_benchmark.cc)
+target_link_libraries(eval_benchmark PRIVATE magist3r_eval)

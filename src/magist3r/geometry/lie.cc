@@ -288,12 +288,25 @@ Matrix7d Sim3SmallAdjoint(const Vector7d& xi) {
 }
 
 Matrix7d Sim3LeftJacobian(const Vector7d& xi) {
+  const Matrix7d ad = Sim3SmallAdjoint(xi);
+  // Small arguments (pose-graph residuals): the series sum_n ad^n / (n+1)!
+  // directly; with ||ad||_inf < 0.5 a term below 1e-17 comes within ~15 terms.
+  const double norm = ad.cwiseAbs().rowwise().sum().maxCoeff();
+  if (norm < 0.5) {
+    Matrix7d J = Matrix7d::Identity(), term = Matrix7d::Identity();
+    for (int k = 1; k < 30; ++k) {
+      term = term * ad / (k + 1);
+      J += term;
+      if (term.cwiseAbs().maxCoeff() < 1e-17) break;
+    }
+    return J;
+  }
   // expm([[A, I], [0, 0]]) = [[expm(A), sum_n A^n / (n+1)!], [0, I]].
   Eigen::Matrix<double, 14, 14> M = Eigen::Matrix<double, 14, 14>::Zero();
-  M.topLeftCorner<7, 7>() = Sim3SmallAdjoint(xi);
+  M.topLeftCorner<7, 7>() = ad;
   M.topRightCorner<7, 7>() = Matrix7d::Identity();
-  const Eigen::MatrixXd E = Eigen::MatrixXd(M).exp();
-  return E.topRightCorner(7, 7);
+  const Eigen::Matrix<double, 14, 14> E = M.exp();
+  return E.topRightCorner<7, 7>();
 }
 
 Matrix7d Sim3RightJacobian(const Vector7d& xi) { return Sim3LeftJacobian(-xi); }

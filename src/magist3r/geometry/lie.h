@@ -69,7 +69,9 @@ Sim3d Sim3Exp(const Vector7d& xi);
 Vector7d Sim3Log(const Sim3d& T);
 Matrix7d Sim3Adjoint(const Sim3d& T);
 Matrix7d Sim3SmallAdjoint(const Vector7d& xi);
-// Computed exactly as a block of the matrix exponential of [[ad, I], [0, 0]].
+// The series sum_n ad^n / (n+1)! for small arguments (||ad||_inf < 0.5),
+// otherwise a block of the matrix exponential of [[ad, I], [0, 0]]; both
+// accurate to ~1e-15.
 Matrix7d Sim3LeftJacobian(const Vector7d& xi);
 Matrix7d Sim3RightJacobian(const Vector7d& xi);
 Matrix7d Sim3LeftJacobianInverse(const Vector7d& xi);

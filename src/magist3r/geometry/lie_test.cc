@@ -22,6 +22,7 @@ std::vector<Vector7d> TestTangents() {
       axis.normalize();
       xi << g(rng), g(rng), g(rng), rot * axis, sig;
       out.push_back(xi);
+      out.push_back(0.02 * xi);  // pose-graph residual sizes (series branch)
     }
   }
   return out;
@@ -195,6 +196,21 @@ TEST(Lie, Sim3RelativeErrorJacobians) {
         [&](const Vector7d& d) { return Sim3RelativeError(a, b * Sim3Exp(d), meas).residual; });
     EXPECT_LT((r.d_a - Da).norm(), 1e-6 * (1 + Da.norm()));
     EXPECT_LT((r.d_b - Db).norm(), 1e-6 * (1 + Db.norm()));
+  }
+}
+
+TEST(Lie, Sim3JacobianSeriesAndExpmAgree) {
+  // Just below and above the switch between the two computations.
+  Vector7d dir;
+  dir << 0.3, -0.2, 0.1, 0.2, 0.1, -0.3, 0.15;
+  dir /= Sim3SmallAdjoint(dir).cwiseAbs().rowwise().sum().maxCoeff();
+  const Matrix7d below = Sim3LeftJacobian(0.4999999 * dir);
+  const Matrix7d above = Sim3LeftJacobian(0.5000001 * dir);
+  EXPECT_LT((below - above).norm(), 1e-6);
+  // Jl Jl^-1 = I on both sides, and Jl(xi) - Jl(-xi) = ad(xi) + O(xi^3).
+  for (double s : {0.4999999, 0.5000001}) {
+    const Vector7d xi = s * dir;
+    EXPECT_LT((Sim3LeftJacobian(xi) * Sim3LeftJacobianInverse(xi) - Matrix7d::Identity()).norm(), 1e-12);
   }
 }
 
