@@ -1,9 +1,8 @@
 #include "magist3r/backend/pose_graph.h"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <numeric>
-
-#include <Eigen/Eigenvalues>
 
 #include "magist3r/util/check.h"
 
@@ -11,8 +10,7 @@ namespace magist3r {
 namespace {
 
 bool FinitePose(const Sim3d& t) {
-  return std::isfinite(t.scale) && t.rotation.coeffs().allFinite() &&
-         t.translation.allFinite();
+  return std::isfinite(t.scale) && t.rotation.coeffs().allFinite() && t.translation.allFinite();
 }
 
 // Union-find with path halving.
@@ -40,12 +38,12 @@ const char* PoseGraphEdgeTypeName(PoseGraphEdgeType type) {
 
 int PoseGraph::AddNode(const PoseGraphNode& node) {
   const int id = NumNodes();
-  MAGIST3R_REQUIRE(FinitePose(node.world_from_node),
-                   "pose graph node ", id, ": world_from_node is not finite");
+  MAGIST3R_REQUIRE(FinitePose(node.world_from_node), "pose graph node ", id,
+                   ": world_from_node is not finite");
   MAGIST3R_REQUIRE(node.world_from_node.scale > 0, "pose graph node ", id,
                    ": world_from_node scale must be positive, got ", node.world_from_node.scale);
-  MAGIST3R_REQUIRE(std::abs(node.world_from_node.rotation.norm() - 1.0) < 1e-6,
-                   "pose graph node ", id, ": world_from_node rotation is not a unit quaternion");
+  MAGIST3R_REQUIRE(std::abs(node.world_from_node.rotation.norm() - 1.0) < 1e-6, "pose graph node ",
+                   id, ": world_from_node rotation is not a unit quaternion");
   nodes_.push_back(node);
   return id;
 }
@@ -107,8 +105,8 @@ PoseGraphNode& PoseGraph::MutableNode(int i) {
 }
 
 void PoseGraph::SetWorldFromNode(int i, const Sim3d& world_from_node) {
-  MAGIST3R_CHECK(FinitePose(world_from_node) && world_from_node.scale > 0,
-                 "node ", i, ": bad pose");
+  MAGIST3R_CHECK(FinitePose(world_from_node) && world_from_node.scale > 0, "node ", i,
+                 ": bad pose");
   MutableNode(i).world_from_node = world_from_node;
 }
 

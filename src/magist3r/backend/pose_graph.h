@@ -8,10 +8,9 @@
 // (geometry/lie.h). Optimisation: backend/pose_graph_optimizer.h.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "magist3r/geometry/sim3d.h"
 

@@ -1,16 +1,16 @@
 #include "magist3r/backend/pose_graph_optimizer.h"
 
+#include <ceres/loss_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+#include <ceres/types.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <iomanip>
 #include <memory>
 #include <sstream>
-
-#include <ceres/loss_function.h>
-#include <ceres/problem.h>
-#include <ceres/solver.h>
-#include <ceres/types.h>
 
 #include "magist3r/backend/sim3_edge_cost.h"
 #include "magist3r/backend/sim3_manifold.h"
@@ -138,7 +138,8 @@ void PoseGraphOptions::Check() const {
 
 std::vector<double> WhitenedEdgeResiduals(const PoseGraph& graph) {
   std::vector<Matrix7d> sqrt_info(graph.NumEdges());
-  for (int i = 0; i < graph.NumEdges(); ++i) sqrt_info[i] = SqrtInformation(graph.edge(i).information);
+  for (int i = 0; i < graph.NumEdges(); ++i)
+    sqrt_info[i] = SqrtInformation(graph.edge(i).information);
   std::vector<double> out;
   for (const EdgeResidual& r : ComputeResiduals(graph, sqrt_info)) out.push_back(r.whitened);
   return out;
@@ -159,7 +160,8 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
   const PoseGraphComponents& comps = summary.components;
   summary.component_anchored.assign(comps.NumComponents(), false);
   std::vector<int> edges_in_component(comps.NumComponents(), 0);
-  for (const PoseGraphEdge& e : graph->edges()) ++edges_in_component[comps.component_of_node[e.target]];
+  for (const PoseGraphEdge& e : graph->edges())
+    ++edges_in_component[comps.component_of_node[e.target]];
   for (int i = 0; i < n; ++i) {
     const PoseGraphNode& node = graph->node(i);
     summary.num_fixed_nodes += node.fixed ? 1 : 0;
@@ -236,8 +238,9 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
                      "PoseGraphOptions.sparse_library: Ceres was built without ",
                      ceres::SparseLinearAlgebraLibraryTypeToString(lib));
     solver_options.sparse_linear_algebra_library_type = lib;
-    summary.linear_solver = StrCat(ceres::LinearSolverTypeToString(solver_options.linear_solver_type),
-                                   " (", ceres::SparseLinearAlgebraLibraryTypeToString(lib), ")");
+    summary.linear_solver =
+        StrCat(ceres::LinearSolverTypeToString(solver_options.linear_solver_type), " (",
+               ceres::SparseLinearAlgebraLibraryTypeToString(lib), ")");
   } else {
     if (solver_options.linear_solver_type == ceres::CGNR) {
       solver_options.preconditioner_type = ceres::JACOBI;
@@ -265,6 +268,9 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
   summary.termination = ceres::TerminationTypeToString(ceres_summary.termination_type);
   summary.message = ceres_summary.message;
   summary.usable = ceres_summary.IsSolutionUsable();
+  if (options.verbose) {
+    MAGIST3R_LOG(INFO) << ceres_summary.FullReport();
+  }
 
   if (summary.usable) {
     for (int i = 0; i < n; ++i) {
@@ -320,10 +326,10 @@ std::string PoseGraphSummary::FullReport() const {
          << std::setw(7) << s.count << std::fixed << std::setprecision(3) << std::setw(10)
          << s.whitened_rms_before << std::setw(8) << s.whitened_rms_after << std::setw(10)
          << s.whitened_max_before << std::setw(8) << s.whitened_max_after << std::setw(10)
-         << s.above_loss_scale_before << std::setw(7) << s.above_loss_scale_after
-         << std::setw(11) << s.rotation_deg_rms_before << std::setw(8)
-         << s.rotation_deg_rms_after << std::setw(13) << std::setprecision(4)
-         << s.log_scale_rms_before << std::setw(8) << s.log_scale_rms_after << "\n";
+         << s.above_loss_scale_before << std::setw(7) << s.above_loss_scale_after << std::setw(11)
+         << s.rotation_deg_rms_before << std::setw(8) << s.rotation_deg_rms_after << std::setw(13)
+         << std::setprecision(4) << s.log_scale_rms_before << std::setw(8) << s.log_scale_rms_after
+         << "\n";
     }
   }
   return os.str();

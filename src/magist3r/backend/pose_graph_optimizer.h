@@ -74,8 +74,8 @@ struct PoseGraphEdgeStats {
 struct PoseGraphSummary {
   int num_nodes = 0;
   int num_edges = 0;
-  int num_fixed_nodes = 0;   // fixed by the caller
-  int num_metric_nodes = 0;  // scale held
+  int num_fixed_nodes = 0;     // fixed by the caller
+  int num_metric_nodes = 0;    // scale held
   int num_variable_nodes = 0;  // optimised (in an edge, not fixed, not a gauge)
   PoseGraphComponents components;
   // Per component: does it hold a node the caller fixed?
@@ -89,18 +89,18 @@ struct PoseGraphSummary {
   // Ceres cost, 0.5 * sum of the robustified squared whitened residuals.
   double initial_cost = 0;
   double final_cost = 0;
-  int iterations = 0;             // successful and unsuccessful steps
+  int iterations = 0;  // successful and unsuccessful steps
   int successful_iterations = 0;
-  double seconds = 0;             // whole call, including the statistics
-  double solver_seconds = 0;      // Ceres Solve alone
+  double seconds = 0;         // whole call, including the statistics
+  double solver_seconds = 0;  // Ceres Solve alone
   // "CONVERGENCE", "NO_CONVERGENCE", "FAILURE", "USER_SUCCESS",
   // "USER_FAILURE", or "NO_EDGES" (nothing to solve, no Ceres call).
   std::string termination;
-  std::string message;            // Ceres' reason for stopping
+  std::string message;  // Ceres' reason for stopping
   // False when Ceres failed; the poses are then left unchanged.
   bool usable = false;
-  std::string linear_solver;      // e.g. "SPARSE_NORMAL_CHOLESKY (SUITE_SPARSE)"
-  std::string loss;               // e.g. "huber(3.75)"
+  std::string linear_solver;  // e.g. "SPARSE_NORMAL_CHOLESKY (SUITE_SPARSE)"
+  std::string loss;           // e.g. "huber(3.75)"
   // One entry per edge type present in the graph, in enum order.
   std::vector<PoseGraphEdgeStats> edge_stats;
 

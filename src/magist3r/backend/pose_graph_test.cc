@@ -1,10 +1,10 @@
 // The pose graph and its optimisation on graphs with known truth.
 #include "magist3r/backend/pose_graph.h"
 
-#include <string>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <string>
 
 #include "magist3r/backend/pose_graph_optimizer.h"
 #include "magist3r/backend/synthetic_pose_graph.h"
@@ -70,8 +70,9 @@ TEST(PoseGraph, AddEdgeRejectsBadEdgesNamingThem) {
   bad.information(2, 2) = std::numeric_limits<double>::infinity();
   ExpectError([&] { g.AddEdge(bad); }, "not finite");
   EXPECT_EQ(g.NumEdges(), 1);
-  ExpectError([&] { g.AddNode(Sim3d(-1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero())); },
-              "node 2: world_from_node scale must be positive");
+  ExpectError(
+      [&] { g.AddNode(Sim3d(-1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero())); },
+      "node 2: world_from_node scale must be positive");
 }
 
 TEST(PoseGraph, ConnectedComponentsAndFixComponent) {
@@ -348,11 +349,12 @@ TEST(PoseGraphOptimizer, DisconnectedComponentsStayApartWithOneGaugeEach) {
   OptimizePoseGraph(PoseGraphOptions(), &b.graph);
   double a_diff = 0, b_diff = 0;
   for (int i = 0; i < base; ++i) {
-    a_diff = std::max(a_diff, (g.WorldFromNode(i).translation -
-                               a.graph.WorldFromNode(i).translation).norm());
+    a_diff = std::max(
+        a_diff, (g.WorldFromNode(i).translation - a.graph.WorldFromNode(i).translation).norm());
     const Sim3d expected = offset * b.graph.WorldFromNode(i);
-    b_diff = std::max(b_diff, (g.WorldFromNode(base + i).translation - expected.translation).norm() /
-                                  offset.scale);
+    b_diff =
+        std::max(b_diff, (g.WorldFromNode(base + i).translation - expected.translation).norm() /
+                             offset.scale);
   }
   EXPECT_LT(a_diff, 1e-4);
   EXPECT_LT(b_diff, 1e-4);
@@ -398,9 +400,9 @@ TEST(PoseGraphOptimizer, LinearSolversAgree) {
     ASSERT_TRUE(summary.usable) << v.solver << "\n" << summary.FullReport();
     double diff = 0;
     for (int i = 0; i < s.graph.NumNodes(); ++i) {
-      diff = std::max(diff,
-                      (s.graph.WorldFromNode(i).translation - ref.graph.WorldFromNode(i).translation)
-                          .norm());
+      diff = std::max(
+          diff,
+          (s.graph.WorldFromNode(i).translation - ref.graph.WorldFromNode(i).translation).norm());
     }
     EXPECT_LT(diff, v.solver == "cgnr" ? 1e-3 : 1e-6) << v.solver << " " << v.library;
   }

@@ -1,7 +1,6 @@
 #include "magist3r/backend/sim3_edge_cost.h"
 
 #include <Eigen/Eigenvalues>
-
 #include <cmath>
 
 namespace magist3r {

@@ -9,8 +9,9 @@
 // Sim3TangentFromParameters.
 #pragma once
 
-#include <Eigen/Core>
 #include <ceres/sized_cost_function.h>
+
+#include <Eigen/Core>
 
 #include "magist3r/backend/sim3_manifold.h"
 #include "magist3r/geometry/lie.h"
@@ -30,7 +31,8 @@ Vector7d Sim3EdgeError(const Sim3d& world_from_target, const Sim3d& world_from_s
 class Sim3EdgeCost : public ceres::SizedCostFunction<7, kSim3ParameterSize, kSim3ParameterSize> {
  public:
   Sim3EdgeCost(const Sim3d& target_from_source, const Matrix7d& sqrt_information)
-      : source_from_target_meas_(target_from_source.Inverse()), sqrt_information_(sqrt_information) {}
+      : source_from_target_meas_(target_from_source.Inverse()),
+        sqrt_information_(sqrt_information) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override;

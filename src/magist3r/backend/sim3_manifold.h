@@ -9,8 +9,9 @@
 // with sigma = 0 for a metric (SE(3)) node, whose scale Plus never changes.
 #pragma once
 
-#include <Eigen/Core>
 #include <ceres/manifold.h>
+
+#include <Eigen/Core>
 
 #include "magist3r/geometry/sim3d.h"
 

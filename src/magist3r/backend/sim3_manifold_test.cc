@@ -1,14 +1,14 @@
 // The node manifold and the edge cost against numerical differentiation.
 #include "magist3r/backend/sim3_manifold.h"
 
-#include <memory>
-#include <random>
-#include <vector>
-
 #include <ceres/gradient_checker.h>
 #include <ceres/manifold_test_utils.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+#include <vector>
 
 #include "magist3r/backend/sim3_edge_cost.h"
 #include "magist3r/geometry/lie.h"

@@ -33,8 +33,8 @@ void SyntheticPoseGraphOptions::Check() const {
   const auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
   MAGIST3R_REQUIRE(num_nodes >= 2, "SyntheticPoseGraphOptions.num_nodes must be >= 2, got ",
                    num_nodes);
-  MAGIST3R_REQUIRE(nodes_per_lap >= 3,
-                   "SyntheticPoseGraphOptions.nodes_per_lap must be >= 3, got ", nodes_per_lap);
+  MAGIST3R_REQUIRE(nodes_per_lap >= 3, "SyntheticPoseGraphOptions.nodes_per_lap must be >= 3, got ",
+                   nodes_per_lap);
   MAGIST3R_REQUIRE(std::isfinite(radius) && radius > 0,
                    "SyntheticPoseGraphOptions.radius must be > 0, got ", radius);
   MAGIST3R_REQUIRE(loop_every >= 1, "SyntheticPoseGraphOptions.loop_every must be >= 1, got ",
