@@ -1,5 +1,6 @@
 #include "magist3r/eval/evaluate_run.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <set>
 
@@ -76,7 +77,17 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
   std::string names;
   for (const auto& a : gt.agents) {
     names += (names.empty() ? "" : ", ") + a->name();
-    if (a->HasGroundTruth()) agents.push_back(a.get());
+    if (!a->HasGroundTruth()) continue;
+    if (!options.agents.empty() &&
+        std::find(options.agents.begin(), options.agents.end(), a->name()) == options.agents.end())
+      continue;
+    agents.push_back(a.get());
+  }
+  for (const std::string& wanted : options.agents) {
+    bool found = false;
+    for (const auto& a : gt.agents) found = found || (a->name() == wanted && a->HasGroundTruth());
+    MAGIST3R_REQUIRE(found, gt.root, ": no ground-truth agent '", wanted,
+                     "' to evaluate (option --agents; the dataset has: ", names, ")");
   }
   MAGIST3R_REQUIRE(!agents.empty(), gt.root, ": the dataset has no ground-truth poses (agents: ",
                    names, ")");
@@ -129,15 +140,19 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
 
   std::vector<Eigen::Vector3f> gt_points;
   const std::string ply = GtPointsPath(gt);
+  const bool subset = !options.agents.empty() && agents.size() < gt.agents.size();
   if (options.gt_cloud_source == "ply" ||
-      (options.gt_cloud_source == "auto" && !ply.empty())) {
+      (options.gt_cloud_source == "auto" && !ply.empty() && !subset)) {
     MAGIST3R_REQUIRE(!ply.empty(), gt.root,
                      ": --gt-cloud ply needs a gt_points.ply in the dataset folder");
     gt_points = ReadPly(ply).points;
     MAGIST3R_REQUIRE(!gt_points.empty(), ply, ": the point cloud is empty");
     result.gt_cloud_origin = ply;
   } else {
-    gt_points = BuildGroundTruthCloud(gt, options.gt_cloud);
+    GroundTruthCloudOptions cloud_options = options.gt_cloud;
+    if (subset)
+      for (const AgentSequence* a : agents) cloud_options.agents.push_back(a->name());
+    gt_points = BuildGroundTruthCloud(gt, cloud_options);
     result.gt_cloud_origin =
         StrCat("depth (every ", options.gt_cloud.frame_stride, " frames, every ",
                options.gt_cloud.pixel_stride, " pixels, ", options.gt_cloud.voxel_size,

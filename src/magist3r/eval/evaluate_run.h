@@ -22,6 +22,11 @@
 namespace magist3r {
 
 struct EvalOptions {
+  // Agents to evaluate: empty means every ground-truth agent (then a missing
+  // trajectory is an error); otherwise only these, and a GT cloud built from
+  // depth uses only these agents (DATASET/gt_points.ply covers all agents and
+  // is then not used).
+  std::vector<std::string> agents;
   AssociationOptions association;
   TrajectoryEvalOptions trajectory;
   // Whether to evaluate the reconstructed cloud at all.

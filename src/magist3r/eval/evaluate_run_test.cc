@@ -281,3 +281,26 @@ TEST(Report, SvgPlotAndAxes) {
 
 }  // namespace
 }  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+TEST(EvaluateRun, ASubsetOfAgentsIsEvaluatedAlone) {
+  const Fixture fx = MakeFixture("subset");
+  const auto dataset = OpenDataset(fx.scene.string());
+  const std::string run = fx.run.string();
+  WriteEstimate(AgentTrajectoryPath(run, "agent_a"), dataset->Agent("agent_a"), fx.est_poses[0]);
+  EvalOptions opt = FastOptions();
+  opt.evaluate_reconstruction = false;
+  opt.agents = {"agent_a"};
+  const EvalResult r = EvaluateRun(*dataset, run, opt);
+  ASSERT_EQ(r.trajectory.agents.size(), 1u);
+  EXPECT_EQ(r.trajectory.agents[0].agent, "agent_a");
+  opt.agents = {"agent_z"};
+  const std::string m = Message([&] { EvaluateRun(*dataset, run, opt); });
+  EXPECT_NE(m.find("agent_z"), std::string::npos) << m;
+  fs::remove_all(fx.root);
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -74,6 +74,9 @@ std::vector<Eigen::Vector3f> BuildGroundTruthCloud(const Dataset& dataset,
   int used_agents = 0;
   std::size_t raw_points = 0;
   for (const auto& agent : dataset.agents) {
+    if (!options.agents.empty() &&
+        std::find(options.agents.begin(), options.agents.end(), agent->name()) == options.agents.end())
+      continue;
     if (!agent->HasDepth() || !agent->HasGroundTruth()) {
       MAGIST3R_LOG(WARNING) << dataset.root << ": agent '" << agent->name()
                             << "' has no depth or no ground-truth poses; not in the GT cloud";

@@ -24,6 +24,8 @@ struct GroundTruthCloudOptions {
   double max_depth = 0;
   // Voxel edge of the downsampling, metres (> 0).
   double voxel_size = 0.02;
+  // Only these agents (empty: every agent).
+  std::vector<std::string> agents;
 
   void Check() const;
 };

@@ -3,16 +3,20 @@
 // truth; writes metrics.json, metrics.md and report.html.
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "magist3r/eval/evaluate_run.h"
 #include "magist3r/eval/report.h"
 #include "magist3r/exe/commands.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/util/check.h"
+#include "magist3r/util/strings.h"
 #include "magist3r/util/timer.h"
 
 namespace magist3r::cli {
@@ -21,9 +25,35 @@ namespace {
 struct EvalArgs {
   std::string gt, est, out, align = "sim3", assoc = "timestamp", format = "auto";
   std::string gt_cloud = "auto";
+  std::string agents = "auto";
   bool no_recon = false;
   EvalOptions options;
 };
+// --agents: names, "all" (every ground-truth agent) or "auto" (the agents
+// RUN_DIR/run.json lists, else all).
+std::vector<std::string> ResolveAgents(const std::string& value, const std::string& run_dir) {
+  std::vector<std::string> names;
+  if (value == "all") return names;
+  if (value == "auto") {
+    const std::filesystem::path run_json = std::filesystem::path(run_dir) / "run.json";
+    std::ifstream in(run_json);
+    if (!in) return names;
+    nlohmann::json j;
+    try {
+      in >> j;
+    } catch (const std::exception& e) {
+      ThrowError(run_json.string(), ": not valid JSON (", e.what(), ")");
+    }
+    if (j.contains("agents") && j["agents"].is_object())
+      for (const auto& [name, _] : j["agents"].items()) names.push_back(name);
+    return names;
+  }
+  for (const std::string& a : Split(value, ','))
+    if (!Trim(a).empty()) names.push_back(Trim(a));
+  MAGIST3R_REQUIRE(!names.empty(), "--agents: no agent named in '", value, "'");
+  return names;
+}
+
 }  // namespace
 
 void AddEvalCommand(CLI::App& app) {
@@ -51,6 +81,10 @@ void AddEvalCommand(CLI::App& app) {
   cmd->add_option("--rpe-delta", o.trajectory.rpe_delta, "RPE step, in associated poses")
       ->capture_default_str();
   cmd->add_flag("--no-recon", args->no_recon, "Evaluate trajectories only");
+  cmd->add_option("--agents", args->agents,
+                  "Agents to evaluate: comma-separated names, 'all', or 'auto' (those the run's "
+                  "run.json lists, else all)")
+      ->capture_default_str();
   cmd->add_option("--gt-cloud", args->gt_cloud,
                   "GT cloud: auto (DATASET/gt_points.ply if present, else depth), depth, ply")
       ->capture_default_str();
@@ -85,6 +119,7 @@ void AddEvalCommand(CLI::App& app) {
                          args->gt_cloud == "ply",
                      "--gt-cloud: unknown source '", args->gt_cloud,
                      "' (expected auto, depth or ply)");
+    options.agents = ResolveAgents(args->agents, args->est);
     options.Check();
     Timer timer;
     DatasetOptions dataset_options;
