@@ -9,6 +9,7 @@ class App;
 namespace magist3r::cli {
 
 void AddInfoCommand(CLI::App& app);
+void AddSimulateCommand(CLI::App& app);
 void AddVggtCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 
