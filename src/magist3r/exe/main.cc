@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   magist3r::cli::AddInfoCommand(app);
   magist3r::cli::AddSimulateCommand(app);
   magist3r::cli::AddVggtCommand(app);
+  magist3r::cli::AddVocabularyCommand(app);
   magist3r::cli::AddEvalCommand(app);
   try {
     app.parse(argc, argv);

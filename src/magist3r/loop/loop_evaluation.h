@@ -1,0 +1,75 @@
+// Precision and recall of detected loops against ground truth view overlap.
+//
+// A pair of keyframes is a true loop when their views overlap by at least
+// `min_overlap`: the overlap of A with B is the fraction of A's samples that B
+// sees, where A's samples are its ground-truth depth back-projected (every
+// sample_stride-th pixel) and "B sees" means in B's image, in front of B and,
+// when B has depth, at the depth B sees there (not occluded); without depth
+// the samples fill A's view frustum up to max_depth and "B sees" means inside
+// B's frustum. The pair's overlap is the smaller of the two directions.
+// Same-agent pairs within temporal_exclusion submaps of each other are left out
+// (neither true loops nor false detections): the database never returns them.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "magist3r/geometry/camera.h"
+#include "magist3r/geometry/rigid3d.h"
+#include "magist3r/io/image.h"
+
+namespace magist3r {
+
+struct LoopGroundTruthKeyframe {
+  std::string agent;
+  int submap_id = 0;
+  PinholeCamera camera;
+  Rigid3d world_from_cam;  // ground truth, metres
+  DepthImage depth;        // ground-truth z-depth (metres) at `camera`'s size; may be empty
+};
+
+struct LoopEvaluationOptions {
+  // Overlap that makes a pair a true loop, in (0, 1].
+  double min_overlap = 0.3;
+  // Frustum far plane (metres) for keyframes without depth.
+  double max_depth = 4.0;
+  // Pixel stride of the samples (>= 1).
+  int sample_stride = 4;
+  // Relative depth agreement for "B sees this point".
+  double depth_tolerance = 0.05;
+  // Same-agent pairs with |submap id difference| <= this are left out.
+  int temporal_exclusion = 2;
+
+  void Check() const;
+};
+
+// The smaller of the two directional overlaps, in [0, 1].
+double ViewOverlap(const LoopGroundTruthKeyframe& a, const LoopGroundTruthKeyframe& b,
+                   const LoopEvaluationOptions& options);
+
+struct LoopPair {
+  std::string agent_a;
+  int submap_a = 0;
+  std::string agent_b;
+  int submap_b = 0;
+};
+
+struct LoopEvaluation {
+  int num_pairs = 0;        // pairs considered (after temporal exclusion)
+  int true_loops = 0;       // of them, with overlap >= min_overlap
+  int detected = 0;         // distinct detected pairs among the considered ones
+  int true_positives = 0;
+  int false_positives = 0;
+  double precision = 1;     // true_positives / detected (1 when nothing is detected)
+  double recall = 1;        // true_positives / true_loops (1 when there are none)
+  std::vector<LoopPair> false_positive_pairs;
+  std::vector<double> false_positive_overlaps;
+  std::string Summary() const;
+};
+
+// `detected`: verified loops, either order, duplicates ignored. Throws
+// magist3r::Error if a detected pair names a keyframe that is not listed.
+LoopEvaluation EvaluateLoops(const std::vector<LoopGroundTruthKeyframe>& keyframes,
+                             const std::vector<LoopPair>& detected, const LoopEvaluationOptions& options);
+
+}  // namespace magist3r

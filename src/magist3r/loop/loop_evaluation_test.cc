@@ -1,0 +1,74 @@
+#include <gtest/gtest.h>
+
+#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+namespace {
+
+// A camera at `x` (metres) looking along +z (yaw 0) or turned by `yaw_deg`,
+// facing a wall at z = 3 (flat GT depth when `with_depth`).
+LoopGroundTruthKeyframe Keyframe(const std::string& agent, int id, double x, double yaw_deg, bool with_depth) {
+  LoopGroundTruthKeyframe k;
+  k.agent = agent;
+  k.submap_id = id;
+  k.camera = PinholeCamera::FromFov(64, 48, 60 * M_PI / 180);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  k.world_from_cam = Rigid3d(R, Eigen::Vector3d(x, 0, 0));
+  if (with_depth) {
+    k.depth = DepthImage(64, 48, 1, 0.0f);
+    for (int v = 0; v < 48; ++v)
+      for (int u = 0; u < 64; ++u) {
+        // Ray hits the plane z = 3 in the world.
+        const Eigen::Vector3d d = R * k.camera.Ray(Eigen::Vector2d(u, v));
+        if (d.z() > 1e-6) k.depth.at(u, v) = static_cast<float>(3.0 / d.z());  // z-depth: ray z = 1 in camera
+      }
+  }
+  return k;
+}
+
+TEST(ViewOverlap, IdenticalViewsOverlapFullyOppositeOnesNot) {
+  LoopEvaluationOptions o;
+  for (bool depth : {true, false}) {
+    const auto a = Keyframe("a", 0, 0, 0, depth);
+    EXPECT_NEAR(ViewOverlap(a, a, o), 1.0, 1e-9) << depth;
+    EXPECT_NEAR(ViewOverlap(a, Keyframe("b", 0, 0, 180, depth), o), 0.0, 1e-9) << depth;
+    const double half = ViewOverlap(a, Keyframe("b", 0, 1.0, 0, depth), o);
+    EXPECT_GT(half, 0.3) << depth;
+    EXPECT_LT(half, 0.9) << depth;
+  }
+}
+
+TEST(EvaluateLoops, CountsTruePositivesFalsePositivesAndMisses) {
+  std::vector<LoopGroundTruthKeyframe> k = {
+      Keyframe("a", 0, 0, 0, true),    Keyframe("a", 1, 5, 0, true),   Keyframe("a", 5, 0.2, 0, true),
+      Keyframe("b", 0, 0.1, 0, true),  Keyframe("b", 1, 5.1, 0, true), Keyframe("b", 2, 0, 180, false),
+  };
+  LoopEvaluationOptions o;
+  o.temporal_exclusion = 2;  // a/0 - a/1 is excluded, a/0 - a/5 is not
+  // True loops: a0-a5, a0-b0, a5-b0, a1-b1. Detected: a0-b0 (twice, both
+  // orders), a1-b1, a1-b0 (false), a0-a1 (excluded, ignored).
+  const std::vector<LoopPair> detected = {
+      {"b", 0, "a", 0}, {"a", 0, "b", 0}, {"b", 1, "a", 1}, {"b", 0, "a", 1}, {"a", 1, "a", 0}};
+  const LoopEvaluation e = EvaluateLoops(k, detected, o);
+  EXPECT_EQ(e.num_pairs, 15 - 4);  // a0-a1, b0-b1, b0-b2, b1-b2 excluded
+  EXPECT_EQ(e.true_loops, 4);
+  EXPECT_EQ(e.detected, 3);
+  EXPECT_EQ(e.true_positives, 2);
+  EXPECT_EQ(e.false_positives, 1);
+  EXPECT_NEAR(e.precision, 2.0 / 3, 1e-12);
+  EXPECT_NEAR(e.recall, 0.5, 1e-12);
+  ASSERT_EQ(e.false_positive_pairs.size(), 1u);
+  EXPECT_EQ(e.false_positive_pairs[0].submap_b, 1);
+}
+
+TEST(EvaluateLoops, UnknownKeyframeIsAnError) {
+  std::vector<LoopGroundTruthKeyframe> k = {Keyframe("a", 0, 0, 0, true)};
+  EXPECT_THROW(EvaluateLoops(k, {{"a", 0, "c", 3}}, LoopEvaluationOptions()), Error);
+  LoopEvaluationOptions o;
+  o.min_overlap = 0;
+  EXPECT_THROW(o.Check(), Error);
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -1,0 +1,250 @@
+#include "magist3r/loop/loop_verification.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "magist3r/alignment/submap_aligner.h"
+#include "magist3r/geometry/ransac.h"
+#include "magist3r/geometry/umeyama.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+
+void LoopVerificationOptions::Check() const {
+  MAGIST3R_REQUIRE(match_ratio > 0 && match_ratio <= 1,
+                   "LoopVerificationOptions.match_ratio must be in (0, 1], got ", match_ratio);
+  MAGIST3R_REQUIRE(max_hamming_distance >= 0 && max_hamming_distance <= 256,
+                   "LoopVerificationOptions.max_hamming_distance must be in [0, 256], got ", max_hamming_distance);
+  MAGIST3R_REQUIRE(inlier_threshold_relative > 0 && inlier_threshold_relative < 1,
+                   "LoopVerificationOptions.inlier_threshold_relative must be in (0, 1), got ",
+                   inlier_threshold_relative);
+  MAGIST3R_REQUIRE(ransac_max_iterations >= 1, "LoopVerificationOptions.ransac_max_iterations must be >= 1, got ",
+                   ransac_max_iterations);
+  MAGIST3R_REQUIRE(ransac_confidence > 0 && ransac_confidence < 1,
+                   "LoopVerificationOptions.ransac_confidence must be in (0, 1), got ", ransac_confidence);
+  MAGIST3R_REQUIRE(min_inliers >= 3, "LoopVerificationOptions.min_inliers must be >= 3, got ", min_inliers);
+  MAGIST3R_REQUIRE(min_inlier_ratio >= 0 && min_inlier_ratio <= 1,
+                   "LoopVerificationOptions.min_inlier_ratio must be in [0, 1], got ", min_inlier_ratio);
+  MAGIST3R_REQUIRE(huber_relative > 0, "LoopVerificationOptions.huber_relative must be > 0, got ", huber_relative);
+  MAGIST3R_REQUIRE(depth_tolerance > 0 && depth_tolerance < 1,
+                   "LoopVerificationOptions.depth_tolerance must be in (0, 1), got ", depth_tolerance);
+  MAGIST3R_REQUIRE(min_depth_consistency >= 0 && min_depth_consistency <= 1,
+                   "LoopVerificationOptions.min_depth_consistency must be in [0, 1], got ", min_depth_consistency);
+  MAGIST3R_REQUIRE(min_overlap_pixels >= 0, "LoopVerificationOptions.min_overlap_pixels must be >= 0, got ",
+                   min_overlap_pixels);
+  MAGIST3R_REQUIRE(information_effective_points >= 1,
+                   "LoopVerificationOptions.information_effective_points must be >= 1, got ",
+                   information_effective_points);
+}
+
+std::vector<std::pair<int, int>> MatchOrb(const std::vector<OrbDescriptor>& query,
+                                          const std::vector<OrbDescriptor>& candidate,
+                                          const LoopVerificationOptions& options) {
+  std::vector<std::pair<int, int>> matches;
+  if (query.empty() || candidate.empty()) return matches;
+  const int nc = static_cast<int>(candidate.size());
+  std::vector<int> best_q_for_c(nc, -1), best_d_for_c(nc, std::numeric_limits<int>::max());
+  std::vector<int> best_c(query.size(), -1);
+  std::vector<char> passes(query.size(), 0);
+  for (std::size_t q = 0; q < query.size(); ++q) {
+    int d1 = std::numeric_limits<int>::max(), d2 = d1, c1 = -1;
+    for (int c = 0; c < nc; ++c) {
+      const int d = HammingDistance(query[q], candidate[c]);
+      if (d < d1) {
+        d2 = d1;
+        d1 = d;
+        c1 = c;
+      } else if (d < d2) {
+        d2 = d;
+      }
+      if (d < best_d_for_c[c]) {
+        best_d_for_c[c] = d;
+        best_q_for_c[c] = static_cast<int>(q);
+      }
+    }
+    best_c[q] = c1;
+    passes[q] = d1 <= options.max_hamming_distance &&
+                (nc == 1 || d1 < options.match_ratio * static_cast<double>(d2));
+  }
+  for (std::size_t q = 0; q < query.size(); ++q) {
+    if (!passes[q]) continue;
+    if (options.mutual && best_q_for_c[best_c[q]] != static_cast<int>(q)) continue;
+    matches.emplace_back(static_cast<int>(q), best_c[q]);
+  }
+  return matches;
+}
+
+namespace {
+
+struct Consistency {
+  int agree = 0;
+  int violate = 0;
+  double Ratio() const { return agree + violate > 0 ? static_cast<double>(agree) / (agree + violate) : 0.0; }
+};
+
+// Moves `from`'s coarse depth into `to`'s camera with to_submap_from_from_submap.
+Consistency DenseConsistency(const KeyframeFeatures& from, const KeyframeFeatures& to,
+                             const Sim3d& to_from_from, double tolerance) {
+  Consistency c;
+  const DepthImage& df = from.coarse_depth;
+  const DepthImage& dt = to.coarse_depth;
+  if (df.empty() || dt.empty()) return c;
+  const Sim3d to_cam_from_from_cam =
+      Sim3d(to.submap_from_cam.Inverse()) * to_from_from * Sim3d(from.submap_from_cam);
+  for (int v = 0; v < df.height; ++v)
+    for (int u = 0; u < df.width; ++u) {
+      const float z = df.at(u, v);
+      if (!(z > 0)) continue;
+      const Eigen::Vector3d p =
+          to_cam_from_from_cam * from.coarse_camera.Unproject(Eigen::Vector2d(u, v), z);
+      if (!(p.z() > 0)) continue;
+      const Eigen::Vector2d uv = to.coarse_camera.Project(p);
+      if (!to.coarse_camera.InImage(uv)) continue;
+      const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+      // Agreement with any valid neighbour; a violation (the moved point lies
+      // in front of what `to` sees, so `to` would look through it) only in
+      // front of all of them, so that depth edges do not count against.
+      bool any = false, agree = false, in_front_of_all = true;
+      for (int yy = std::max(0, y - 1); yy <= std::min(dt.height - 1, y + 1); ++yy)
+        for (int xx = std::max(0, x - 1); xx <= std::min(dt.width - 1, x + 1); ++xx) {
+          const float zt = dt.at(xx, yy);
+          if (!(zt > 0)) continue;
+          any = true;
+          const double r = p.z() / zt;
+          if (std::abs(r - 1.0) <= tolerance) agree = true;
+          if (r >= 1.0 - tolerance) in_front_of_all = false;
+        }
+      if (!any) continue;
+      if (agree)
+        ++c.agree;
+      else if (in_front_of_all)
+        ++c.violate;
+    }
+  return c;
+}
+
+}  // namespace
+
+LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                            const LoopVerificationOptions& options) {
+  options.Check();
+  LoopVerification r;
+  MAGIST3R_CHECK(query.points.size() == query.orb.keypoints.size() &&
+                     candidate.points.size() == candidate.orb.keypoints.size(),
+                 "KeyframeFeatures: one point per keypoint");
+  if (!(query.median_depth > 0)) {
+    r.failure = "the query keyframe has no valid depth";
+    return r;
+  }
+  const auto matches = MatchOrb(query.orb.descriptors, candidate.orb.descriptors, options);
+  r.num_matches = static_cast<int>(matches.size());
+  std::vector<Eigen::Vector3d> src, dst;  // candidate, query
+  for (const auto& [q, c] : matches) {
+    const Eigen::Vector3f& pq = query.points[q];
+    const Eigen::Vector3f& pc = candidate.points[c];
+    if (!pq.allFinite() || !pc.allFinite()) continue;
+    src.push_back(pc.cast<double>());
+    dst.push_back(pq.cast<double>());
+  }
+  r.num_lifted = static_cast<int>(src.size());
+  if (r.num_lifted < options.min_inliers) {
+    r.failure = StrCat("too few matches with 3D points: ", r.num_lifted, " (", r.num_matches,
+                       " matches), need ", options.min_inliers);
+    return r;
+  }
+  const bool metric = query.metric_scale && candidate.metric_scale;
+  const double threshold = options.inlier_threshold_relative * query.median_depth;
+  RansacOptions ro;
+  ro.max_error = threshold;
+  ro.max_iterations = options.ransac_max_iterations;
+  ro.min_iterations = std::min(50, options.ransac_max_iterations);
+  ro.confidence = options.ransac_confidence;
+  ro.seed = options.seed;
+  Sim3d T;
+  std::vector<char> mask;
+  if (metric) {
+    const auto rr = EstimateRigid3Ransac(src, dst, ro);
+    if (!rr.success) {
+      r.failure = "RANSAC found no model";
+      return r;
+    }
+    T = Sim3d(rr.model);
+    mask = rr.inlier_mask;
+  } else {
+    const auto rr = EstimateSim3Ransac(src, dst, ro);
+    if (!rr.success) {
+      r.failure = "RANSAC found no model";
+      return r;
+    }
+    T = rr.model;
+    mask = rr.inlier_mask;
+  }
+  // Refinement on the RANSAC inliers (IRLS with a Huber kernel).
+  std::vector<Eigen::Vector3d> in_src, in_dst;
+  for (std::size_t i = 0; i < src.size(); ++i)
+    if (mask[i]) {
+      in_src.push_back(src[i]);
+      in_dst.push_back(dst[i]);
+    }
+  if (static_cast<int>(in_src.size()) >= 3) {
+    RobustAlignmentOptions rao;
+    rao.huber_threshold = options.huber_relative * query.median_depth;
+    if (metric) {
+      const auto a = EstimateRigid3Robust(in_src, in_dst, rao);
+      if (a.success) T = Sim3d(a.dst_from_src);
+    } else {
+      const auto a = EstimateSim3Robust(in_src, in_dst, rao);
+      if (a.success) T = a.dst_from_src;
+    }
+  }
+  r.query_submap_from_candidate_submap = T;
+  const std::vector<double> res = AlignmentResiduals(T, src, dst);
+  std::vector<Eigen::Vector3d> inlier_src;
+  double sq = 0;
+  for (std::size_t i = 0; i < res.size(); ++i)
+    if (res[i] <= threshold) {
+      inlier_src.push_back(src[i]);
+      sq += res[i] * res[i];
+    }
+  r.num_inliers = static_cast<int>(inlier_src.size());
+  r.inlier_ratio = static_cast<double>(r.num_inliers) / r.num_lifted;
+  r.rms = r.num_inliers > 0 ? std::sqrt(sq / r.num_inliers) : 0.0;
+  r.relative_rms = r.rms / query.median_depth;
+  if (r.num_inliers < options.min_inliers) {
+    r.failure = StrCat("too few inliers: ", r.num_inliers, " of ", r.num_lifted, ", need ", options.min_inliers);
+    return r;
+  }
+  if (r.inlier_ratio < options.min_inlier_ratio) {
+    r.failure = StrCat("inlier ratio ", r.inlier_ratio, " below ", options.min_inlier_ratio);
+    return r;
+  }
+  if (!(T.scale > 0) || !std::isfinite(T.scale)) {
+    r.failure = "degenerate scale";
+    return r;
+  }
+  const std::vector<double> weights(inlier_src.size(), 1.0);
+  const double sigma = std::max(r.rms, 1e-3 * query.median_depth);
+  r.information = PointAlignmentInformation(T, inlier_src, weights, sigma, options.information_effective_points,
+                                            metric);
+
+  // Dense consistency, both ways.
+  const Consistency cq = DenseConsistency(candidate, query, T, options.depth_tolerance);
+  const Consistency cc = DenseConsistency(query, candidate, T.Inverse(), options.depth_tolerance);
+  r.depth_consistency = std::min(cq.Ratio(), cc.Ratio());
+  r.overlap_pixels = std::min(cq.agree + cq.violate, cc.agree + cc.violate);
+  if (r.overlap_pixels < options.min_overlap_pixels) {
+    r.failure = StrCat("the views overlap on ", r.overlap_pixels, " coarse pixels only, need ",
+                       options.min_overlap_pixels);
+    return r;
+  }
+  if (r.depth_consistency < options.min_depth_consistency) {
+    r.failure = StrCat("the depth maps disagree: consistency ", r.depth_consistency, " below ",
+                       options.min_depth_consistency, " (a look-alike place?)");
+    return r;
+  }
+  r.verified = true;
+  return r;
+}
+
+}  // namespace magist3r

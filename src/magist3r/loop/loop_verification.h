@@ -1,0 +1,98 @@
+// Geometric verification of a loop candidate between two keyframes:
+//  1. ORB matches, query -> candidate, nearest neighbour under the Hamming
+//     distance with Lowe's ratio test (and a mutual-nearest check);
+//  2. each match lifted to 3D through both keyframes' point maps (each in its
+//     own submap's frame); matches without a valid point on both sides drop;
+//  3. RANSAC (geometry/ransac.h) with the Sim(3) point estimator (SE(3) when
+//     both submaps are metric) on the 3D-3D correspondences; the inlier
+//     threshold is relative to the query keyframe's median depth;
+//  4. robust Umeyama (Huber IRLS) on the RANSAC inliers, inliers recounted;
+//  5. a dense consistency check: each keyframe's coarse depth map, moved by
+//     the estimate into the other keyframe's camera, must agree with the depth
+//     seen there (free-space violations count against it, occlusions do
+//     not). This is what rejects look-alike places: identical textures match
+//     consistently on the parts that repeat, but furniture that stands
+//     elsewhere cuts through the other view's free space.
+// The estimate is `query_submap_from_candidate_submap`: it maps points of the
+// candidate's submap frame into the query's submap frame (the "target" of
+// alignment/submap_aligner.h is the query, the "source" the candidate), and
+// `information` is in the same convention as SubmapAlignment::information.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "magist3r/geometry/sim3d.h"
+#include "magist3r/loop/orb_features.h"
+
+namespace magist3r {
+
+struct LoopVerificationOptions {
+  // Lowe's ratio: best distance < ratio * second best, in (0, 1].
+  double match_ratio = 0.8;
+  // Matches with a Hamming distance above this are dropped (0..256).
+  int max_hamming_distance = 80;
+  // Keep only mutual nearest neighbours.
+  bool mutual = true;
+  // RANSAC inlier threshold |p_query - T p_candidate| relative to the query
+  // keyframe's median depth.
+  double inlier_threshold_relative = 0.03;
+  int ransac_max_iterations = 2000;
+  double ransac_confidence = 0.9999;
+  std::uint64_t seed = 0;
+  // Fewer inliers than this is a failure (>= 3).
+  int min_inliers = 25;
+  // Fewer inliers than this fraction of the lifted matches is a failure.
+  double min_inlier_ratio = 0.25;
+  // Huber threshold of the refinement, relative to the query's median depth.
+  double huber_relative = 0.02;
+  // Dense check: depths agree when |z_moved / z_seen - 1| <= depth_tolerance.
+  double depth_tolerance = 0.08;
+  // Dense check: agreeing / (agreeing + free-space violations) must reach this
+  // in both directions, measured over at least min_overlap_pixels pixels of
+  // the coarse depth maps (fewer: the views do not overlap, a failure). True
+  // loops contradict on noise and depth edges only (consistency 0.95-1.0 with
+  // the simulated source); look-alikes with moved furniture 0.75-0.85.
+  double min_depth_consistency = 0.9;
+  int min_overlap_pixels = 100;
+  // Information matrix: correspondences counted as independent at most.
+  int information_effective_points = 200;
+
+  // Throws magist3r::Error naming the bad field.
+  void Check() const;
+};
+
+struct LoopVerification {
+  bool verified = false;
+  std::string failure;  // why not (empty when verified)
+  // Maps candidate-submap points into the query submap's frame.
+  Sim3d query_submap_from_candidate_submap;
+  int num_matches = 0;  // after the ratio test
+  int num_lifted = 0;   // with a valid 3D point on both sides
+  int num_inliers = 0;
+  double inlier_ratio = 0;  // num_inliers / num_lifted
+  double rms = 0;           // RMS of the inliers, query submap units
+  double relative_rms = 0;  // rms / query median depth
+  // Dense consistency, the smaller of the two directions, and the pixels it
+  // was measured on (the smaller count).
+  double depth_consistency = 0;
+  int overlap_pixels = 0;
+  // Inverse covariance in the tangent of geometry/lie.h (right perturbation
+  // query_submap_from_candidate_submap * Exp(d), d = [rho, phi, sigma]), as
+  // alignment's PointAlignmentInformation computes it.
+  Eigen::Matrix<double, 7, 7> information = Eigen::Matrix<double, 7, 7>::Zero();
+};
+
+// Descriptor matches query -> candidate after the ratio (and mutual) test:
+// pairs (query keypoint, candidate keypoint).
+std::vector<std::pair<int, int>> MatchOrb(const std::vector<OrbDescriptor>& query,
+                                          const std::vector<OrbDescriptor>& candidate,
+                                          const LoopVerificationOptions& options);
+
+// Failures are results, not exceptions (options are checked and throw).
+LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                            const LoopVerificationOptions& options);
+
+}  // namespace magist3r

@@ -1,0 +1,221 @@
+#include <cmath>
+#include <cstdio>
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/geometry/lie.h"
+#include "magist3r/loop/loop_detector.h"
+#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/loop/loop_verification.h"
+#include "magist3r/loop/testing_rooms.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+namespace {
+
+constexpr char kVocabulary[] = MAGIST3R_SOURCE_DIR "/data/orb_vocabulary.bin";
+
+WindowOptions Windows() {
+  WindowOptions wo;
+  wo.frame_stride = 5;
+  wo.window_size = 3;
+  wo.overlap = 1;
+  return wo;
+}
+
+SimulatedSourceOptions Source(std::uint64_t seed) {
+  SimulatedSourceOptions so;
+  so.width = 0;  // native 320 x 240
+  so.seed = seed;
+  return so;
+}
+
+// Two agents in the frontend's box room on concentric circles (radius 0.6 and
+// 0.45): at the same frame index they stand 15 cm apart and look the same way.
+struct TwoAgents {
+  std::unique_ptr<AgentSequence> seq_a, seq_b;
+  std::vector<Submap> a, b;
+};
+
+const TwoAgents& BoxRoomAgents() {
+  static const TwoAgents* agents = [] {
+    auto* t = new TwoAgents;
+    testing::BoxRoomOptions bo;
+    bo.width = 320;
+    bo.height = 240;
+    bo.name = "agent_0";
+    t->seq_a = testing::MakeBoxRoomSequence(bo);
+    bo.radius = 0.45;
+    bo.name = "agent_1";
+    t->seq_b = testing::MakeBoxRoomSequence(bo);
+    t->a = testing::BuildSimulatedSubmaps(*t->seq_a, Windows(), Source(1));
+    t->b = testing::BuildSimulatedSubmaps(*t->seq_b, Windows(), Source(2));
+    return t;
+  }();
+  return *agents;
+}
+
+Sim3d TrueQueryFromCandidate(const Submap& q, const AgentSequence& qs, const Submap& c, const AgentSequence& cs) {
+  return testing::TrueWorldFromSubmap(q, qs).Inverse() * testing::TrueWorldFromSubmap(c, cs);
+}
+
+TEST(VerifyLoop, SamePlaceFromNearbyViewpointsGivesTheTrueSim3) {
+  const TwoAgents& t = BoxRoomAgents();
+  ASSERT_GE(t.a.size(), 5u);
+  for (int k : {1, 2, 3}) {
+    const KeyframeFeatures q = ExtractKeyframeFeatures(t.b[k], OrbOptions());
+    const KeyframeFeatures c = ExtractKeyframeFeatures(t.a[k], OrbOptions());
+    const LoopVerification r = VerifyLoop(q, c, LoopVerificationOptions());
+    ASSERT_TRUE(r.verified) << "submap " << k << ": " << r.failure;
+    const Sim3d truth = TrueQueryFromCandidate(t.b[k], *t.seq_b, t.a[k], *t.seq_a);
+    const Sim3d& est = r.query_submap_from_candidate_submap;
+    // The simulated source errs by a 2 % focal error per window, depth
+    // distortion up to 3 % and pose noise, so the truth is known to a few %.
+    EXPECT_NEAR(est.scale / truth.scale, 1.0, 0.05) << k;
+    EXPECT_LT(RotationAngle(est.rotation, truth.rotation), 2.0 * M_PI / 180) << k;
+    EXPECT_LT((est.translation - truth.translation).norm() / q.median_depth, 0.05) << k;
+    EXPECT_GE(r.num_inliers, 25);
+    EXPECT_GT(r.inlier_ratio, 0.5);
+    EXPECT_GT(r.depth_consistency, 0.9);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 7, 7>> eig(r.information);
+    EXPECT_GT(eig.eigenvalues().minCoeff(), 0);
+  }
+}
+
+TEST(VerifyLoop, ExactWithANoiseFreeSource) {
+  const TwoAgents& t = BoxRoomAgents();
+  SimulatedSourceOptions so = Source(5);
+  so.scale_log_sigma = 0.3;  // unknown scale, nothing else
+  so.depth_sigma = so.distortion_amplitude = so.outlier_fraction = 0;
+  so.rotation_sigma_deg = so.translation_sigma_rel = so.focal_sigma = 0;
+  const auto a = testing::BuildSimulatedSubmaps(*t.seq_a, Windows(), so, 0, 3);
+  const auto b = testing::BuildSimulatedSubmaps(*t.seq_b, Windows(), so, 0, 3);
+  const KeyframeFeatures q = ExtractKeyframeFeatures(b[2], OrbOptions());
+  const LoopVerification r = VerifyLoop(q, ExtractKeyframeFeatures(a[2], OrbOptions()), LoopVerificationOptions());
+  ASSERT_TRUE(r.verified) << r.failure;
+  const Sim3d truth = TrueQueryFromCandidate(b[2], *t.seq_b, a[2], *t.seq_a);
+  const Sim3d& est = r.query_submap_from_candidate_submap;
+  EXPECT_NEAR(est.scale / truth.scale, 1.0, 0.005);
+  EXPECT_LT(RotationAngle(est.rotation, truth.rotation), 0.3 * M_PI / 180);
+  EXPECT_LT((est.translation - truth.translation).norm() / q.median_depth, 0.005);
+  EXPECT_LT(r.relative_rms, 0.02);  // keypoints are rounded to pixels
+}
+
+TEST(VerifyLoop, DifferentPlacesAreNotVerified) {
+  const TwoAgents& t = BoxRoomAgents();
+  // Keyframes 40 frames apart look at walls about 115 degrees apart.
+  const KeyframeFeatures q = ExtractKeyframeFeatures(t.b[0], OrbOptions());
+  const KeyframeFeatures c = ExtractKeyframeFeatures(t.a[4], OrbOptions());
+  const LoopVerification r = VerifyLoop(q, c, LoopVerificationOptions());
+  EXPECT_FALSE(r.verified);
+  EXPECT_FALSE(r.failure.empty());
+}
+
+TEST(LoopDetector, RetrievesAndVerifiesTheOtherAgentsSubmaps) {
+  const TwoAgents& t = BoxRoomAgents();
+  LoopDetectorOptions o;
+  o.descriptor.vocabulary = kVocabulary;
+  LoopDetector detector(o);
+  std::vector<LoopPair> verified;
+  std::vector<LoopGroundTruthKeyframe> gt;
+  int candidates = 0;
+  for (const auto* subs : {&t.a, &t.b})
+    for (const Submap& s : *subs) {
+      gt.push_back(testing::GroundTruthKeyframe(s, s.agent == "agent_0" ? *t.seq_a : *t.seq_b));
+      for (const DetectedLoop& l : detector.Process(s)) {
+        ++candidates;
+        if (l.verification.verified)
+          verified.push_back({l.query_agent, l.query_submap, l.candidate_agent, l.candidate_submap});
+      }
+    }
+  LoopEvaluationOptions eo;
+  eo.temporal_exclusion = o.database.temporal_exclusion;
+  const LoopEvaluation e = EvaluateLoops(gt, verified, eo);
+  std::printf("box room, 2 agents: %d candidates over tau; %s\n", candidates, e.Summary().c_str());
+  EXPECT_GT(e.true_loops, 3);
+  EXPECT_EQ(e.false_positives, 0);
+  EXPECT_GE(e.recall, 0.5);
+  // Agent 1's submaps k >= 1 find agent 0's submap k.
+  int found = 0;
+  for (std::size_t k = 1; k < t.b.size(); ++k)
+    for (const auto& p : verified)
+      found += p.agent_a == "agent_1" && p.submap_a == static_cast<int>(k) && p.submap_b == static_cast<int>(k);
+  EXPECT_GE(found, static_cast<int>(t.b.size()) - 2);
+}
+
+// Two rooms with identical walls (textures in the room's own frame) and the
+// same two pieces of furniture, placed differently: look-alike places.
+testing::RoomScene LookAlikeRoom(bool rearranged) {
+  testing::RoomScene s;
+  const Eigen::Vector3d shift = rearranged ? Eigen::Vector3d(10, 0, 0) : Eigen::Vector3d::Zero();
+  s.bounds = {Eigen::Vector3d(-2.5, -1.3, -2.0) + shift, Eigen::Vector3d(2.5, 1.2, 2.0) + shift, 0};
+  const Eigen::Vector3d size1(1.4, 1.1, 0.9), size2(0.8, 1.9, 0.7);  // a sofa, a wardrobe
+  const Eigen::Vector3d p1 = rearranged ? Eigen::Vector3d(-2.1, 0.1, 0.7) : Eigen::Vector3d(0.4, 0.1, 0.9);
+  const Eigen::Vector3d p2 = rearranged ? Eigen::Vector3d(1.2, -0.7, -1.7) : Eigen::Vector3d(-1.7, -0.7, -1.1);
+  s.obstacles.push_back({p1 + shift, p1 + size1 + shift, 1});
+  s.obstacles.push_back({p2 + shift, p2 + size2 + shift, 2});
+  return s;
+}
+
+struct RoomAgent {
+  std::unique_ptr<AgentSequence> seq;
+  std::vector<Submap> submaps;
+};
+
+RoomAgent MakeRoomAgent(bool rearranged, double radius, const std::string& name, std::uint64_t seed) {
+  testing::RoomSequenceOptions ro;
+  ro.name = name;
+  const Eigen::Vector3d centre = rearranged ? Eigen::Vector3d(10, 0, 0) : Eigen::Vector3d::Zero();
+  ro.world_from_cam = testing::CircleTrajectory(centre, radius, 0.0, 2 * M_PI, 60);
+  RoomAgent a;
+  a.seq = testing::MakeRoomSequence(LookAlikeRoom(rearranged), ro);
+  a.submaps = testing::BuildSimulatedSubmaps(*a.seq, Windows(), Source(seed));
+  return a;
+}
+
+TEST(VerifyLoop, LookAlikePlacesWithOtherFurnitureArrangementsAreRejected) {
+  const RoomAgent a = MakeRoomAgent(false, 0.6, "agent_0", 3);
+  const RoomAgent same = MakeRoomAgent(false, 0.45, "agent_1", 4);  // the same room
+  const RoomAgent look = MakeRoomAgent(true, 0.45, "agent_2", 4);   // the look-alike
+  int verified_same = 0, verified_look = 0, matched_look = 0;
+  for (std::size_t k = 0; k < a.submaps.size(); ++k) {
+    const KeyframeFeatures c = ExtractKeyframeFeatures(a.submaps[k], OrbOptions());
+    const LoopVerification rs = VerifyLoop(ExtractKeyframeFeatures(same.submaps[k], OrbOptions()), c, {});
+    const LoopVerification rl = VerifyLoop(ExtractKeyframeFeatures(look.submaps[k], OrbOptions()), c, {});
+    std::printf("k=%zu same: %d inl %d/%d cons %.2f (%s) | look-alike: %d inl %d/%d cons %.2f (%s)\n", k,
+                rs.verified, rs.num_inliers, rs.num_lifted, rs.depth_consistency, rs.failure.c_str(), rl.verified,
+                rl.num_inliers, rl.num_lifted, rl.depth_consistency, rl.failure.c_str());
+    verified_same += rs.verified;
+    verified_look += rl.verified;
+    matched_look += rl.num_inliers >= 25;
+  }
+  EXPECT_GE(verified_same, static_cast<int>(a.submaps.size()) - 1);
+  EXPECT_EQ(verified_look, 0);
+  // The look-alike does fool feature matching: the rejection is the dense check's.
+  EXPECT_GT(matched_look, 0);
+}
+
+TEST(LoopVerificationOptions, BadFieldsAreNamed) {
+  LoopVerificationOptions o;
+  o.min_inliers = 2;
+  try {
+    o.Check();
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("min_inliers"), std::string::npos);
+  }
+  o = LoopVerificationOptions();
+  o.match_ratio = 0;
+  EXPECT_THROW(o.Check(), Error);
+  o = LoopVerificationOptions();
+  o.depth_tolerance = 1.5;
+  EXPECT_THROW(o.Check(), Error);
+  OrbOptions orb;
+  orb.scale_factor = 1.0;
+  EXPECT_THROW(orb.Check(), Error);
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -1,0 +1,210 @@
+#include "magist3r/loop/testing_rooms.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "magist3r/util/check.h"
+
+namespace magist3r::testing {
+namespace {
+
+bool HitOutside(const TexturedBox& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t, int& axis,
+                bool& high) {
+  double t0 = 0, t1 = std::numeric_limits<double>::infinity();
+  int ax = -1;
+  bool hi = false;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) {
+      if (o[k] < b.lo[k] || o[k] > b.hi[k]) return false;
+      continue;
+    }
+    double a = (b.lo[k] - o[k]) / d[k], c = (b.hi[k] - o[k]) / d[k];
+    const bool entering_high = a > c;
+    if (a > c) std::swap(a, c);
+    if (a > t0) {
+      t0 = a;
+      ax = k;
+      hi = entering_high;
+    }
+    t1 = std::min(t1, c);
+    if (t0 > t1) return false;
+  }
+  if (ax < 0 || t0 <= 1e-9) return false;
+  t = t0;
+  axis = ax;
+  high = hi;
+  return true;
+}
+
+void HitInside(const TexturedBox& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t, int& axis,
+               bool& high) {
+  t = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) continue;
+    const double tk = ((d[k] > 0 ? b.hi[k] : b.lo[k]) - o[k]) / d[k];
+    if (tk < t) {
+      t = tk;
+      axis = k;
+      high = d[k] > 0;
+    }
+  }
+}
+
+std::uint32_t Hash(std::int64_t a, std::int64_t b, std::int64_t c) {
+  std::uint64_t h = static_cast<std::uint64_t>(a) * 73856093u ^ static_cast<std::uint64_t>(b) * 19349663u ^
+                    static_cast<std::uint64_t>(c) * 83492791u;
+  h ^= h >> 13;
+  h *= 0x5bd1e995u;
+  h ^= h >> 15;
+  return static_cast<std::uint32_t>(h);
+}
+
+class RoomSequence : public AgentSequence {
+ public:
+  RoomSequence(RoomScene scene, RoomSequenceOptions o)
+      : scene_(std::move(scene)),
+        o_(std::move(o)),
+        camera_(PinholeCamera::FromFov(o_.width, o_.height, o_.hfov_deg * M_PI / 180.0)) {}
+
+  std::string name() const override { return o_.name; }
+  int NumFrames() const override { return static_cast<int>(o_.world_from_cam.size()); }
+  double Timestamp(int frame) const override { return frame / 30.0; }
+  PinholeCamera Camera() const override { return camera_; }
+  bool HasDepth() const override { return true; }
+  bool HasGroundTruth() const override { return true; }
+  std::string FrameSource(int frame) const override { return StrCat("room frame ", frame); }
+  std::optional<Rigid3d> GroundTruthWorldFromCam(int frame) const override { return o_.world_from_cam.at(frame); }
+  RgbImage ReadRgb(int frame) const override {
+    RgbImage img(camera_.width, camera_.height, 3);
+    Render(frame, &img, nullptr);
+    return img;
+  }
+  DepthImage ReadDepth(int frame) const override {
+    DepthImage d(camera_.width, camera_.height, 1);
+    Render(frame, nullptr, &d);
+    return d;
+  }
+
+ private:
+  void Render(int frame, RgbImage* rgb, DepthImage* depth) const {
+    MAGIST3R_REQUIRE(frame >= 0 && frame < NumFrames(), FrameSource(frame), ": no such frame");
+    const Rigid3d T = o_.world_from_cam[frame];
+    const Eigen::Matrix3d R = T.RotationMatrix();
+    for (int v = 0; v < camera_.height; ++v)
+      for (int u = 0; u < camera_.width; ++u) {
+        const Eigen::Vector3d d = R * camera_.Ray(Eigen::Vector2d(u, v));
+        double t;
+        int axis = 0;
+        bool high = false;
+        HitInside(scene_.bounds, T.translation, d, t, axis, high);
+        const TexturedBox* box = &scene_.bounds;
+        for (const TexturedBox& b : scene_.obstacles) {
+          double tb;
+          int ab;
+          bool hb;
+          if (HitOutside(b, T.translation, d, tb, ab, hb) && tb < t) {
+            t = tb;
+            axis = ab;
+            high = hb;
+            box = &b;
+          }
+        }
+        if (depth != nullptr) depth->at(u, v) = static_cast<float>(t);
+        if (rgb != nullptr) {
+          // Texture in the box's own frame (its low corner), per face.
+          const Eigen::Vector3d p = T.translation + t * d - box->lo;
+          const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+          const auto c1 = static_cast<std::int64_t>(std::floor(p[a1] * 5.0));
+          const auto c2 = static_cast<std::int64_t>(std::floor(p[a2] * 5.0));
+          const std::uint32_t h = Hash(c1, c2, box->texture * 16 + axis * 2 + (high ? 1 : 0));
+          const double fine = 0.5 + 0.5 * std::sin(p[a1] * 31.0) * std::cos(p[a2] * 23.0);
+          for (int c = 0; c < 3; ++c) {
+            const double base = 40 + ((h >> (8 * c)) & 0xFF) * 0.6;
+            rgb->at(u, v, c) = static_cast<std::uint8_t>(std::clamp(base + 40 * fine, 0.0, 255.0));
+          }
+        }
+      }
+  }
+
+  RoomScene scene_;
+  RoomSequenceOptions o_;
+  PinholeCamera camera_;
+};
+
+double KeyframeScale(const Submap& s, const AgentSequence& seq) {
+  const DenseFrame* d = s.Dense(s.Keyframe().frame);
+  MAGIST3R_CHECK(d != nullptr, "submap without a dense keyframe");
+  const DepthImage gt = seq.ReadDepth(s.Keyframe().frame);
+  std::vector<double> r;
+  for (int v = 0; v < d->depth.height; ++v)
+    for (int u = 0; u < d->depth.width; ++u) {
+      const int x = std::min(gt.width - 1, static_cast<int>((u + 0.5) * gt.width / d->depth.width));
+      const int y = std::min(gt.height - 1, static_cast<int>((v + 0.5) * gt.height / d->depth.height));
+      if (d->depth.at(u, v) > 0 && gt.at(x, y) > 0) r.push_back(d->depth.at(u, v) / gt.at(x, y));
+    }
+  MAGIST3R_CHECK(!r.empty(), "keyframe without valid depth");
+  std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+  return r[r.size() / 2];
+}
+
+}  // namespace
+
+std::unique_ptr<AgentSequence> MakeRoomSequence(const RoomScene& scene, const RoomSequenceOptions& options) {
+  return std::make_unique<RoomSequence>(scene, options);
+}
+
+std::vector<Rigid3d> CircleTrajectory(const Eigen::Vector3d& centre, double radius, double start_angle, double arc,
+                                      int num_frames, double yaw_offset) {
+  std::vector<Rigid3d> poses;
+  for (int f = 0; f < num_frames; ++f) {
+    const double s = num_frames > 1 ? static_cast<double>(f) / (num_frames - 1) : 0.0;
+    const double a = start_angle + s * arc;
+    const Eigen::Vector3d c = centre + Eigen::Vector3d(radius * std::cos(a), 0.1 * std::sin(3 * a), radius * std::sin(a));
+    const double yaw = a + yaw_offset;
+    const Eigen::Matrix3d R = (Eigen::AngleAxisd(-yaw, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(0.15 * std::sin(2 * a), Eigen::Vector3d::UnitX()))
+                                  .toRotationMatrix();
+    poses.emplace_back(R, c);
+  }
+  return poses;
+}
+
+std::vector<Submap> BuildSimulatedSubmaps(const AgentSequence& seq, const WindowOptions& wo,
+                                          const SimulatedSourceOptions& so, int first_id, int max_submaps) {
+  const auto windows = PlanWindows(seq.NumFrames(), wo);
+  SimulatedSource source(so);
+  std::vector<Submap> out;
+  for (const Window& w : windows) {
+    if (max_submaps >= 0 && static_cast<int>(out.size()) >= max_submaps) break;
+    WindowInput in;
+    in.sequence = &seq;
+    in.frames = w.frames;
+    in.window_index = w.index;
+    for (int f : in.frames) {
+      in.rgb.push_back(seq.ReadRgb(f));
+      in.depth.push_back(seq.ReadDepth(f));
+    }
+    out.push_back(BuildSubmap(source.Predict(in), w, seq, {}, SubmapOptions(), first_id + w.index));
+  }
+  return out;
+}
+
+Sim3d TrueWorldFromSubmap(const Submap& submap, const AgentSequence& seq) {
+  const double s = KeyframeScale(submap, seq);
+  const Rigid3d w0 = *seq.GroundTruthWorldFromCam(submap.frames.front().frame);
+  // p_world = R (p_submap / s) + t
+  return Sim3d(1.0 / s, w0.rotation, w0.translation);
+}
+
+LoopGroundTruthKeyframe GroundTruthKeyframe(const Submap& submap, const AgentSequence& seq) {
+  LoopGroundTruthKeyframe k;
+  k.agent = submap.agent;
+  k.submap_id = submap.id;
+  k.camera = seq.Camera();
+  k.world_from_cam = *seq.GroundTruthWorldFromCam(submap.Keyframe().frame);
+  k.depth = seq.ReadDepth(submap.Keyframe().frame);
+  return k;
+}
+
+}  // namespace magist3r::testing
