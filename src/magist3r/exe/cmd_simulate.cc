@@ -112,9 +112,10 @@ void AddSimulateCommand(CLI::App& app) {
     const synthetic::SimulateSummary s = synthetic::SimulateDataset(opt, args->out);
     std::printf("wrote %s: %d agents x %d frames, %zu ground-truth points\n", args->out.c_str(),
                 s.num_agents, s.frames_per_agent, s.gt_points);
-    std::printf("rendering %.1f frames/s (%.2f s), total %.2f s\n",
-                s.render_seconds > 0 ? s.num_agents * s.frames_per_agent / s.render_seconds : 0.0,
-                s.render_seconds, s.total_seconds);
+    const double n = static_cast<double>(s.num_agents) * s.frames_per_agent;
+    std::printf("rendering %.1f frames/s (%.2f s wall), %.1f ms CPU per frame; total %.2f s\n",
+                s.render_seconds > 0 ? n / s.render_seconds : 0.0, s.render_seconds,
+                1000.0 * s.render_cpu_seconds / n, s.total_seconds);
     for (int a = 0; a < s.num_agents; ++a)
       std::printf("  agent_%d: %zu surface voxels, %.1f%% also seen by another agent\n", a,
                   s.overlap.voxels[a], 100.0 * s.overlap.fraction[a]);

@@ -170,7 +170,6 @@ RenderResult Renderer::Render(const PinholeCamera& camera, const Rigid3d& world_
   out.triangle = Image<std::int32_t>(w, h, 1, -1);
   const Eigen::Matrix3f R = world_from_cam.RotationMatrix().cast<float>();
   const Vector3f centre = world_from_cam.translation.cast<float>();
-  const float inv_gamma = static_cast<float>(1.0 / options.gamma);
   const float ambient = static_cast<float>(options.ambient);
   const float spec_exp = static_cast<float>(options.specular_exponent);
   const float max_depth = static_cast<float>(options.max_depth);
@@ -204,9 +203,15 @@ RenderResult Renderer::Render(const PinholeCamera& camera, const Rigid3d& world_
     }
     return radiance;
   };
+  // Tone curve as a table over 4096 linear levels.
+  constexpr int kLevels = 4096;
+  std::array<std::uint8_t, kLevels + 1> curve;
+  for (int i = 0; i <= kLevels; ++i)
+    curve[i] = static_cast<std::uint8_t>(
+        std::lround(std::pow(static_cast<double>(i) / kLevels, 1.0 / options.gamma) * 255.0));
   auto to_byte = [&](float v) -> std::uint8_t {
-    const float c = std::pow(std::clamp(v * exp_f, 0.0f, 1.0f), inv_gamma);
-    return static_cast<std::uint8_t>(std::lround(c * 255.0f));
+    const float x = std::clamp(v * exp_f, 0.0f, 1.0f) * kLevels;
+    return curve[static_cast<int>(x + 0.5f)];
   };
   const float fx = static_cast<float>(camera.fx), fy = static_cast<float>(camera.fy);
   const float cx = static_cast<float>(camera.cx), cy = static_cast<float>(camera.cy);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -462,7 +463,7 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   const int pixel_stride = GroundTruthPixelStride(cam);
   std::unordered_map<std::uint64_t, VoxelAccumulator> gt;
   std::vector<VoxelSet> agent_voxels(num_agents);
-  double render_seconds = 0;
+  double render_seconds = 0, render_cpu_seconds = 0;
   Rng master(HashCombine(o.scene.seed, o.trajectory.seed));
   for (int a = 0; a < num_agents; ++a) {
     const fs::path agent_dir = dir / AgentName(a);
@@ -483,8 +484,10 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
     for (int f = 0; f < frames; ++f) {
       const Rigid3d& pose = trajs[a].world_from_cam[f];
       Timer render_timer;
+      const std::clock_t cpu0 = std::clock();
       const RenderResult r = renderer.Render(cam, pose, o.render, exposure.At(f / o.trajectory.fps));
       render_seconds += render_timer.Seconds();
+      render_cpu_seconds += static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
       WriteRgbImage((results / FrameName("frame", f, "jpg")).string(), r.rgb, o.jpeg_quality);
       const DepthImage depth =
           o.depth_noise
@@ -557,6 +560,7 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   summary.frames_per_agent = frames;
   summary.gt_points = cloud.size();
   summary.render_seconds = render_seconds;
+  summary.render_cpu_seconds = render_cpu_seconds;
   summary.total_seconds = total.Seconds();
   return summary;
 }

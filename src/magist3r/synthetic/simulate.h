@@ -104,7 +104,8 @@ struct SimulateSummary {
   int num_agents = 0;
   int frames_per_agent = 0;
   std::size_t gt_points = 0;
-  double render_seconds = 0;  // rendering only
+  double render_seconds = 0;      // wall time spent rendering
+  double render_cpu_seconds = 0;  // CPU time of all threads while rendering
   double total_seconds = 0;
   OverlapReport overlap;
 };

@@ -41,7 +41,8 @@ Vector3f WoodGrain(const Material& m, const Vector3f& q) {
   const float n = FractalNoise(stretched * 6.0f, m.seed, 3);
   const float r = std::sqrt(q[a1] * q[a1] * 0.6f + q[a2] * q[a2] * 0.4f + 1.0f);
   const float ring = Fract(r / std::max(m.scale, 1e-3f) + 4.0f * n);
-  const float profile = std::pow(std::sin(ring * 3.14159265f), 2.0f);
+  const float sr = std::sin(ring * 3.14159265f);
+  const float profile = sr * sr;
   const float fine = ValueNoise(stretched * 60.0f, m.seed + 7);
   return Mix(m.color_a, m.color_b, 0.75f * profile + 0.25f * fine);
 }
@@ -85,13 +86,13 @@ Vector3f Tiles(const Material& m, const Vector3f& q, const Vector3f& n) {
 
 Vector3f Carpet(const Material& m, const Vector3f& q) {
   const float f = 1.0f / std::max(m.scale, 1e-3f);
-  const float coarse = FractalNoise(q * f * 0.15f, m.seed, 2);
-  const float fine = FractalNoise(q * f, m.seed + 11, 3);
+  const float coarse = ValueNoise(q * f * 0.15f, m.seed);
+  const float fine = FractalNoise(q * f, m.seed + 11, 2);
   return Mix(m.color_a, m.color_b, std::clamp(0.6f * fine + 0.6f * coarse - 0.3f, 0.0f, 1.0f));
 }
 
 Vector3f Paint(const Material& m, const Vector3f& q) {
-  const float v = FractalNoise(q / std::max(m.scale, 0.1f), m.seed, 2);
+  const float v = ValueNoise(q / std::max(m.scale, 0.1f), m.seed);
   return Mix(m.color_a, m.color_b, 0.5f * v);
 }
 
