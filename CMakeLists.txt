@@ -45,3 +45,8 @@ foreach(layer IN LISTS MAGIST3R_LAYERS)
     add_subdirectory(src/magist3r/${layer})
   endif()
 endforeach()
+
+# End-to-end tests on generated scenes (synthetic -> pipeline -> eval).
+if(MAGIST3R_BUILD_TESTS AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tests/e2e/CMakeLists.txt")
+  add_subdirectory(tests/e2e)
+endif()

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 
 #include <open3d/camera/PinholeCameraIntrinsic.h>
 #include <open3d/geometry/Image.h>
@@ -67,9 +68,10 @@ RgbdSource::RgbdSource(const RgbdSourceOptions& options) : options_(options) { o
 
 WindowPrediction RgbdSource::Predict(const WindowInput& input) {
   MAGIST3R_CHECK(input.sequence != nullptr);
-  MAGIST3R_REQUIRE(input.depth.size() == input.frames.size(), "source 'rgbd' needs depth for every frame of agent '",
-                   input.sequence->name(), "'");
-  const PinholeCamera native = input.sequence->Camera();
+  const AgentSequence& seq = *input.sequence;
+  MAGIST3R_REQUIRE(input.depth.size() == input.frames.size(),
+                   "source 'rgbd' needs depth for every frame of agent '", seq.name(), "'");
+  const PinholeCamera native = seq.Camera();
   int w = native.width, h = native.height;
   if (options_.max_width > 0 && w > options_.max_width) {
     w = options_.max_width;
@@ -77,43 +79,74 @@ WindowPrediction RgbdSource::Predict(const WindowInput& input) {
   }
   const PinholeCamera cam = native.Scaled(w, h);
   const open3d::camera::PinholeCameraIntrinsic intrinsic(w, h, cam.fx, cam.fy, cam.cx, cam.cy);
-  odo::OdometryOption odo_options(options_.iterations, 0.07, 0.0, options_.max_depth);
+  const odo::OdometryOption odo_options(options_.iterations, 0.07, 0.0, options_.max_depth);
+
+  auto prepare_depth = [&](const DepthImage& depth) {
+    DepthImage d = ResizeDepthNearest(depth, w, h);
+    for (float& v : d.data)
+      if (!(v > 0) || !std::isfinite(v) || v > options_.max_depth) v = 0.f;
+    return d;
+  };
+  // One odometry step: prev_from_cur, or nothing if it failed.
+  Rigid3d velocity;  // the last step, as the next initial guess
+  auto track = [&](const open3d::geometry::RGBDImage& cur, const open3d::geometry::RGBDImage& prev)
+      -> std::optional<Rigid3d> {
+    const auto [ok, prev_from_cur_m, info] = odo::ComputeRGBDOdometry(
+        cur, prev, intrinsic, velocity.ToMatrix4(), odo::RGBDOdometryJacobianFromHybridTerm(),
+        odo_options);
+    (void)info;
+    if (!ok) return std::nullopt;
+    velocity = Rigid3d::FromMatrix4(prev_from_cur_m);
+    return velocity;
+  };
 
   WindowPrediction out;
   out.metric_scale = true;
   const std::size_t n = input.frames.size();
   out.frames.resize(n);
   std::shared_ptr<open3d::geometry::RGBDImage> prev_rgbd;
-  Rigid3d window_from_prev;
-  Rigid3d prev_from_cur_guess;  // constant-velocity initial guess
   const float nan = std::numeric_limits<float>::quiet_NaN();
   for (std::size_t i = 0; i < n; ++i) {
     FramePrediction& fp = out.frames[i];
     fp.frame = input.frames[i];
     fp.camera = cam;
     fp.rgb = ResizeRgbArea(input.rgb[i], w, h);
-    fp.depth = ResizeDepthNearest(input.depth[i], w, h);
-    for (float& d : fp.depth.data)
-      if (!(d > 0) || !std::isfinite(d) || d > options_.max_depth) d = 0.f;
+    fp.depth = prepare_depth(input.depth[i]);
     auto rgbd = ToOpen3d(fp.rgb, fp.depth, options_.max_depth);
     double fitness = 1.0;
     if (i == 0) {
       fp.window_from_cam = Rigid3d::Identity();
     } else {
-      const auto [ok, prev_from_cur_m, info] = odo::ComputeRGBDOdometry(
-          *rgbd, *prev_rgbd, intrinsic, prev_from_cur_guess.ToMatrix4(),
-          odo::RGBDOdometryJacobianFromHybridTerm(), odo_options);
-      (void)info;
-      if (ok) {
-        const Rigid3d prev_from_cur = Rigid3d::FromMatrix4(prev_from_cur_m);
-        fitness = Fitness(cam, fp.depth, out.frames[i - 1].depth, prev_from_cur,
-                          options_.fitness_tolerance, options_.max_depth);
-        fp.window_from_cam = window_from_prev * prev_from_cur;
-        prev_from_cur_guess = prev_from_cur;
+      const FramePrediction& prev = out.frames[i - 1];
+      // Track through the video frames between the two window frames (a
+      // tracker runs at the camera's rate), then onto this frame.
+      std::optional<Rigid3d> prev_from_cur = Rigid3d::Identity();
+      auto last = prev_rgbd;
+      if (options_.track_intermediate_frames) {
+        for (int f = prev.frame + 1; f < fp.frame && prev_from_cur; ++f) {
+          std::shared_ptr<open3d::geometry::RGBDImage> mid;
+          try {
+            mid = ToOpen3d(ResizeRgbArea(seq.ReadRgb(f), w, h), prepare_depth(seq.ReadDepth(f)),
+                           options_.max_depth);
+          } catch (const Error&) {
+            continue;  // an unreadable intermediate frame: track over it
+          }
+          const auto step = track(*mid, *last);
+          if (!step) continue;
+          prev_from_cur = *prev_from_cur * *step;
+          last = mid;
+        }
+      }
+      const auto step = track(*rgbd, *last);
+      if (step && prev_from_cur) {
+        const Rigid3d total = *prev_from_cur * *step;
+        fitness = Fitness(cam, fp.depth, prev.depth, total, options_.fitness_tolerance,
+                          options_.max_depth);
+        fp.window_from_cam = prev.window_from_cam * total;
       } else {
         ++failed_steps_;
         fitness = 0.0;
-        fp.window_from_cam = window_from_prev;
+        fp.window_from_cam = prev.window_from_cam;
       }
     }
     fp.confidence = ConfidenceImage(w, h, 1, 0.f);
@@ -128,7 +161,6 @@ WindowPrediction RgbdSource::Predict(const WindowInput& input) {
             (fp.window_from_cam * cam.Unproject(Eigen::Vector2d(u, v), d)).cast<float>();
       }
     }
-    window_from_prev = fp.window_from_cam;
     prev_rgbd = rgbd;
   }
   return out;

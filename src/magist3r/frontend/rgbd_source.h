@@ -1,6 +1,8 @@
 // The `rgbd` point-map source: the dataset's depth (an RGB-D sensor, or
 // rendered depth) plus RGB-D odometry between consecutive frames of the window
-// (Open3D, hybrid photometric + geometric term), composed to window poses.
+// (Open3D, hybrid photometric + geometric term), composed to window poses;
+// by default the odometry also steps through the video frames between two
+// window frames (the frame stride would otherwise be one large jump).
 // Real tracking, no weights, metric scale (merges use SE(3)).
 //
 // Confidence: 0 where depth is invalid; elsewhere
@@ -25,6 +27,9 @@ struct RgbdSourceOptions {
   double fitness_tolerance = 0.03;
   // Metres: distance at which the confidence has halved.
   double depth_falloff = 4.0;
+  // Track through every video frame between two window frames (as a tracker
+  // at the camera's rate does) instead of jumping frame_stride frames at once.
+  bool track_intermediate_frames = true;
   // Odometry: iterations per pyramid level, coarse to fine.
   std::vector<int> iterations = {20, 10, 5};
 

@@ -1,0 +1,61 @@
+#include "tests/e2e/scene_fixture.h"
+
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+
+namespace magist3r::e2e {
+namespace fs = std::filesystem;
+namespace {
+
+struct TempRoot {
+  fs::path path;
+  TempRoot() {
+    path = fs::temp_directory_path() / ("magist3r_e2e_" + std::to_string(getpid()));
+    fs::create_directories(path);
+  }
+  ~TempRoot() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+TempRoot& Root() {
+  static TempRoot root;
+  return root;
+}
+
+}  // namespace
+
+std::string TempFolder(const std::string& name) {
+  const fs::path p = Root().path / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+std::string GeneratedScene(const std::string& name, int rooms, int agents, int frames,
+                           double overlap, std::uint64_t seed) {
+  static std::map<std::string, std::string> cache;
+  if (auto it = cache.find(name); it != cache.end()) return it->second;
+  synthetic::SimulateOptions o;
+  o.scene.type = "apartment";
+  o.scene.num_rooms = rooms;
+  o.scene.seed = seed;
+  o.trajectory.num_agents = agents;
+  o.trajectory.num_frames = frames;
+  o.trajectory.overlap = overlap;
+  o.trajectory.seed = seed;
+  o.width = 256;
+  o.height = 144;
+  o.hfov_deg = 90;
+  o.progress = false;
+  const std::string dir = (Root().path / name).string();
+  synthetic::SimulateDataset(o, dir);
+  cache[name] = dir;
+  return dir;
+}
+
+}  // namespace magist3r::e2e
