@@ -9,9 +9,10 @@ class App;
 namespace magist3r::cli {
 
 void AddInfoCommand(CLI::App& app);
-void AddSimulateCommand(CLI::App& app);
 void AddVggtCommand(CLI::App& app);
 void AddVocabularyCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
+void AddSimulateCommand(CLI::App& app);
+void AddRunCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

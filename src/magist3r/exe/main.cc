@@ -12,10 +12,11 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "magist3r 0.1.0");
   magist3r::cli::AddInfoCommand(app);
-  magist3r::cli::AddSimulateCommand(app);
   magist3r::cli::AddVggtCommand(app);
   magist3r::cli::AddVocabularyCommand(app);
   magist3r::cli::AddEvalCommand(app);
+  magist3r::cli::AddSimulateCommand(app);
+  magist3r::cli::AddRunCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

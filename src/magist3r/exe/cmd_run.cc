@@ -1,0 +1,92 @@
+// `magist3r run`: reconstruct the agents of a dataset.
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "magist3r/exe/commands.h"
+#include "magist3r/io/dataset.h"
+#include "magist3r/map/reconstruction.h"
+#include "magist3r/util/strings.h"
+
+namespace magist3r::cli {
+namespace {
+
+struct RunArgs {
+  std::string dataset;
+  std::string format = "auto";
+  std::string agents = "all";
+  std::string out;
+  RunOptions options;
+  bool quiet = false;
+};
+
+}  // namespace
+
+void AddRunCommand(CLI::App& app) {
+  auto args = std::make_shared<RunArgs>();
+  auto* cmd = app.add_subcommand("run", "Reconstruct the agents of a dataset (trajectories, map, run.json)");
+  RunOptions& o = args->options;
+  cmd->add_option("--dataset", args->dataset, "Dataset folder (or video file)")->required();
+  cmd->add_option("--format", args->format, "Dataset layout: auto, replica, aria, tum, images, video")
+      ->capture_default_str();
+  cmd->add_option("--agents", args->agents, "Comma-separated agent names, or 'all'")->capture_default_str();
+  cmd->add_option("--out", args->out, "Output folder")->required();
+  cmd->add_option("--source", o.source.name, "Point-map source: " + PointMapSourceNames())
+      ->capture_default_str();
+  cmd->add_option("--align", o.pipeline.aligner_name, "Intra-agent merge: overlap or ricp")
+      ->capture_default_str();
+  cmd->add_option("--stride", o.pipeline.window.frame_stride, "Take every s-th video frame")
+      ->capture_default_str();
+  cmd->add_option("--window", o.pipeline.window.window_size, "Frames per window (m)")->capture_default_str();
+  cmd->add_option("--overlap", o.pipeline.window.overlap, "Frames shared by consecutive windows (o)")
+      ->capture_default_str();
+  cmd->add_option("--conf-percentile", o.pipeline.submap.confidence_percentile,
+                  "Drop this percentage of each window's least confident pixels")
+      ->capture_default_str();
+  cmd->add_option("--min-conf", o.pipeline.submap.min_confidence, "Absolute confidence threshold")
+      ->capture_default_str();
+  cmd->add_option("--submap-points", o.pipeline.submap.max_points, "Point budget per submap")
+      ->capture_default_str();
+  cmd->add_option("--width", o.source.simulated.width, "simulated source: prediction width (0 = native)")
+      ->capture_default_str();
+  cmd->add_option("--seed", o.source.simulated.seed, "simulated source: seed of its errors")
+      ->capture_default_str();
+  cmd->add_option("--threads", o.threads, "Agents processed at once (0 = one per core)")
+      ->capture_default_str();
+  cmd->add_flag("--quiet", args->quiet, "No progress bar");
+  cmd->callback([args] {
+    RunOptions& opt = args->options;
+    opt.pipeline.progress = !args->quiet;
+    opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
+    DatasetOptions dopt;
+    dopt.format = args->format;
+    const auto dataset = OpenDataset(args->dataset, dopt);
+    std::vector<std::string> agents;
+    for (const std::string& a : Split(args->agents, ','))
+      if (!Trim(a).empty()) agents.push_back(Trim(a));
+    const RunResult result = ReconstructAgents(*dataset, agents, opt);
+    const nlohmann::json options_json = {
+        {"dataset", args->dataset},
+        {"format", dataset->format},
+        {"agents", args->agents},
+        {"source", opt.source.name},
+        {"align", opt.pipeline.aligner_name},
+        {"stride", opt.pipeline.window.frame_stride},
+        {"window", opt.pipeline.window.window_size},
+        {"overlap", opt.pipeline.window.overlap},
+        {"conf_percentile", opt.pipeline.submap.confidence_percentile},
+        {"min_conf", opt.pipeline.submap.min_confidence},
+        {"submap_points", opt.pipeline.submap.max_points},
+        {"width", opt.source.simulated.width},
+        {"seed", opt.source.simulated.seed}};
+    WriteRunOutputs(args->out, result, opt, options_json);
+    std::printf("magist3r run: %zu agent%s, source %s, merge %s\n%s  outputs in %s\n",
+                result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),
+                opt.pipeline.aligner_name.c_str(), RunSummary(result).c_str(), args->out.c_str());
+  });
+}
+
+}  // namespace magist3r::cli
