@@ -75,9 +75,10 @@ std::unique_ptr<VggtRunner> VggtRunner::Create(const VggtRunnerOptions& options)
   impl.model->eval();
   if (file) {
     vggt::LoadWeights(*impl.model, *file, vggt::DetectWeightPrefix(*file));
-    if (impl.config.enable_track)
+    if (impl.config.enable_track) {
       MAGIST3R_LOG(INFO) << "VGGT: the track head is not ported; its tensors in " << options.weights
                          << " are ignored";
+    }
   } else {
     vggt::RandomizeWeights(*impl.model, 0);
   }
