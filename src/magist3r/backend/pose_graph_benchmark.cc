@@ -1,7 +1,8 @@
 // Pose-graph solve time against graph size (docs/benchmarks.md, "Pose graph").
 //
 //   pose_graph_benchmark [--sizes 10,100,1000,10000] [--threads 1]
-//                        [--solver sparse_normal_cholesky] [--loss huber]
+//                        [--solver sparse_normal_cholesky] [--sparse_library auto]
+//                        [--loss huber]
 //                        [--drift_yaw_deg 0] [--drift_log_scale 0] [--verbose 0|1]
 //
 // For each size: a ring trajectory with loops to the previous lap (50 nodes
@@ -52,6 +53,8 @@ int main(int argc, char** argv) {
         options.num_threads = std::stoi(value);
       } else if (arg == "--solver") {
         options.linear_solver = value;
+      } else if (arg == "--sparse_library") {
+        options.sparse_library = value;
       } else if (arg == "--loss") {
         options.loss = value;
       } else if (arg == "--drift_yaw_deg") {
@@ -63,7 +66,7 @@ int main(int argc, char** argv) {
       } else {
         ThrowError("unknown option ", arg,
                    " (known: --sizes, --threads, --solver, --loss, --drift_yaw_deg, "
-                   "--drift_log_scale, --verbose)");
+                   "--drift_log_scale, --sparse_library, --verbose)");
       }
     }
     options.Check();
