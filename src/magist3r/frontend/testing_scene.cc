@@ -78,7 +78,7 @@ class BoxRoomSequence : public AgentSequence {
 
   std::optional<Rigid3d> GroundTruthWorldFromCam(int frame) const override {
     const double s = o_.num_frames > 1 ? static_cast<double>(frame) / (o_.num_frames - 1) : 0.0;
-    const double a = s * o_.arc;
+    const double a = o_.start_angle + s * o_.arc;
     const Eigen::Vector3d centre(o_.radius * std::cos(a), 0.1 * std::sin(3 * a), o_.radius * std::sin(a));
     // Look outwards and a bit ahead, yaw about the (down) y axis, slight pitch.
     const double yaw = a + 0.9;

@@ -20,6 +20,8 @@ struct BoxRoomOptions {
   // Radius of the camera's circle (m) and angle travelled over all frames (rad).
   double radius = 0.6;
   double arc = 3.0;
+  // Angle (rad) on the circle where the walk starts.
+  double start_angle = 0.0;
   // Frames in this list fail to read (to test skipping).
   std::vector<int> corrupt_frames;
   std::string name = "agent_0";

@@ -1,4 +1,6 @@
 magist3r_library(map
-  SOURCES agent_map.cc agent_pipeline.cc reconstruction.cc
-  DEPS magist3r_alignment magist3r_frontend magist3r_io nlohmann_json::nlohmann_json)
-magist3r_test(map_test SOURCES agent_pipeline_test.cc DEPS magist3r_map magist3r_testing)
+  SOURCES agent_map.cc agent_pipeline.cc map_server.cc reconstruction.cc
+  DEPS magist3r_alignment magist3r_frontend magist3r_loop magist3r_backend magist3r_io
+       nlohmann_json::nlohmann_json)
+magist3r_test(map_test SOURCES agent_pipeline_test.cc map_server_test.cc
+  DEPS magist3r_map magist3r_testing)

@@ -18,38 +18,41 @@ int AgentMap::AddSubmap(Submap submap, const Sim3d& world_from_submap, int segme
 
 namespace {
 template <typename Fn>
-void ForEachSegmentFrame(const std::vector<Submap>& submaps, const std::vector<int>& segments,
-                         int segment, Fn fn) {
+void ForEachFirstFrame(const std::vector<Submap>& submaps, const std::vector<int>& which, Fn fn) {
   std::map<int, std::pair<int, int>> first;  // frame -> (submap, frame slot)
-  for (std::size_t s = 0; s < submaps.size(); ++s) {
-    if (segments[s] != segment) continue;
+  for (int s : which) {
     for (std::size_t f = 0; f < submaps[s].frames.size(); ++f)
-      first.emplace(submaps[s].frames[f].frame, std::make_pair(static_cast<int>(s), static_cast<int>(f)));
+      first.emplace(submaps[s].frames[f].frame, std::make_pair(s, static_cast<int>(f)));
   }
   for (const auto& [frame, where] : first) fn(frame, where.first, where.second);
 }
 }  // namespace
 
-Trajectory AgentMap::SegmentTrajectory(int segment) const {
+std::vector<int> AgentMap::SegmentSubmaps(int segment) const {
+  std::vector<int> out;
+  for (std::size_t s = 0; s < submaps_.size(); ++s)
+    if (segment_[s] == segment) out.push_back(static_cast<int>(s));
+  return out;
+}
+
+Trajectory AgentMap::TrajectoryOf(const std::vector<int>& submaps) const {
   Trajectory t;
-  ForEachSegmentFrame(submaps_, segment_, segment, [&](int, int s, int f) {
+  ForEachFirstFrame(submaps_, submaps, [&](int, int s, int f) {
     const SubmapFrame& sf = submaps_[s].frames[f];
     t.push_back({sf.timestamp, world_from_submap_[s].TransformPose(sf.submap_from_cam)});
   });
   return t;
 }
 
-std::vector<int> AgentMap::SegmentFrames(int segment) const {
+std::vector<int> AgentMap::FramesOf(const std::vector<int>& submaps) const {
   std::vector<int> frames;
-  ForEachSegmentFrame(submaps_, segment_, segment,
-                      [&](int frame, int, int) { frames.push_back(frame); });
+  ForEachFirstFrame(submaps_, submaps, [&](int frame, int, int) { frames.push_back(frame); });
   return frames;
 }
 
-PointCloud AgentMap::SegmentCloud(int segment, double voxel) const {
+PointCloud AgentMap::CloudOf(const std::vector<int>& submaps, double voxel) const {
   PointCloud all;
-  for (std::size_t s = 0; s < submaps_.size(); ++s) {
-    if (segment_[s] != segment) continue;
+  for (int s : submaps) {
     PointCloud moved = submaps_[s].points;
     const Sim3d& T = world_from_submap_[s];
     for (auto& p : moved.points) p = (T * p.cast<double>()).cast<float>();

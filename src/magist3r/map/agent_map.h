@@ -43,14 +43,21 @@ class AgentMap {
   int Segment(int i) const { return segment_.at(i); }
   const std::vector<SubmapEdge>& edges() const { return edges_; }
 
-  // Every frame of `segment` once (the first submap that holds it gives its
-  // pose), in frame order, as world_from_cam.
-  Trajectory SegmentTrajectory(int segment) const;
-  // Frame indices of SegmentTrajectory(segment), same order.
-  std::vector<int> SegmentFrames(int segment) const;
-  // Points of every submap of `segment` in the world frame, downsampled with
-  // `voxel` (world units; <= 0: no downsampling).
-  PointCloud SegmentCloud(int segment, double voxel) const;
+  // Every frame of the given submaps once (the first submap that holds it
+  // gives its pose), in frame order, as world_from_cam.
+  Trajectory TrajectoryOf(const std::vector<int>& submaps) const;
+  // Frame indices of TrajectoryOf(submaps), same order.
+  std::vector<int> FramesOf(const std::vector<int>& submaps) const;
+  // Points of the given submaps in the world frame, downsampled with `voxel`
+  // (world units; <= 0: no downsampling).
+  PointCloud CloudOf(const std::vector<int>& submaps, double voxel) const;
+  // The submaps of a segment, in order.
+  std::vector<int> SegmentSubmaps(int segment) const;
+  Trajectory SegmentTrajectory(int segment) const { return TrajectoryOf(SegmentSubmaps(segment)); }
+  std::vector<int> SegmentFrames(int segment) const { return FramesOf(SegmentSubmaps(segment)); }
+  PointCloud SegmentCloud(int segment, double voxel) const {
+    return CloudOf(SegmentSubmaps(segment), voxel);
+  }
   std::size_t MemoryBytes() const;
 
  private:

@@ -9,17 +9,23 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magist3r/geometry/voxel_grid.h"
 #include "magist3r/io/ply.h"
 #include "magist3r/io/trajectory.h"
 #include "magist3r/util/check.h"
+#include "magist3r/util/logging.h"
 #include "magist3r/util/progress.h"
 #include "magist3r/util/timer.h"
 
 namespace magist3r {
+namespace fs = std::filesystem;
 
 void RunOptions::Check() const {
   source.Check();
   pipeline.Check();
+  if (fusion) server.Check();
+  MAGIST3R_REQUIRE(!(fusion && final_ricp_baseline),
+                   "the final-RICP baseline replaces fusion: use it with --no-fusion");
   MAGIST3R_REQUIRE(map_voxel_fraction > 0 && map_voxel_fraction < 1,
                    "option map_voxel_fraction must be in (0, 1), got ", map_voxel_fraction);
 }
@@ -30,8 +36,60 @@ int RunResult::TotalFrames() const {
   return n;
 }
 
+namespace {
+
+// The message for submap `index` that just entered an agent's map.
+SubmapMessage MakeMessage(const AgentMap& map, int index) {
+  SubmapMessage m;
+  m.agent = map.agent();
+  m.submap = map.submap(index);
+  m.agent_from_submap = map.WorldFromSubmap(index);
+  for (const SubmapEdge& e : map.edges()) {
+    if (e.source == index) {
+      m.has_edge_to_previous = true;
+      m.edge_to_previous = e;
+    }
+  }
+  return m;
+}
+
+// An agent's whole main segment as one submap (for the final RICP baseline).
+Submap WholeMap(const AgentMap& map, double voxel) {
+  Submap s;
+  s.agent = map.agent();
+  s.points = map.SegmentCloud(0, voxel);
+  s.metric_scale = map.NumSubmaps() > 0 && map.submap(0).metric_scale;
+  s.median_depth = map.NumSubmaps() > 0 ? map.submap(0).median_depth * map.WorldFromSubmap(0).scale : 1.0;
+  s.voxel_size = voxel;
+  return s;
+}
+
+void RunFinalRicpBaseline(const RunOptions& options, std::vector<AgentResult>& agents) {
+  if (agents.empty()) return;
+  agents[0].in_world = true;
+  auto ricp = CreateSubmapAligner("ricp", options.pipeline.aligner);
+  const AgentMap& world = *agents[0].map;
+  const double voxel = MapVoxelSize(world, options.map_voxel_fraction) * 4;
+  const Submap target = WholeMap(world, voxel);
+  for (std::size_t k = 1; k < agents.size(); ++k) {
+    AgentMap& map = *agents[k].map;
+    const SubmapAlignment a = ricp->Align(target, WholeMap(map, voxel));
+    if (!a.success) {
+      agents[k].link_failure = a.failure;
+      MAGIST3R_LOG(WARNING) << "final RICP baseline: agent " << agents[k].agent
+                            << " not linked to the world (" << a.failure << ")";
+      continue;
+    }
+    for (int s = 0; s < map.NumSubmaps(); ++s)
+      if (map.Segment(s) == 0) map.SetWorldFromSubmap(s, a.target_from_source * map.WorldFromSubmap(s));
+    agents[k].in_world = true;
+  }
+}
+
+}  // namespace
+
 RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::string>& agents,
-                                       const RunOptions& options) {
+                            const RunOptions& options) {
   options.Check();
   std::vector<const AgentSequence*> seqs;
   if (agents.size() == 1 && agents[0] == "all") {
@@ -42,6 +100,11 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
   MAGIST3R_REQUIRE(!seqs.empty(), "no agents to reconstruct (option --agents)");
 
   Timer timer;
+  RunResult result;
+  if (options.fusion) {
+    result.server = std::make_unique<MapServer>(options.server);
+    for (const AgentSequence* s : seqs) result.server->RegisterAgent(s->name());
+  }
   struct Job {
     std::unique_ptr<PointMapSource> source;
     std::unique_ptr<AgentPipeline> pipeline;
@@ -53,13 +116,18 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
   for (std::size_t i = 0; i < seqs.size(); ++i) {
     jobs[i].source = CreatePointMapSource(options.source);
     jobs[i].pipeline = std::make_unique<AgentPipeline>(*seqs[i], *jobs[i].source, popt);
+    if (result.server) {
+      MapServer* server = result.server.get();
+      jobs[i].pipeline->SetSubmapCallback(
+          [server](const AgentMap& map, int index) { server->Submit(MakeMessage(map, index)); });
+    }
     total_windows += jobs[i].pipeline->NumWindows();
   }
   ProgressBar bar(StrCat("reconstructing ", seqs.size(), " agent", seqs.size() > 1 ? "s" : ""),
                   total_windows, options.pipeline.progress);
-  const int threads = std::max(1, std::min<int>(static_cast<int>(seqs.size()),
-                                                options.threads > 0 ? options.threads
-                                                                    : static_cast<int>(std::thread::hardware_concurrency())));
+  const int threads = std::max(
+      1, std::min<int>(static_cast<int>(seqs.size()),
+                       options.threads > 0 ? options.threads : static_cast<int>(seqs.size())));
   std::atomic<std::size_t> next{0};
   std::exception_ptr error;
   std::mutex error_mutex;
@@ -83,15 +151,17 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
   for (auto& t : pool) t.join();
   if (error) std::rethrow_exception(error);
   bar.Finish();
+  if (result.server) result.server->Finish();
 
-  RunResult result;
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     AgentResult a;
     a.agent = seqs[i]->name();
     a.stats = jobs[i].pipeline->stats();
     a.map = std::make_unique<AgentMap>(std::move(jobs[i].pipeline->mutable_map()));
+    a.in_world = i == 0;
     result.agents.push_back(std::move(a));
   }
+  if (options.final_ricp_baseline) RunFinalRicpBaseline(options, result.agents);
   result.seconds = timer.Seconds();
   result.peak_rss_bytes = PeakRssBytes();
   return result;
@@ -129,35 +199,92 @@ nlohmann::json StatsJson(const AgentRunStats& s) {
           {"warnings", s.warnings}};
 }
 
+nlohmann::json ServerJson(const MapServer& server) {
+  const MapServerReport& r = server.report();
+  nlohmann::json loops = nlohmann::json::array();
+  for (const LoopRecord& l : r.loops) {
+    loops.push_back({{"query", {l.query_agent, l.query_submap}},
+                     {"candidate", {l.candidate_agent, l.candidate_submap}},
+                     {"score", l.score},
+                     {"verified", l.verified},
+                     {"accepted", l.accepted},
+                     {"linked_components", l.linked_components},
+                     {"inliers", l.inliers},
+                     {"failure", l.failure}});
+  }
+  return {{"submaps", r.submaps},
+          {"loop_candidates", r.candidates},
+          {"verified", r.verified},
+          {"accepted_intra_agent", r.accepted_intra},
+          {"accepted_inter_agent", r.accepted_inter},
+          {"optimizations", r.optimizations},
+          {"detection_seconds", r.detection_seconds},
+          {"merge_seconds", r.merge_seconds},
+          {"optimization_seconds", r.optimization_seconds},
+          {"last_optimization", r.optimizations > 0 ? r.last_optimization.BriefReport() : ""},
+          {"components", r.components},
+          {"loops", loops}};
+}
+
+void WriteJson(const std::string& path, const nlohmann::json& j) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  MAGIST3R_REQUIRE(f != nullptr, "cannot write '", path, "'");
+  const std::string text = j.dump(2) + "\n";
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  std::fclose(f);
+  MAGIST3R_REQUIRE(ok, "could not write all of '", path, "'");
+}
+
 }  // namespace
 
 nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& result,
-                               const RunOptions& options,
-                               const nlohmann::json& options_json) {
-  namespace fs = std::filesystem;
+                               const RunOptions& options, const nlohmann::json& options_json) {
   std::error_code ec;
   fs::create_directories(out_dir, ec);
   MAGIST3R_REQUIRE(!ec && fs::is_directory(out_dir), "cannot create output folder '", out_dir,
                    "' (option --out): ", ec.message());
+  auto path = [&](const std::string& name) { return (fs::path(out_dir) / name).string(); };
+  MAGIST3R_REQUIRE(!result.agents.empty(), "nothing to write: the run has no agents");
+  const double voxel = MapVoxelSize(*result.agents[0].map, options.map_voxel_fraction);
   nlohmann::json agents = nlohmann::json::object();
-  PointCloud single;
+  PointCloud world;
   for (const AgentResult& a : result.agents) {
-    const AgentMap& map = *a.map;
     nlohmann::json files = nlohmann::json::array();
-    for (int seg = 0; seg < map.NumSegments(); ++seg) {
-      const std::string name = seg == 0 ? a.agent + ".tum" : StrCat(a.agent, ".segment", seg, ".tum");
-      WriteTumTrajectory((fs::path(out_dir) / name).string(), map.SegmentTrajectory(seg));
-      files.push_back(name);
+    bool in_world = false;
+    if (result.server) {
+      const MapServer& server = *result.server;
+      const AgentMap& map = server.agent_map(a.agent);
+      for (std::size_t c = 0; c < server.report().components.size(); ++c) {
+        const std::vector<int> submaps = server.SubmapsIn(a.agent, static_cast<int>(c));
+        if (submaps.empty()) continue;
+        const std::string name = c == 0 ? a.agent + ".tum" : StrCat(a.agent, ".component", c, ".tum");
+        WriteTumTrajectory(path(name), map.TrajectoryOf(submaps));
+        files.push_back(name);
+      }
+      in_world = server.InWorld(a.agent);
+    } else {
+      const AgentMap& map = *a.map;
+      for (int seg = 0; seg < map.NumSegments(); ++seg) {
+        const std::string name = seg == 0 ? a.agent + ".tum" : StrCat(a.agent, ".segment", seg, ".tum");
+        WriteTumTrajectory(path(name), map.SegmentTrajectory(seg));
+        files.push_back(name);
+      }
+      PointCloud cloud = map.SegmentCloud(0, voxel);
+      WritePly(path(a.agent + ".ply"), cloud);
+      files.push_back(a.agent + ".ply");
+      in_world = a.in_world;
+      if (in_world) world.Append(cloud);
     }
-    PointCloud cloud = map.SegmentCloud(0, MapVoxelSize(map, options.map_voxel_fraction));
-    WritePly((fs::path(out_dir) / (a.agent + ".ply")).string(), cloud);
-    files.push_back(a.agent + ".ply");
-    if (result.agents.size() == 1) single = std::move(cloud);
     nlohmann::json j = StatsJson(a.stats);
     j["files"] = files;
+    j["in_world"] = in_world;
+    if (!a.link_failure.empty()) j["link_failure"] = a.link_failure;
     agents[a.agent] = j;
   }
-  if (result.agents.size() == 1) WritePly((fs::path(out_dir) / "map.ply").string(), single);
+  if (result.server) world = result.server->WorldCloud(voxel);
+  else if (!world.empty()) world = VoxelDownsample(world, voxel);
+  WritePly(path("global.ply"), world);
+  if (result.agents.size() == 1) WritePly(path("map.ply"), world);
   const int frames = result.TotalFrames();
   nlohmann::json run = {{"options", options_json},
                         {"agents", agents},
@@ -165,13 +292,8 @@ nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& resu
                         {"frames", frames},
                         {"frames_per_second", result.seconds > 0 ? frames / result.seconds : 0.0},
                         {"peak_rss_bytes", result.peak_rss_bytes}};
-  const std::string path = (fs::path(out_dir) / "run.json").string();
-  std::FILE* f = std::fopen(path.c_str(), "w");
-  MAGIST3R_REQUIRE(f != nullptr, "cannot write '", path, "'");
-  const std::string text = run.dump(2) + "\n";
-  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  std::fclose(f);
-  MAGIST3R_REQUIRE(ok, "could not write all of '", path, "'");
+  if (result.server) run["server"] = ServerJson(*result.server);
+  WriteJson(path("run.json"), run);
   return run;
 }
 
@@ -181,13 +303,16 @@ std::string RunSummary(const RunResult& result) {
   for (const AgentResult& a : result.agents) {
     const AgentRunStats& st = a.stats;
     const int frames = st.frames_used - st.frames_skipped;
+    const bool in_world = result.server ? result.server->InWorld(a.agent) : a.in_world;
     std::snprintf(buf, sizeof(buf),
-                  "  %-12s %5d frames  %4d submaps  %d segment%s  %d failed merge%s  %d skipped frame%s  %.1f frames/s\n",
-                  a.agent.c_str(), frames, st.submaps, st.segments, st.segments == 1 ? "" : "s",
-                  st.failed_merges, st.failed_merges == 1 ? "" : "s", st.frames_skipped,
-                  st.frames_skipped == 1 ? "" : "s", st.seconds > 0 ? frames / st.seconds : 0.0);
+                  "  %-12s %5d frames  %4d submaps  %d failed merge%s  %d skipped frame%s  %.1f frames/s%s\n",
+                  a.agent.c_str(), frames, st.submaps, st.failed_merges,
+                  st.failed_merges == 1 ? "" : "s", st.frames_skipped,
+                  st.frames_skipped == 1 ? "" : "s", st.seconds > 0 ? frames / st.seconds : 0.0,
+                  in_world ? "" : "  (not linked to the world frame)");
     s += buf;
   }
+  if (result.server) s += result.server->report().Summary();
   std::snprintf(buf, sizeof(buf), "  total        %5d frames in %.1f s (%.1f frames/s), peak memory %.0f MiB\n",
                 result.TotalFrames(), result.seconds,
                 result.seconds > 0 ? result.TotalFrames() / result.seconds : 0.0,

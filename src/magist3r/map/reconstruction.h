@@ -1,14 +1,20 @@
-// Reconstructing the agents of a dataset: one AgentPipeline per agent, agents
-// processed in parallel (one thread each, up to `threads`), one progress bar
-// over all windows, and the outputs a run writes:
-//   OUT/<agent>.tum            camera-to-world trajectory of the agent's main
-//                              segment (TUM format)
-//   OUT/<agent>.segmentK.tum   further segments (after a failed merge), each
-//                              in a frame of its own
-//   OUT/<agent>.ply            the agent's map (main segment)
-//   OUT/map.ply                the map of a single-agent run
-//   OUT/run.json               options, per-agent statistics, timings per
-//                              stage, frames per second, peak memory
+// Reconstructing the agents of a dataset: one AgentPipeline per agent, each
+// agent a thread (at most `threads` at once), one progress bar over all
+// windows. With fusion (the default) every submap goes to a MapServer, which
+// detects loops within and across agents, links agents into the world frame
+// (the first agent's first camera) and optimises the pose graph. The outputs a
+// run writes:
+//   OUT/<agent>.tum              camera-to-world trajectory (TUM) of the
+//                                agent's frames in the world component
+//   OUT/<agent>.componentK.tum   frames in a component that never met the
+//                                world (its own frame); without fusion:
+//                                <agent>.segmentK.tum after failed merges
+//   OUT/global.ply               the world component's points
+//   OUT/map.ply                  the same, for single-agent runs
+//   OUT/<agent>.ply              each agent's own map (without fusion only)
+//   OUT/run.json                 options, per-agent statistics, loops,
+//                                components, timings per stage, frames per
+//                                second, peak memory
 #pragma once
 
 #include <memory>
@@ -20,14 +26,21 @@
 #include "magist3r/frontend/source_factory.h"
 #include "magist3r/map/agent_map.h"
 #include "magist3r/map/agent_pipeline.h"
+#include "magist3r/map/map_server.h"
 
 namespace magist3r {
 
 struct RunOptions {
   PointMapSourceOptions source;
   AgentPipelineOptions pipeline;
-  // Agents processed at once (<= 0: one per core).
+  // Agents processed at once (<= 0: every agent in its own thread).
   int threads = 0;
+  // Multi-agent fusion and loop closure through the map server.
+  bool fusion = true;
+  MapServerOptions server;
+  // Baseline of the MAGiSt3R paper: each agent alone, then RICP between the
+  // final agent maps (replaces the server's loop-based merging).
+  bool final_ricp_baseline = false;
   // Voxel of the exported maps, relative to the first submap's median depth.
   double map_voxel_fraction = 0.005;
 
@@ -36,12 +49,20 @@ struct RunOptions {
 
 struct AgentResult {
   std::string agent;
+  // The agent's own map (its frame; without fusion, moved into the world by
+  // the final RICP baseline when that succeeded).
   std::unique_ptr<AgentMap> map;
   AgentRunStats stats;
+  // Without fusion: whether `map` is in the world frame (the first agent, or
+  // linked by the final RICP baseline).
+  bool in_world = false;
+  std::string link_failure;  // why the baseline could not link it
 };
 
 struct RunResult {
   std::vector<AgentResult> agents;
+  // With fusion: the server after Finish() (owns the global map).
+  std::unique_ptr<MapServer> server;
   double seconds = 0;
   std::int64_t peak_rss_bytes = 0;
   int TotalFrames() const;

@@ -1,0 +1,313 @@
+#include "magist3r/map/map_server.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <numeric>
+#include <set>
+
+#include "magist3r/geometry/voxel_grid.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/logging.h"
+#include "magist3r/util/timer.h"
+
+namespace magist3r {
+
+void MapServerOptions::Check() const {
+  loop.Check();
+  pose_graph.Check();
+  aligner.Check();
+  MAGIST3R_REQUIRE(merge == "points" || merge == "ricp", "unknown inter-agent merge '", merge,
+                   "' (option --merge): expected points or ricp");
+  MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
+}
+
+std::string MapServerReport::Summary() const {
+  std::string s;
+  char buf[256];
+  std::snprintf(buf, sizeof(buf),
+                "  map server: %d submaps, %d loop candidates, %d verified, %d intra-agent and %d "
+                "inter-agent loops accepted, %d optimisations (%.2f s)\n",
+                submaps, candidates, verified, accepted_intra, accepted_inter, optimizations,
+                optimization_seconds);
+  s += buf;
+  for (std::size_t c = 0; c < components.size(); ++c) {
+    std::string names;
+    for (const std::string& a : components[c]) names += (names.empty() ? "" : ", ") + a;
+    std::snprintf(buf, sizeof(buf), "  component %zu%s: %s\n", c, c == 0 ? " (world)" : "",
+                  names.c_str());
+    s += buf;
+  }
+  if (components.size() > 1)
+    s += "  agents outside the world component never met it; they are kept apart, in frames of their own\n";
+  return s;
+}
+
+MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const GlobalDescriptor> descriptor)
+    : options_(options) {
+  options_.Check();
+  detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
+                         : std::make_unique<LoopDetector>(options_.loop);
+  if (options_.merge == "ricp") ricp_ = CreateSubmapAligner("ricp", options_.aligner);
+  thread_ = std::thread([this] { Loop(); });
+}
+
+MapServer::~MapServer() {
+  if (thread_.joinable()) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      finishing_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+}
+
+void MapServer::RegisterAgent(const std::string& agent) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  MAGIST3R_CHECK(nodes_.empty() && queue_.empty(), "agents register before the first submap");
+  MAGIST3R_REQUIRE(!maps_.count(agent), "agent '", agent, "' is registered twice");
+  agent_order_.push_back(agent);
+  maps_.emplace(agent, AgentMap(agent));
+}
+
+void MapServer::Submit(SubmapMessage message) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    MAGIST3R_CHECK(!finishing_, "Submit after Finish");
+    queue_.push_back(std::move(message));
+  }
+  cv_.notify_one();
+}
+
+void MapServer::Loop() {
+  for (;;) {
+    SubmapMessage message;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait(lock, [this] { return finishing_ || !queue_.empty(); });
+      if (queue_.empty()) return;
+      message = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    if (error_) continue;  // drain after an error
+    try {
+      Process(std::move(message));
+    } catch (...) {
+      error_ = std::current_exception();
+    }
+  }
+}
+
+void MapServer::Finish() {
+  if (thread_.joinable()) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      finishing_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  if (error_) std::rethrow_exception(error_);
+  if (options_.optimize && graph_.NumEdges() > 0 && since_optimization_ > 0) Optimize();
+  UpdateComponents();
+}
+
+int MapServer::Find(int node) {
+  while (parent_[node] != node) {
+    parent_[node] = parent_[parent_[node]];
+    node = parent_[node];
+  }
+  return node;
+}
+
+void MapServer::Link(int target_node, int source_node, const Sim3d& target_from_source) {
+  const int rt = Find(target_node), rs = Find(source_node);
+  if (rt == rs) return;
+  const bool world_in_target = world_node_ >= 0 && Find(world_node_) == rt;
+  const bool world_in_source = world_node_ >= 0 && Find(world_node_) == rs;
+  // Move the component without the world (else the younger one) so the loop holds.
+  const bool move_source = world_in_target || (!world_in_source && rs > rt);
+  Sim3d T;
+  int moved_root;
+  if (move_source) {
+    const Sim3d wanted = graph_.WorldFromNode(target_node) * target_from_source;
+    T = wanted * graph_.WorldFromNode(source_node).Inverse();
+    moved_root = rs;
+  } else {
+    const Sim3d wanted = graph_.WorldFromNode(source_node) * target_from_source.Inverse();
+    T = wanted * graph_.WorldFromNode(target_node).Inverse();
+    moved_root = rt;
+  }
+  for (int n = 0; n < graph_.NumNodes(); ++n)
+    if (Find(n) == moved_root) graph_.SetWorldFromNode(n, T * graph_.WorldFromNode(n));
+  parent_[moved_root] = move_source ? rt : rs;
+}
+
+void MapServer::Process(SubmapMessage message) {
+  auto it = maps_.find(message.agent);
+  MAGIST3R_REQUIRE(it != maps_.end(), "map server: submap from unregistered agent '",
+                   message.agent, "'");
+  AgentMap& map = it->second;
+  const int local = message.submap.id;
+  MAGIST3R_CHECK(local == map.NumSubmaps(), "agent ", message.agent, " sent submap ", local,
+                 " after ", map.NumSubmaps());
+  const bool metric = message.submap.metric_scale;
+
+  // 1. Node and intra-agent edge.
+  Sim3d world_from_node;
+  int prev_node = -1;
+  if (message.has_edge_to_previous) {
+    prev_node = node_of_.at({message.agent, message.edge_to_previous.target});
+    world_from_node = graph_.WorldFromNode(prev_node) * message.edge_to_previous.target_from_source;
+  }
+  const bool is_world = world_node_ < 0 && message.agent == agent_order_.front() && local == 0;
+  const int node = graph_.AddNode(world_from_node, is_world, metric);
+  if (is_world) world_node_ = node;
+  nodes_.push_back({message.agent, local});
+  parent_.push_back(node);
+  node_of_[{message.agent, local}] = node;
+  map.AddSubmap(std::move(message.submap), world_from_node, 0);
+  map.mutable_submap(local).DropDenseExceptKeyframe();  // bounded memory per submap
+  if (prev_node >= 0) {
+    PoseGraphEdge e;
+    e.target = prev_node;
+    e.source = node;
+    e.target_from_source = message.edge_to_previous.target_from_source;
+    e.information = message.edge_to_previous.information;
+    e.type = PoseGraphEdgeType::kIntraAgentMerge;
+    graph_.AddEdge(e);
+    parent_[node] = Find(prev_node);
+  }
+  report_.submaps++;
+
+  // 2.-4. Loops.
+  Timer t;
+  const std::vector<DetectedLoop> detected = detector_->Process(map.submap(local));
+  report_.detection_seconds += t.Seconds();
+  bool new_loop = false;
+  for (const DetectedLoop& d : detected) {
+    report_.candidates++;
+    LoopRecord rec;
+    rec.query_agent = d.query_agent;
+    rec.candidate_agent = d.candidate_agent;
+    rec.query_submap = d.query_submap;
+    rec.candidate_submap = d.candidate_submap;
+    rec.score = d.score;
+    rec.verified = d.verification.verified;
+    rec.failure = d.verification.failure;
+    rec.inliers = d.verification.num_inliers;
+    const bool inter = d.query_agent != d.candidate_agent;
+    if (rec.verified) report_.verified++;
+    if (rec.verified && (inter || options_.intra_agent_loops)) {
+      const int q = node_of_.at({d.query_agent, d.query_submap});
+      const int c = node_of_.at({d.candidate_agent, d.candidate_submap});
+      PoseGraphEdge e;
+      e.target = q;
+      e.source = c;
+      e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
+      bool ok = true;
+      t.Restart();
+      if (options_.merge == "ricp") {
+        const SubmapAlignment a = ricp_->Align(maps_.at(d.query_agent).submap(d.query_submap),
+                                               maps_.at(d.candidate_agent).submap(d.candidate_submap));
+        ok = a.success;
+        if (!ok) rec.failure = "ricp: " + a.failure;
+        e.target_from_source = a.target_from_source;
+        e.information = a.information;
+      } else {
+        e.target_from_source = d.verification.query_submap_from_candidate_submap;
+        e.information = d.verification.information;
+      }
+      report_.merge_seconds += t.Seconds();
+      if (ok) {
+        rec.accepted = true;
+        rec.query_from_candidate = e.target_from_source;
+        graph_.AddEdge(e);
+        (inter ? report_.accepted_inter : report_.accepted_intra)++;
+        if (Find(q) != Find(c)) {
+          Link(q, c, e.target_from_source);
+          rec.linked_components = true;
+          MAGIST3R_LOG(INFO) << "map server: loop " << d.query_agent << "/" << d.query_submap
+                             << " <-> " << d.candidate_agent << "/" << d.candidate_submap
+                             << " links two components (" << d.verification.num_inliers
+                             << " inliers)";
+        }
+        new_loop = true;
+      }
+    }
+    report_.loops.push_back(rec);
+  }
+
+  // 5. Optimise.
+  since_optimization_++;
+  if (options_.optimize && graph_.NumEdges() > 0 &&
+      (new_loop || (options_.optimize_every > 0 && since_optimization_ >= options_.optimize_every)))
+    Optimize();
+  else
+    for (int n = 0; n < graph_.NumNodes(); ++n)
+      maps_.at(nodes_[n].agent).SetWorldFromSubmap(nodes_[n].submap, graph_.WorldFromNode(n));
+}
+
+void MapServer::Optimize() {
+  Timer t;
+  report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);
+  report_.optimizations++;
+  report_.optimization_seconds += t.Seconds();
+  since_optimization_ = 0;
+  for (int n = 0; n < graph_.NumNodes(); ++n)
+    maps_.at(nodes_[n].agent).SetWorldFromSubmap(nodes_[n].submap, graph_.WorldFromNode(n));
+}
+
+void MapServer::UpdateComponents() {
+  std::map<int, int> index_of_root;
+  std::vector<int> roots;
+  // Component 0 holds the world node; the others follow in node order.
+  if (world_node_ >= 0) {
+    index_of_root[Find(world_node_)] = 0;
+    roots.push_back(Find(world_node_));
+  }
+  for (int n = 0; n < graph_.NumNodes(); ++n) {
+    const int r = Find(n);
+    if (!index_of_root.count(r)) {
+      index_of_root[r] = static_cast<int>(roots.size());
+      roots.push_back(r);
+    }
+  }
+  component_of_node_.assign(graph_.NumNodes(), 0);
+  report_.components.assign(roots.size(), {});
+  std::vector<std::set<std::string>> seen(roots.size());
+  for (int n = 0; n < graph_.NumNodes(); ++n) {
+    const int c = index_of_root[Find(n)];
+    component_of_node_[n] = c;
+    if (seen[c].insert(nodes_[n].agent).second) report_.components[c].push_back(nodes_[n].agent);
+  }
+}
+
+const AgentMap& MapServer::agent_map(const std::string& agent) const {
+  auto it = maps_.find(agent);
+  MAGIST3R_REQUIRE(it != maps_.end(), "map server: unknown agent '", agent, "'");
+  return it->second;
+}
+
+int MapServer::ComponentOf(const std::string& agent, int submap) const {
+  return component_of_node_.at(node_of_.at({agent, submap}));
+}
+
+bool MapServer::InWorld(const std::string& agent) const { return !SubmapsIn(agent, 0).empty(); }
+
+std::vector<int> MapServer::SubmapsIn(const std::string& agent, int component) const {
+  std::vector<int> out;
+  const AgentMap& map = agent_map(agent);
+  for (int s = 0; s < map.NumSubmaps(); ++s)
+    if (ComponentOf(agent, s) == component) out.push_back(s);
+  return out;
+}
+
+PointCloud MapServer::WorldCloud(double voxel) const {
+  PointCloud all;
+  for (const std::string& agent : agent_order_) all.Append(agent_map(agent).CloudOf(SubmapsIn(agent, 0), 0));
+  if (voxel > 0 && !all.empty()) return VoxelDownsample(all, voxel);
+  return all;
+}
+
+}  // namespace magist3r

@@ -1,0 +1,150 @@
+// The map server (stages 2 and 3 of shared/DESIGN.md). Agents submit submaps
+// as messages (Submit is thread-safe and returns at once); one server thread
+// owns the global pose graph and map and, per submap:
+//  1. adds a node (world_from_submap, Sim(3); SE(3) for metric submaps) and
+//     the intra-agent merge edge to the agent's previous submap;
+//  2. detects loops: keyframe retrieval across all agents, geometric
+//     verification (loop/), intra- and inter-agent;
+//  3. estimates each verified loop's Sim(3) with the inter-agent merge
+//     strategy ("points": the verified 3D-3D feature matches, RANSAC + IRLS;
+//     "ricp": FPFH RANSAC + ICP on the two submaps' clouds) and adds an edge;
+//  4. links components: before an agent has a verified link to the world
+//     (the first registered agent's first submap), it lives in a frame of its
+//     own; when a loop joins two components, the one without the world moves
+//     rigidly (Sim(3)) onto the other so the loop holds;
+//  5. optimises the pose graph (Levenberg-Marquardt, robust loss) after each
+//     new loop and every `optimize_every` submaps, and once more at Finish.
+// Components that never meet stay apart and are reported as such.
+#pragma once
+
+#include <condition_variable>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "magist3r/alignment/submap_aligner.h"
+#include "magist3r/backend/pose_graph.h"
+#include "magist3r/backend/pose_graph_optimizer.h"
+#include "magist3r/loop/loop_detector.h"
+#include "magist3r/map/agent_map.h"
+#include "magist3r/map/messages.h"
+
+namespace magist3r {
+
+struct MapServerOptions {
+  LoopDetectorOptions loop;
+  PoseGraphOptions pose_graph;
+  // Optimise the pose graph at all (--no-pgo turns it off; loops still link
+  // agents).
+  bool optimize = true;
+  // Optimise after this many new submaps without a new loop (0: only after
+  // loops and at the end).
+  int optimize_every = 20;
+  // How a verified loop's Sim(3) is estimated: "points" or "ricp".
+  std::string merge = "points";
+  AlignerOptions aligner;
+  // Detect loops inside one agent too (not only between agents).
+  bool intra_agent_loops = true;
+
+  void Check() const;
+};
+
+struct LoopRecord {
+  std::string query_agent, candidate_agent;
+  int query_submap = 0, candidate_submap = 0;
+  double score = 0;
+  bool verified = false;
+  bool accepted = false;  // verified and the merge estimate succeeded
+  bool linked_components = false;
+  std::string failure;
+  Sim3d query_from_candidate;
+  int inliers = 0;
+};
+
+struct MapServerReport {
+  int submaps = 0;
+  int candidates = 0;
+  int verified = 0;
+  int accepted_intra = 0;
+  int accepted_inter = 0;
+  int optimizations = 0;
+  double detection_seconds = 0;
+  double merge_seconds = 0;
+  double optimization_seconds = 0;
+  std::vector<LoopRecord> loops;
+  PoseGraphSummary last_optimization;
+  // Components of the final graph: for each, the agents it holds; component 0
+  // holds the world node.
+  std::vector<std::vector<std::string>> components;
+  std::string Summary() const;
+};
+
+class MapServer {
+ public:
+  // `descriptor`: shared global descriptor (null: created from options.loop).
+  explicit MapServer(const MapServerOptions& options,
+                     std::shared_ptr<const GlobalDescriptor> descriptor = nullptr);
+  ~MapServer();
+  MapServer(const MapServer&) = delete;
+  MapServer& operator=(const MapServer&) = delete;
+
+  // Agents in the order of registration; the first one defines the world.
+  void RegisterAgent(const std::string& agent);
+  // Thread-safe; never blocks on processing.
+  void Submit(SubmapMessage message);
+  // Processes what is queued, runs the final optimisation and stops the
+  // server thread. Rethrows an error the server thread met.
+  void Finish();
+
+  // After Finish():
+  const MapServerReport& report() const { return report_; }
+  const std::vector<std::string>& agents() const { return agent_order_; }
+  const AgentMap& agent_map(const std::string& agent) const;
+  // The component index (into report().components) of an agent's submap.
+  int ComponentOf(const std::string& agent, int submap) const;
+  // Whether the agent has submaps in the world component (component 0).
+  bool InWorld(const std::string& agent) const;
+  // Submaps of `agent` in component `component`.
+  std::vector<int> SubmapsIn(const std::string& agent, int component) const;
+  // Points of every submap in component 0 (the world), in the world frame.
+  PointCloud WorldCloud(double voxel) const;
+
+ private:
+  struct NodeRef {
+    std::string agent;
+    int submap = 0;
+  };
+  void Loop();
+  void Process(SubmapMessage message);
+  int Find(int node);
+  void Link(int target_node, int source_node, const Sim3d& target_from_source);
+  void Optimize();
+  void UpdateComponents();
+
+  MapServerOptions options_;
+  std::unique_ptr<LoopDetector> detector_;
+  std::unique_ptr<SubmapAligner> ricp_;
+  std::vector<std::string> agent_order_;
+  std::map<std::string, AgentMap> maps_;
+  std::map<std::pair<std::string, int>, int> node_of_;
+  std::vector<NodeRef> nodes_;
+  std::vector<int> parent_;  // union-find over nodes
+  PoseGraph graph_;
+  int world_node_ = -1;
+  int since_optimization_ = 0;
+  MapServerReport report_;
+  std::vector<int> component_of_node_;
+
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<SubmapMessage> queue_;
+  bool finishing_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;
+};
+
+}  // namespace magist3r
