@@ -1,8 +1,11 @@
 #include "magist3r/loop/loop_benchmark.h"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
+#include <optional>
 
+#include "magist3r/geometry/rigid3d.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 
@@ -25,13 +28,41 @@ std::string Quantiles(std::vector<double> v) {
   return StrCat("n=", v.size(), " p10 ", q(0.1), " median ", q(0.5), " p90 ", q(0.9));
 }
 
+// world_from_submap of a submap whose frame is its first camera, scaled:
+// the scale is the median ratio of the keyframe's depth to the GT depth.
+std::optional<Sim3d> TrueWorldFromSubmap(const Submap& s, const AgentSequence& seq) {
+  const DenseFrame* d = s.Dense(s.Keyframe().frame);
+  if (d == nullptr || !seq.HasDepth()) return std::nullopt;
+  const DepthImage gt = seq.ReadDepth(s.Keyframe().frame);
+  std::vector<double> r;
+  for (int v = 0; v < d->depth.height; v += 2)
+    for (int u = 0; u < d->depth.width; u += 2) {
+      const int x = std::min(gt.width - 1, static_cast<int>((u + 0.5) * gt.width / d->depth.width));
+      const int y = std::min(gt.height - 1, static_cast<int>((v + 0.5) * gt.height / d->depth.height));
+      if (d->depth.at(u, v) > 0 && gt.at(x, y) > 0) r.push_back(d->depth.at(u, v) / gt.at(x, y));
+    }
+  if (r.empty()) return std::nullopt;
+  std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+  const Rigid3d w0 = *seq.GroundTruthWorldFromCam(s.frames.front().frame);
+  return Sim3d(1.0 / r[r.size() / 2], w0.rotation, w0.translation);
+}
+
 }  // namespace
 
 std::string LoopBenchmarkResult::Report() const {
-  return StrCat("submaps: ", num_submaps, "\nretrieval (score >= tau): ", retrieval.Summary(),
+  std::string fp;
+  for (std::size_t i = 0; i < verified.false_positive_pairs.size(); ++i) {
+    const LoopPair& p = verified.false_positive_pairs[i];
+    fp += StrCat(i ? ", " : "", p.agent_a, "/", p.submap_a, "-", p.agent_b, "/", p.submap_b, " (overlap ",
+                 verified.false_positive_overlaps[i], ")");
+  }
+  return StrCat("verified false positives: ", fp.empty() ? "none" : fp, "\n","submaps: ", num_submaps, "\nretrieval (score >= tau): ", retrieval.Summary(),
                 "\nverified: ", verified.Summary(), "\nraw score, best true loop per query: ", Quantiles(raw_true),
                 "\nraw score, best non-loop per query: ", Quantiles(raw_false),
-                "\nraw score, temporal neighbour: ", Quantiles(raw_neighbour), "\nseconds per query: ",
+                "\nraw score, temporal neighbour: ", Quantiles(raw_neighbour),
+                "\nverified Sim3 rotation error (deg): ", Quantiles(rotation_error_deg),
+                "\nverified Sim3 translation error / median depth: ", Quantiles(translation_error_rel),
+                "\nverified Sim3 |log scale error|: ", Quantiles(scale_error_log), "\nseconds per query: ",
                 seconds_per_query, ", per verification: ", seconds_per_verification, "\n");
 }
 
@@ -59,6 +90,7 @@ LoopBenchmarkResult RunLoopBenchmark(const Dataset& dataset, const LoopBenchmark
   std::vector<LoopGroundTruthKeyframe> gt;
   std::vector<LoopPair> retrieved, verified;
   std::vector<std::pair<LoopPair, std::string>> rejected;
+  std::map<std::pair<std::string, int>, Sim3d> world_from_submap;
   std::vector<std::pair<LoopPair, double>> ranked;  // (query, candidate), raw score
   double query_seconds = 0, verify_seconds = 0;
   int verifications = 0;
@@ -83,6 +115,7 @@ LoopBenchmarkResult RunLoopBenchmark(const Dataset& dataset, const LoopBenchmark
       k.world_from_cam = *seq.GroundTruthWorldFromCam(s.Keyframe().frame);
       if (seq.HasDepth()) k.depth = seq.ReadDepth(s.Keyframe().frame);
       gt.push_back(std::move(k));
+      if (const auto w_s = TrueWorldFromSubmap(s, seq)) world_from_submap[{s.agent, s.id}] = *w_s;
 
       Timer timer;
       auto features = std::make_shared<const KeyframeFeatures>(ExtractKeyframeFeatures(s, options.detector.orb));
@@ -92,10 +125,21 @@ LoopBenchmarkResult RunLoopBenchmark(const Dataset& dataset, const LoopBenchmark
       for (const auto& c : q.ranked) ranked.push_back({{s.agent, s.id, c.agent, c.submap_id}, c.raw_score});
       for (const DetectedLoop& l : detector.Process(s.agent, s.id, std::move(d), features)) {
         retrieved.push_back({l.query_agent, l.query_submap, l.candidate_agent, l.candidate_submap});
-        if (l.verification.verified)
+        if (l.verification.verified) {
           verified.push_back(retrieved.back());
-        else
+          const auto wq = world_from_submap.find({l.query_agent, l.query_submap});
+          const auto wc = world_from_submap.find({l.candidate_agent, l.candidate_submap});
+          if (wq != world_from_submap.end() && wc != world_from_submap.end()) {
+            const Sim3d truth = wq->second.Inverse() * wc->second;
+            const Sim3d& est = l.verification.query_submap_from_candidate_submap;
+            result.rotation_error_deg.push_back(RotationAngle(est.rotation, truth.rotation) * 180 / M_PI);
+            result.translation_error_rel.push_back((est.translation - truth.translation).norm() /
+                                                   features->median_depth);
+            result.scale_error_log.push_back(std::abs(std::log(est.scale / truth.scale)));
+          }
+        } else {
           rejected.push_back({retrieved.back(), l.verification.failure});
+        }
         ++verifications;
       }
       query_seconds += timer.Seconds();

@@ -38,6 +38,10 @@ struct LoopBenchmarkResult {
   // Raw descriptor scores: of the best true-loop candidate of each query, of
   // the best non-loop candidate, and of the temporal neighbour.
   std::vector<double> raw_true, raw_false, raw_neighbour;
+  // Error of each verified loop's Sim(3) against ground truth (submap scale
+  // from its keyframe depth against the GT depth): rotation in degrees,
+  // translation relative to the query keyframe's median depth, |log scale ratio|.
+  std::vector<double> rotation_error_deg, translation_error_rel, scale_error_log;
   // Retrieved candidates that verification rejected: pair, GT overlap, reason.
   std::vector<std::string> rejections;
   double seconds_per_query = 0;         // descriptor + query + verification

@@ -2,7 +2,8 @@
 // dataset (see docs/benchmarks.md "Loop detection").
 //   loop_benchmark DATASET [--tau T] [--normalisation neighbour|absolute]
 //                  [--window-size M] [--frame-stride S] [--min-overlap F]
-//                  [--no-dense-check] [--vocabulary FILE]
+//                  [--no-dense-check] [--vocabulary FILE] [--top-k K]
+//                  [--min-inliers N] [--verbose]
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -33,6 +34,7 @@ int main(int argc, char** argv) {
       else if (a == "--vocabulary") o.detector.descriptor.vocabulary = next();
       else if (a == "--no-dense-check") o.detector.verification.min_depth_consistency = 0;
       else if (a == "--verbose") verbose = true;
+      else if (a == "--min-inliers") o.detector.verification.min_inliers = std::stoi(next());
       else if (a == "--top-k") o.detector.database.top_k = std::stoi(next());
       else ThrowError("unknown option ", a);
     }
