@@ -21,6 +21,8 @@ struct RunArgs {
   std::string out;
   RunOptions options;
   bool quiet = false;
+  bool no_pgo = false;
+  bool no_fusion = false;
 };
 
 }  // namespace
@@ -56,10 +58,25 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", o.threads, "Agents processed at once (0 = one per core)")
       ->capture_default_str();
+  cmd->add_option("--merge", o.server.merge, "Loop merge strategy: points or ricp")->capture_default_str();
+  cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
+  cmd->add_flag("--no-fusion", args->no_fusion,
+                "Reconstruct each agent alone (no map server, no loops)");
+  cmd->add_flag("--final-ricp", o.final_ricp_baseline,
+                "Baseline: each agent alone, then RICP between the final agent maps (implies --no-fusion)");
+  cmd->add_option("--tau-loop", o.server.loop.database.tau_loop, "Loop score threshold in [0, 1]")
+      ->capture_default_str();
+  cmd->add_option("--loop-inliers", o.server.loop.verification.min_inliers,
+                  "Geometric verification: minimum RANSAC inliers")
+      ->capture_default_str();
+  cmd->add_option("--orb-features", o.server.loop.orb.max_features, "ORB features per keyframe")
+      ->capture_default_str();
   cmd->add_flag("--quiet", args->quiet, "No progress bar");
   cmd->callback([args] {
     RunOptions& opt = args->options;
     opt.pipeline.progress = !args->quiet;
+    opt.server.optimize = !args->no_pgo;
+    opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
     opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
     DatasetOptions dopt;
     dopt.format = args->format;
@@ -81,7 +98,14 @@ void AddRunCommand(CLI::App& app) {
         {"min_conf", opt.pipeline.submap.min_confidence},
         {"submap_points", opt.pipeline.submap.max_points},
         {"width", opt.source.simulated.width},
-        {"seed", opt.source.simulated.seed}};
+        {"seed", opt.source.simulated.seed},
+        {"fusion", opt.fusion},
+        {"pgo", opt.server.optimize},
+        {"merge", opt.server.merge},
+        {"final_ricp", opt.final_ricp_baseline},
+        {"tau_loop", opt.server.loop.database.tau_loop},
+        {"loop_inliers", opt.server.loop.verification.min_inliers},
+        {"orb_features", opt.server.loop.orb.max_features}};
     WriteRunOutputs(args->out, result, opt, options_json);
     std::printf("magist3r run: %zu agent%s, source %s, merge %s\n%s  outputs in %s\n",
                 result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),

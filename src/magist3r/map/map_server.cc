@@ -1,6 +1,7 @@
 #include "magist3r/map/map_server.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <numeric>
 #include <set>
@@ -12,6 +13,12 @@
 
 namespace magist3r {
 
+LoopDetectorOptions DefaultServerLoopOptions() {
+  LoopDetectorOptions o;
+  o.verification.min_inliers = 15;
+  return o;
+}
+
 void MapServerOptions::Check() const {
   loop.Check();
   pose_graph.Check();
@@ -19,6 +26,11 @@ void MapServerOptions::Check() const {
   MAGIST3R_REQUIRE(merge == "points" || merge == "ricp", "unknown inter-agent merge '", merge,
                    "' (option --merge): expected points or ricp");
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
+  MAGIST3R_REQUIRE(min_link_loops >= 1, "option min_link_loops must be >= 1, got ", min_link_loops);
+  MAGIST3R_REQUIRE(link_max_rotation_deg > 0 && link_max_scale_ratio > 0 &&
+                       link_max_translation_relative > 0,
+                   "options link_max_rotation_deg, link_max_scale_ratio and "
+                   "link_max_translation_relative must be > 0");
 }
 
 std::string MapServerReport::Summary() const {
@@ -143,6 +155,52 @@ void MapServer::Link(int target_node, int source_node, const Sim3d& target_from_
   parent_[moved_root] = move_source ? rt : rs;
 }
 
+bool MapServer::ProposeLink(const PoseGraphEdge& edge, double reference_depth) {
+  // Where the loop puts the source's component in the target's component frame.
+  auto hypothesis = [this](const PoseGraphEdge& e) {
+    return graph_.WorldFromNode(e.target) * e.target_from_source *
+           graph_.WorldFromNode(e.source).Inverse();
+  };
+  const int rt = Find(edge.target), rs = Find(edge.source);
+  const Sim3d h = hypothesis(edge);
+  std::vector<std::size_t> agreeing;
+  for (std::size_t i = 0; i < pending_.size(); ++i) {
+    const PendingLink& p = pending_[i];
+    Sim3d hp;
+    if (Find(p.edge.target) == rt && Find(p.edge.source) == rs) {
+      hp = hypothesis(p.edge);
+    } else if (Find(p.edge.target) == rs && Find(p.edge.source) == rt) {
+      hp = hypothesis(p.edge).Inverse();
+    } else {
+      continue;
+    }
+    // Compare where both put the source's node (the target component's units).
+    const Eigen::Vector3d at = h * graph_.WorldFromNode(edge.source).translation;
+    const Eigen::Vector3d at_p = hp * graph_.WorldFromNode(edge.source).translation;
+    const double scale = h.scale * graph_.WorldFromNode(edge.source).scale;
+    const bool agree =
+        RotationAngle(h.rotation, hp.rotation) < options_.link_max_rotation_deg * M_PI / 180 &&
+        std::abs(std::log(h.scale / hp.scale)) < options_.link_max_scale_ratio &&
+        (at - at_p).norm() < options_.link_max_translation_relative * reference_depth * scale;
+    if (agree) agreeing.push_back(i);
+  }
+  if (static_cast<int>(agreeing.size()) + 1 < options_.min_link_loops) {
+    pending_.push_back({edge, reference_depth});
+    return false;
+  }
+  Link(edge.target, edge.source, edge.target_from_source);
+  graph_.AddEdge(edge);
+  for (std::size_t i : agreeing) graph_.AddEdge(pending_[i].edge);
+  // Drop the pending loops between the two (now one) components.
+  const int root = Find(edge.target);
+  pending_.erase(std::remove_if(pending_.begin(), pending_.end(),
+                                [&](const PendingLink& p) {
+                                  return Find(p.edge.target) == root && Find(p.edge.source) == root;
+                                }),
+                 pending_.end());
+  return true;
+}
+
 void MapServer::Process(SubmapMessage message) {
   auto it = maps_.find(message.agent);
   MAGIST3R_REQUIRE(it != maps_.end(), "map server: submap from unregistered agent '",
@@ -222,17 +280,22 @@ void MapServer::Process(SubmapMessage message) {
       if (ok) {
         rec.accepted = true;
         rec.query_from_candidate = e.target_from_source;
-        graph_.AddEdge(e);
         (inter ? report_.accepted_inter : report_.accepted_intra)++;
         if (Find(q) != Find(c)) {
-          Link(q, c, e.target_from_source);
-          rec.linked_components = true;
-          MAGIST3R_LOG(INFO) << "map server: loop " << d.query_agent << "/" << d.query_submap
-                             << " <-> " << d.candidate_agent << "/" << d.candidate_submap
-                             << " links two components (" << d.verification.num_inliers
-                             << " inliers)";
+          const double depth = maps_.at(d.query_agent).submap(d.query_submap).median_depth;
+          rec.linked_components = ProposeLink(e, depth);
+          rec.pending = !rec.linked_components;
+          if (rec.linked_components) {
+            MAGIST3R_LOG(INFO) << "map server: loop " << d.query_agent << "/" << d.query_submap
+                               << " <-> " << d.candidate_agent << "/" << d.candidate_submap
+                               << " links two components (" << d.verification.num_inliers
+                               << " inliers)";
+            new_loop = true;
+          }
+        } else {
+          graph_.AddEdge(e);
+          new_loop = true;
         }
-        new_loop = true;
       }
     }
     report_.loops.push_back(rec);

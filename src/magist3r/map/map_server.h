@@ -35,8 +35,14 @@
 
 namespace magist3r {
 
+// Loop detection as the server uses it: verification needs 15 RANSAC inliers
+// (not loop/'s 25) because a link between two agents also needs
+// min_link_loops agreeing loops; measured on generated scenes this doubles
+// inter-agent recall while the agreement keeps false links out.
+LoopDetectorOptions DefaultServerLoopOptions();
+
 struct MapServerOptions {
-  LoopDetectorOptions loop;
+  LoopDetectorOptions loop = DefaultServerLoopOptions();
   PoseGraphOptions pose_graph;
   // Optimise the pose graph at all (--no-pgo turns it off; loops still link
   // agents).
@@ -49,6 +55,15 @@ struct MapServerOptions {
   AlignerOptions aligner;
   // Detect loops inside one agent too (not only between agents).
   bool intra_agent_loops = true;
+  // Two components (e.g. two agents) are linked only once this many verified
+  // loops between them agree on where one lies in the other (a single
+  // spurious loop never merges maps); agreement: rotation within
+  // link_max_rotation_deg, scale within link_max_scale_ratio, position within
+  // link_max_translation_relative of the query's median depth.
+  int min_link_loops = 2;
+  double link_max_rotation_deg = 5.0;
+  double link_max_scale_ratio = 0.1;
+  double link_max_translation_relative = 0.3;
 
   void Check() const;
 };
@@ -60,6 +75,7 @@ struct LoopRecord {
   bool verified = false;
   bool accepted = false;  // verified and the merge estimate succeeded
   bool linked_components = false;
+  bool pending = false;  // waits for a second loop that agrees before linking
   std::string failure;
   Sim3d query_from_candidate;
   int inliers = 0;
@@ -122,6 +138,9 @@ class MapServer {
   void Process(SubmapMessage message);
   int Find(int node);
   void Link(int target_node, int source_node, const Sim3d& target_from_source);
+  // A verified loop between two components: links them once enough loops
+  // agree. Returns true when it linked them now.
+  bool ProposeLink(const PoseGraphEdge& edge, double reference_depth);
   void Optimize();
   void UpdateComponents();
 
@@ -138,6 +157,11 @@ class MapServer {
   int since_optimization_ = 0;
   MapServerReport report_;
   std::vector<int> component_of_node_;
+  struct PendingLink {
+    PoseGraphEdge edge;
+    double reference_depth = 1;
+  };
+  std::vector<PendingLink> pending_;
 
   std::mutex mutex_;
   std::condition_variable cv_;
