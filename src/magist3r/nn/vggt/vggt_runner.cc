@@ -17,7 +17,7 @@ std::string VggtWeightsHelp() {
   return "VGGT needs the released weights as safetensors: download model.pt of facebook/VGGT-1B from "
          "Hugging Face (https://huggingface.co/facebook/VGGT-1B/resolve/main/model.pt) and convert it "
          "with `python3 scripts/convert_vggt_checkpoint.py model.pt vggt_1b.safetensors` "
-         "(needs torch and safetensors in Python), then pass --weights vggt_1b.safetensors";
+         "(needs Python with torch), then pass --weights vggt_1b.safetensors";
 }
 
 void VggtRunnerOptions::Check() const {
