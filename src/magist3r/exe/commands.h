@@ -14,5 +14,6 @@ void AddVocabularyCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 void AddSimulateCommand(CLI::App& app);
 void AddRunCommand(CLI::App& app);
+void AddDemoCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

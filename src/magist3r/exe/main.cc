@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   magist3r::cli::AddEvalCommand(app);
   magist3r::cli::AddSimulateCommand(app);
   magist3r::cli::AddRunCommand(app);
+  magist3r::cli::AddDemoCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
