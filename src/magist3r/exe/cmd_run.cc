@@ -56,6 +56,12 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seed", o.source.simulated.seed, "simulated source: seed of its errors")
       ->capture_default_str();
+  cmd->add_option("--weights", o.source.vggt.weights,
+                  "vggt source: the network's weights (safetensors converted from model.pt)");
+  cmd->add_option("--vggt-config", o.source.vggt.config,
+                  "vggt source: configuration JSON (default: the released VGGT-1B)");
+  cmd->add_option("--device", o.source.vggt.device, "vggt source: cpu, cuda or cuda:N")
+      ->capture_default_str();
   cmd->add_option("--threads", o.threads, "Agents processed at once (0 = one per core)")
       ->capture_default_str();
   cmd->add_option("--merge", o.server.merge, "Loop merge strategy: points or ricp")->capture_default_str();

@@ -66,6 +66,9 @@ class PointMapSource {
   virtual std::string name() const = 0;
   // True if Predict needs WindowInput::depth.
   virtual bool NeedsDepth() const = 0;
+  // True if one instance may serve several agents' threads at once (then a
+  // run creates one source for all agents, e.g. one network in memory).
+  virtual bool ThreadSafe() const { return false; }
   virtual WindowPrediction Predict(const WindowInput& input) = 0;
 };
 

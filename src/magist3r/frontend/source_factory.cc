@@ -1,16 +1,29 @@
 #include "magist3r/frontend/source_factory.h"
 
 #include "magist3r/util/check.h"
+#ifdef MAGIST3R_HAVE_VGGT
+#include "magist3r/frontend/vggt_source.h"
+#endif
 
 namespace magist3r {
 
-std::string PointMapSourceNames() { return "simulated, rgbd"; }
+std::string PointMapSourceNames() {
+#ifdef MAGIST3R_HAVE_VGGT
+  return "simulated, rgbd, vggt";
+#else
+  return "simulated, rgbd (this build has no LibTorch, so no vggt)";
+#endif
+}
 
 void PointMapSourceOptions::Check() const {
   if (name == "simulated") {
     simulated.Check();
   } else if (name == "rgbd") {
     rgbd.Check();
+#ifdef MAGIST3R_HAVE_VGGT
+  } else if (name == "vggt") {
+    vggt.Check();
+#endif
   } else {
     ThrowError("unknown point-map source '", name, "' (option --source): expected one of ",
                PointMapSourceNames());
@@ -20,6 +33,9 @@ void PointMapSourceOptions::Check() const {
 std::unique_ptr<PointMapSource> CreatePointMapSource(const PointMapSourceOptions& options) {
   options.Check();
   if (options.name == "simulated") return std::make_unique<SimulatedSource>(options.simulated);
+#ifdef MAGIST3R_HAVE_VGGT
+  if (options.name == "vggt") return std::make_unique<VggtSource>(options.vggt);
+#endif
   return std::make_unique<RgbdSource>(options.rgbd);
 }
 

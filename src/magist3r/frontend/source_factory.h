@@ -7,14 +7,16 @@
 #include "magist3r/frontend/point_map_source.h"
 #include "magist3r/frontend/rgbd_source.h"
 #include "magist3r/frontend/simulated_source.h"
+#include "magist3r/nn/vggt/vggt_runner.h"
 
 namespace magist3r {
 
 struct PointMapSourceOptions {
-  // "simulated" or "rgbd".
+  // "simulated", "rgbd" or "vggt" (when built with LibTorch).
   std::string name = "simulated";
   SimulatedSourceOptions simulated;
   RgbdSourceOptions rgbd;
+  VggtRunnerOptions vggt;
 
   void Check() const;
 };

@@ -106,7 +106,7 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     for (const AgentSequence* s : seqs) result.server->RegisterAgent(s->name());
   }
   struct Job {
-    std::unique_ptr<PointMapSource> source;
+    std::shared_ptr<PointMapSource> source;
     std::unique_ptr<AgentPipeline> pipeline;
   };
   std::vector<Job> jobs(seqs.size());
@@ -114,7 +114,11 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
   AgentPipelineOptions popt = options.pipeline;
   popt.progress = false;  // one bar for all agents below
   for (std::size_t i = 0; i < seqs.size(); ++i) {
-    jobs[i].source = CreatePointMapSource(options.source);
+    // A thread-safe source (one network in memory) serves every agent.
+    if (i > 0 && jobs[0].source->ThreadSafe())
+      jobs[i].source = jobs[0].source;
+    else
+      jobs[i].source = CreatePointMapSource(options.source);
     jobs[i].pipeline = std::make_unique<AgentPipeline>(*seqs[i], *jobs[i].source, popt);
     if (result.server) {
       MapServer* server = result.server.get();
