@@ -37,7 +37,8 @@ std::string TempFolder(const std::string& name) {
 }
 
 std::string GeneratedScene(const std::string& name, int rooms, int agents, int frames,
-                           double overlap, std::uint64_t seed) {
+                           double overlap, std::uint64_t seed, int width, int height,
+                           bool look_alike) {
   static std::map<std::string, std::string> cache;
   if (auto it = cache.find(name); it != cache.end()) return it->second;
   synthetic::SimulateOptions o;
@@ -48,8 +49,9 @@ std::string GeneratedScene(const std::string& name, int rooms, int agents, int f
   o.trajectory.num_frames = frames;
   o.trajectory.overlap = overlap;
   o.trajectory.seed = seed;
-  o.width = 256;
-  o.height = 144;
+  o.scene.look_alike = look_alike;
+  o.width = width;
+  o.height = height;
   o.hfov_deg = 90;
   o.progress = false;
   const std::string dir = (Root().path / name).string();

@@ -50,7 +50,7 @@ std::string MapServerReport::Summary() const {
     s += buf;
   }
   if (components.size() > 1)
-    s += "  agents outside the world component never met it; they are kept apart, in frames of their own\n";
+    s += "  components other than the world were never linked to it: they stay apart, in frames of their own\n";
   return s;
 }
 
@@ -155,7 +155,45 @@ void MapServer::Link(int target_node, int source_node, const Sim3d& target_from_
   parent_[moved_root] = move_source ? rt : rs;
 }
 
-bool MapServer::ProposeLink(const PoseGraphEdge& edge, double reference_depth) {
+double MapServer::FreeSpaceViolation(int fixed_root, int moved_root, const Sim3d& T) {
+  std::int64_t agree = 0, violate = 0;
+  auto check = [&](int root_points, const Sim3d& points_T, int root_views, const Sim3d& views_T) {
+    for (int v = 0; v < graph_.NumNodes(); ++v) {
+      if (Find(v) != root_views) continue;
+      const Submap& view = maps_.at(nodes_[v].agent).submap(nodes_[v].submap);
+      const DenseFrame* kf = view.Dense(view.Keyframe().frame);
+      if (kf == nullptr || kf->depth.empty()) continue;
+      const Sim3d submap_from_world = (views_T * graph_.WorldFromNode(v)).Inverse();
+      const Rigid3d cam_from_submap = kf->submap_from_cam.Inverse();
+      for (int n = 0; n < graph_.NumNodes(); ++n) {
+        if (Find(n) != root_points) continue;
+        const Submap& src = maps_.at(nodes_[n].agent).submap(nodes_[n].submap);
+        const Sim3d to_submap = submap_from_world * points_T * graph_.WorldFromNode(n);
+        const std::size_t step = std::max<std::size_t>(1, src.points.size() / 2000);
+        for (std::size_t i = 0; i < src.points.size(); i += step) {
+          const Eigen::Vector3d p = cam_from_submap * (to_submap * src.points.points[i].cast<double>());
+          if (p.z() <= 0) continue;
+          const Eigen::Vector2d uv = kf->camera.Project(p);
+          const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
+          if (x < 0 || y < 0 || x >= kf->depth.width || y >= kf->depth.height) continue;
+          const float d = kf->depth.at(x, y);
+          if (!(d > 0)) continue;
+          const double tol = options_.free_space_tolerance * d;
+          if (std::abs(p.z() - d) <= tol)
+            ++agree;
+          else if (p.z() < d - tol)
+            ++violate;
+        }
+      }
+    }
+  };
+  check(moved_root, T, fixed_root, Sim3d());
+  check(fixed_root, Sim3d(), moved_root, T);
+  const std::int64_t total = agree + violate;
+  return total > 0 ? static_cast<double>(violate) / total : 0.0;
+}
+
+bool MapServer::ProposeLink(const PoseGraphEdge& edge, double reference_depth, LoopRecord* record) {
   // Where the loop puts the source's component in the target's component frame.
   auto hypothesis = [this](const PoseGraphEdge& e) {
     return graph_.WorldFromNode(e.target) * e.target_from_source *
@@ -186,6 +224,16 @@ bool MapServer::ProposeLink(const PoseGraphEdge& edge, double reference_depth) {
   }
   if (static_cast<int>(agreeing.size()) + 1 < options_.min_link_loops) {
     pending_.push_back({edge, reference_depth});
+    return false;
+  }
+  // h moves the source's component onto the target's.
+  record->free_space_violation = FreeSpaceViolation(rt, rs, h);
+  if (record->free_space_violation > options_.max_free_space_violation) {
+    record->failure = StrCat("link refused: ", static_cast<int>(100 * record->free_space_violation),
+                             "% of the points contradict what the other side saw");
+    MAGIST3R_LOG(INFO) << "map server: " << record->failure;
+    report_.refused_links++;
+    for (std::size_t k = agreeing.size(); k-- > 0;) pending_.erase(pending_.begin() + agreeing[k]);
     return false;
   }
   Link(edge.target, edge.source, edge.target_from_source);
@@ -283,13 +331,14 @@ void MapServer::Process(SubmapMessage message) {
         (inter ? report_.accepted_inter : report_.accepted_intra)++;
         if (Find(q) != Find(c)) {
           const double depth = maps_.at(d.query_agent).submap(d.query_submap).median_depth;
-          rec.linked_components = ProposeLink(e, depth);
+          rec.linked_components = ProposeLink(e, depth, &rec);
           rec.pending = !rec.linked_components;
           if (rec.linked_components) {
             MAGIST3R_LOG(INFO) << "map server: loop " << d.query_agent << "/" << d.query_submap
                                << " <-> " << d.candidate_agent << "/" << d.candidate_submap
                                << " links two components (" << d.verification.num_inliers
-                               << " inliers)";
+                               << " inliers, free-space violation "
+                               << static_cast<int>(100 * rec.free_space_violation) << "%)";
             new_loop = true;
           }
         } else {

@@ -64,6 +64,15 @@ struct MapServerOptions {
   double link_max_rotation_deg = 5.0;
   double link_max_scale_ratio = 0.1;
   double link_max_translation_relative = 0.3;
+  // Free-space check before two components are linked: the points of each,
+  // moved by the proposed link, are projected into the other's keyframes; a
+  // point clearly in front of what a keyframe saw (by more than
+  // free_space_tolerance of the depth) contradicts the link. Look-alike
+  // places pass single-view verification but their surroundings contradict
+  // each other. A link is refused when more than max_free_space_violation
+  // of the comparable points contradict it.
+  double free_space_tolerance = 0.1;
+  double max_free_space_violation = 0.15;
 
   void Check() const;
 };
@@ -76,6 +85,7 @@ struct LoopRecord {
   bool accepted = false;  // verified and the merge estimate succeeded
   bool linked_components = false;
   bool pending = false;  // waits for a second loop that agrees before linking
+  double free_space_violation = -1;  // of the proposed link (-1: not checked)
   std::string failure;
   Sim3d query_from_candidate;
   int inliers = 0;
@@ -87,6 +97,7 @@ struct MapServerReport {
   int verified = 0;
   int accepted_intra = 0;
   int accepted_inter = 0;
+  int refused_links = 0;  // proposed links that failed the free-space check
   int optimizations = 0;
   double detection_seconds = 0;
   double merge_seconds = 0;
@@ -140,7 +151,10 @@ class MapServer {
   void Link(int target_node, int source_node, const Sim3d& target_from_source);
   // A verified loop between two components: links them once enough loops
   // agree. Returns true when it linked them now.
-  bool ProposeLink(const PoseGraphEdge& edge, double reference_depth);
+  bool ProposeLink(const PoseGraphEdge& edge, double reference_depth, LoopRecord* record);
+  // Fraction of comparable points that contradict moving component `moved`
+  // by T onto component `fixed` (see free_space_tolerance).
+  double FreeSpaceViolation(int fixed_root, int moved_root, const Sim3d& T);
   void Optimize();
   void UpdateComponents();
 

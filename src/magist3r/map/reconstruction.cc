@@ -213,6 +213,8 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"verified", l.verified},
                      {"accepted", l.accepted},
                      {"linked_components", l.linked_components},
+                     {"pending", l.pending},
+                     {"free_space_violation", l.free_space_violation},
                      {"inliers", l.inliers},
                      {"failure", l.failure}});
   }
@@ -221,6 +223,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"verified", r.verified},
           {"accepted_intra_agent", r.accepted_intra},
           {"accepted_inter_agent", r.accepted_inter},
+          {"refused_links", r.refused_links},
           {"optimizations", r.optimizations},
           {"detection_seconds", r.detection_seconds},
           {"merge_seconds", r.merge_seconds},

@@ -1,0 +1,88 @@
+// End to end, several agents: generated scene -> per-agent pipelines -> map
+// server (loops across agents, linking, pose graph) -> evaluation.
+#include <cstdio>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "magist3r/eval/evaluate_run.h"
+#include "magist3r/io/dataset.h"
+#include "magist3r/map/reconstruction.h"
+#include "tests/e2e/scene_fixture.h"
+
+namespace magist3r {
+namespace {
+
+struct MultiOutcome {
+  int components = 0;
+  bool all_in_world = false;
+  double joint_ate_cm = 0;  // only when all agents are in the world
+  int inter_loops = 0;
+};
+
+MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& name) {
+  const auto dataset = OpenDataset(scene);
+  RunOptions opt;
+  opt.pipeline.progress = false;
+  opt.server.optimize = pgo;
+  const RunResult r = ReconstructAgents(*dataset, {"all"}, opt);
+  const std::string out = e2e::TempFolder(name);
+  WriteRunOutputs(out, r, opt, nlohmann::json::object());
+  MultiOutcome o;
+  o.components = static_cast<int>(r.server->report().components.size());
+  o.inter_loops = r.server->report().accepted_inter;
+  o.all_in_world = true;
+  for (const AgentResult& a : r.agents) o.all_in_world = o.all_in_world && r.server->InWorld(a.agent);
+  if (o.all_in_world) {
+    EvalOptions e;
+    e.evaluate_reconstruction = false;
+    o.joint_ate_cm = 100 * EvaluateRun(*dataset, out, e).trajectory.ate_joint.rmse;
+  }
+  std::printf("%s (pgo %s): %d component(s), %d inter-agent loops, joint ATE %.2f cm\n", name.c_str(),
+              pgo ? "on" : "off", o.components, o.inter_loops, o.joint_ate_cm);
+  return o;
+}
+
+// Share of agent 0's observed surface that agent 1 observed too (overlap.json).
+double GroundTruthOverlap(const std::string& scene) {
+  std::ifstream in(scene + "/overlap.json");
+  nlohmann::json j;
+  in >> j;
+  return j["pairwise"][0][1].get<double>();
+}
+
+// Two agents walking 20 s each through a two-room apartment, the second
+// half of each walk on a shared route: their maps must end in one frame,
+// and the pose graph (loops within and across agents) must make the joint
+// trajectory error lower than chaining alone.
+TEST(MultiAgent, OverlappingAgentsAreLinkedAndThePoseGraphHelps) {
+  const std::string scene = e2e::GeneratedScene("shared_route", 2, 2, 600, 0.6, 5, 320, 180);
+  const MultiOutcome with = RunFusion(scene, true, "pgo_on");
+  const MultiOutcome without = RunFusion(scene, false, "pgo_off");
+  ASSERT_TRUE(with.all_in_world);
+  ASSERT_TRUE(without.all_in_world);
+  EXPECT_EQ(with.components, 1);
+  EXPECT_LT(with.joint_ate_cm, without.joint_ate_cm);
+  // Two agents of ~10 m each: a correct link puts them within decimetres.
+  EXPECT_LT(with.joint_ate_cm, 15.0);
+}
+
+// Agents in rooms that look alike (same size, furniture and textures) and
+// whose walks share nothing: a merge, if any, must be right, never a false
+// one; where the agents truly saw nothing in common they stay apart.
+TEST(MultiAgent, LookAlikeRoomsDoNotProduceAFalseMerge) {
+  const std::string scene =
+      e2e::GeneratedScene("look_alike", 2, 2, 450, 0.0, 11, 320, 180, /*look_alike=*/true);
+  const double overlap = GroundTruthOverlap(scene);
+  const MultiOutcome o = RunFusion(scene, true, "look_alike");
+  if (o.all_in_world) {
+    EXPECT_LT(o.joint_ate_cm, 15.0) << "a merge between look-alike rooms that is wrong";
+  } else {
+    EXPECT_EQ(o.components, 2);
+  }
+  if (overlap < 0.02) EXPECT_FALSE(o.all_in_world) << "agents that saw nothing in common were merged";
+}
+
+}  // namespace
+}  // namespace magist3r
