@@ -44,8 +44,18 @@ std::vector<std::string> ResolveAgents(const std::string& value, const std::stri
     } catch (const std::exception& e) {
       ThrowError(run_json.string(), ": not valid JSON (", e.what(), ")");
     }
-    if (j.contains("agents") && j["agents"].is_object())
-      for (const auto& [name, _] : j["agents"].items()) names.push_back(name);
+    if (j.contains("agents") && j["agents"].is_object()) {
+      for (const auto& [name, agent] : j["agents"].items()) {
+        if (agent.is_object() && agent.contains("in_world") && !agent["in_world"].get<bool>()) {
+          std::fprintf(stderr,
+                       "magist3r eval: agent '%s' was never linked to the world frame; not evaluated "
+                       "(pass --agents to choose)\n",
+                       name.c_str());
+          continue;
+        }
+        names.push_back(name);
+      }
+    }
     return names;
   }
   for (const std::string& a : Split(value, ','))
@@ -83,7 +93,7 @@ void AddEvalCommand(CLI::App& app) {
   cmd->add_flag("--no-recon", args->no_recon, "Evaluate trajectories only");
   cmd->add_option("--agents", args->agents,
                   "Agents to evaluate: comma-separated names, 'all', or 'auto' (those the run's "
-                  "run.json lists, else all)")
+                  "run.json lists as in the world frame, else all)")
       ->capture_default_str();
   cmd->add_option("--gt-cloud", args->gt_cloud,
                   "GT cloud: auto (DATASET/gt_points.ply if present, else depth), depth, ply")
