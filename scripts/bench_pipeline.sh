@@ -20,11 +20,11 @@ metrics() {
 import json, sys
 d = sys.argv[1]
 m = json.load(open(d + "/metrics.json")); r = json.load(open(d + "/run.json"))
-t = m["trajectory"]; rec = m.get("reconstruction") or {}
-per = " / ".join("%.2f" % (a["ate"]["rmse"] * 100) for a in t["agents"])
+rec = m.get("reconstruction") or {}
+per = " / ".join("%.2f" % a["ate_rmse_cm"] for a in m["agents"])
 comps = len(r["server"]["components"]) if "server" in r else "-"
-print("%s | %.2f | %.2f | %.2f | %.1f%% | %.1f | %s" % (per, t["ate_joint"]["rmse"] * 100,
-      rec.get("accuracy", 0) * 100, rec.get("completeness", 0) * 100, rec.get("fscore", 0) * 100,
+print("%s | %.2f | %.2f | %.2f | %.1f%% | %.1f | %s" % (per, m["joint"]["ate_rmse_cm"],
+      rec.get("accuracy_cm", 0), rec.get("completeness_cm", 0), 100 * rec.get("fscore", 0),
       r["frames_per_second"], comps))
 PY
 }

@@ -6,6 +6,8 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "magist3r/eval/evaluate_run.h"
+#include "magist3r/eval/report.h"
 #include "magist3r/exe/commands.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
@@ -23,6 +25,7 @@ struct RunArgs {
   bool quiet = false;
   bool no_pgo = false;
   bool no_fusion = false;
+  bool no_eval = false;
 };
 
 }  // namespace
@@ -77,6 +80,8 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--orb-features", o.server.loop.orb.max_features, "ORB features per keyframe")
       ->capture_default_str();
+  cmd->add_flag("--no-eval", args->no_eval,
+                "Do not evaluate against the dataset's ground truth (when it has any)");
   cmd->add_flag("--quiet", args->quiet, "No progress bar");
   cmd->callback([args] {
     RunOptions& opt = args->options;
@@ -116,6 +121,21 @@ void AddRunCommand(CLI::App& app) {
     std::printf("magist3r run: %zu agent%s, source %s, merge %s\n%s  outputs in %s\n",
                 result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),
                 opt.pipeline.aligner_name.c_str(), RunSummary(result).c_str(), args->out.c_str());
+    // With ground truth, the metrics and the HTML report right away.
+    bool has_gt = false;
+    for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();
+    if (has_gt && !args->no_eval) {
+      EvalOptions eval;
+      for (const AgentResult& a : result.agents) {
+        const bool in_world = result.server ? result.server->InWorld(a.agent) : a.in_world;
+        if (in_world && dataset->Agent(a.agent).HasGroundTruth()) eval.agents.push_back(a.agent);
+      }
+      if (!eval.agents.empty()) {
+        const EvalResult metrics = EvaluateRun(*dataset, args->out, eval);
+        WriteEvalReports(metrics, args->out);
+        std::printf("%s  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(), args->out.c_str());
+      }
+    }
   });
 }
 
