@@ -1,4 +1,5 @@
 #include <cmath>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -95,6 +96,55 @@ TEST(AgentPipeline, UnknownAlignerIsAnError) {
   const auto seq = testing::MakeBoxRoomSequence();
   SimulatedSource source(SimulatedSourceOptions{});
   EXPECT_THROW(AgentPipeline(*seq, source, o), Error);
+}
+
+}  // namespace
+}  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// A source that breaks: the simulated source with NaN and infinite values
+// written into every prediction (as a misbehaving network would).
+class NonFiniteSource : public PointMapSource {
+ public:
+  std::string name() const override { return "non-finite"; }
+  bool NeedsDepth() const override { return true; }
+  WindowPrediction Predict(const WindowInput& input) override {
+    WindowPrediction p = inner_.Predict(input);
+    for (FramePrediction& f : p.frames) {
+      f.depth.data[0] = std::numeric_limits<float>::quiet_NaN();
+      f.confidence.data[1] = std::numeric_limits<float>::infinity();
+      f.point_map[2] = Eigen::Vector3f::Constant(std::numeric_limits<float>::infinity());
+    }
+    return p;
+  }
+
+ private:
+  SimulatedSource inner_{[] {
+    SimulatedSourceOptions o;
+    o.width = 64;
+    return o;
+  }()};
+};
+
+TEST(AgentPipeline, NonFiniteValuesAreSkippedAndWarnedOnce) {
+  const auto seq = testing::MakeBoxRoomSequence();
+  NonFiniteSource source;
+  AgentPipeline pipeline(*seq, source, SmallOptions());
+  pipeline.Run();
+  const AgentRunStats& s = pipeline.stats();
+  // Three bad pixels per frame, every frame of every window.
+  int frames = 0;
+  for (int i = 0; i < pipeline.map().NumSubmaps(); ++i)
+    frames += static_cast<int>(pipeline.map().submap(i).frames.size());
+  EXPECT_EQ(s.non_finite_pixels, 3 * frames);
+  int warnings = 0;
+  for (const std::string& w : s.warnings) warnings += w.find("non-finite") != std::string::npos;
+  EXPECT_EQ(warnings, 1);
+  EXPECT_EQ(pipeline.map().NumSegments(), 1);
+  for (int i = 0; i < pipeline.map().NumSubmaps(); ++i)
+    for (const auto& p : pipeline.map().submap(i).points.points) ASSERT_TRUE(p.allFinite());
 }
 
 }  // namespace
