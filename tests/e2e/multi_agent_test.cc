@@ -1,6 +1,7 @@
 // End to end, several agents: generated scene -> per-agent pipelines -> map
 // server (loops across agents, linking, pose graph) -> evaluation.
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -69,8 +70,9 @@ TEST(MultiAgent, OverlappingAgentsAreLinkedAndThePoseGraphHelps) {
 }
 
 // Agents in rooms that look alike (same size, furniture and textures) and
-// whose walks share nothing: a merge, if any, must be right, never a false
-// one; where the agents truly saw nothing in common they stay apart.
+// whose walks share no route (they still see into each other's room through
+// the doors): a merge, if any, must be right, never a false one. Before the
+// free-space check this scene produced a merge 2.5 m off.
 TEST(MultiAgent, LookAlikeRoomsDoNotProduceAFalseMerge) {
   const std::string scene =
       e2e::GeneratedScene("look_alike", 2, 2, 450, 0.0, 11, 320, 180, /*look_alike=*/true);
@@ -82,6 +84,32 @@ TEST(MultiAgent, LookAlikeRoomsDoNotProduceAFalseMerge) {
     EXPECT_EQ(o.components, 2);
   }
   if (overlap < 0.02) EXPECT_FALSE(o.all_in_world) << "agents that saw nothing in common were merged";
+}
+
+// Agents from two different apartments never saw the same place: they end
+// as two components, reported as such, each in a frame of its own.
+TEST(MultiAgent, AgentsThatNeverMeetStayApart) {
+  const std::string a = e2e::GeneratedScene("shared_route", 2, 2, 600, 0.6, 5, 320, 180);
+  const std::string b = e2e::GeneratedScene("elsewhere", 1, 2, 300, 0.5, 99, 320, 180);
+  Dataset both;
+  both.root = "two apartments";
+  auto da = OpenDataset(a), db = OpenDataset(b);
+  for (auto& s : da->agents)
+    if (s->name() == "agent_0") both.agents.push_back(std::move(s));
+  for (auto& s : db->agents)
+    if (s->name() == "agent_1") both.agents.push_back(std::move(s));
+  ASSERT_EQ(both.agents.size(), 2u);
+  RunOptions opt;
+  opt.pipeline.progress = false;
+  const RunResult r = ReconstructAgents(both, {"all"}, opt);
+  EXPECT_EQ(r.server->report().components.size(), 2u) << r.server->report().Summary();
+  EXPECT_TRUE(r.server->InWorld("agent_0"));
+  EXPECT_FALSE(r.server->InWorld("agent_1"));
+  const std::string out = e2e::TempFolder("apart");
+  const nlohmann::json run = WriteRunOutputs(out, r, opt, nlohmann::json::object());
+  EXPECT_FALSE(run["agents"]["agent_1"]["in_world"].get<bool>());
+  EXPECT_TRUE(std::filesystem::exists(out + "/agent_1.component1.tum"));
+  EXPECT_FALSE(std::filesystem::exists(out + "/agent_1.tum"));
 }
 
 }  // namespace
