@@ -69,7 +69,10 @@ PointCloud VoxelDownsampleToBudget(const PointCloud& cloud, double initial_voxel
   double voxel = initial_voxel;
   PointCloud out = VoxelDownsample(cloud, voxel);
   while (out.size() > max_points) {
-    voxel *= 1.25;
+    // Surfaces: the count falls about with the square of the voxel, so jump
+    // close to the budget at once, then creep up by 10 %.
+    const double ratio = static_cast<double>(out.size()) / static_cast<double>(max_points);
+    voxel *= std::max(1.1, std::sqrt(ratio));
     out = VoxelDownsample(cloud, voxel);
   }
   if (used_voxel != nullptr) *used_voxel = voxel;

@@ -13,7 +13,8 @@ namespace magist3r {
 PointCloud VoxelDownsample(const PointCloud& cloud, double voxel_size);
 
 // Downsamples so that at most `max_points` remain: starts at `initial_voxel`
-// and grows the voxel by 1.25x until the budget holds. Returns the cloud and
+// and grows the voxel (by sqrt(count / budget), at least 1.1x) until the
+// budget holds. Returns the cloud and
 // writes the voxel size used to `used_voxel` (if not null).
 PointCloud VoxelDownsampleToBudget(const PointCloud& cloud, double initial_voxel,
                                    std::size_t max_points, double* used_voxel = nullptr);
