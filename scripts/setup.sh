@@ -32,6 +32,8 @@ if [ -e /usr/lib/x86_64-linux-gnu/openblas-pthread/libblas.so.3 ] && command -v 
 fi
 
 JOBS=${MAGIST3R_JOBS:-$(nproc)}
+# ccache keys on paths relative to the checkout, so clones share the cache.
+export CCACHE_BASEDIR="$PWD"
 if [ ! -f build/build.ninja ]; then
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 fi
