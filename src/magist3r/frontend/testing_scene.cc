@@ -130,18 +130,7 @@ class BoxRoomSequence : public AgentSequence {
           }
         }
         if (depth != nullptr) depth->at(u, v) = static_cast<float>(t);  // z-depth: ray z = 1
-        if (rgb != nullptr) {
-          const Eigen::Vector3d p = T.translation + t * d;
-          const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-          const auto c1 = static_cast<std::int64_t>(std::floor(p[a1] * 5.0));
-          const auto c2 = static_cast<std::int64_t>(std::floor(p[a2] * 5.0));
-          const std::uint32_t h = Hash(c1, c2, material);
-          const double fine = 0.5 + 0.5 * std::sin(p[a1] * 31.0) * std::cos(p[a2] * 23.0);
-          for (int c = 0; c < 3; ++c) {
-            const double base = 40 + ((h >> (8 * c)) & 0xFF) * 0.6;
-            rgb->at(u, v, c) = static_cast<std::uint8_t>(std::clamp(base + 40 * fine, 0.0, 255.0));
-          }
-        }
+        if (rgb != nullptr) TestTexture(T.translation + t * d, axis, material, &rgb->at(u, v, 0));
       }
     }
   }
@@ -151,6 +140,18 @@ class BoxRoomSequence : public AgentSequence {
 };
 
 }  // namespace
+
+void TestTexture(const Eigen::Vector3d& p, int axis, std::uint32_t material, std::uint8_t* rgb) {
+  const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+  const auto c1 = static_cast<std::int64_t>(std::floor(p[a1] * 5.0));
+  const auto c2 = static_cast<std::int64_t>(std::floor(p[a2] * 5.0));
+  const std::uint32_t h = Hash(c1, c2, material);
+  const double fine = 0.5 + 0.5 * std::sin(p[a1] * 31.0) * std::cos(p[a2] * 23.0);
+  for (int c = 0; c < 3; ++c) {
+    const double base = 40 + ((h >> (8 * c)) & 0xFF) * 0.6;
+    rgb[c] = static_cast<std::uint8_t>(std::clamp(base + 40 * fine, 0.0, 255.0));
+  }
+}
 
 std::unique_ptr<AgentSequence> MakeBoxRoomSequence(const BoxRoomOptions& options) {
   return std::make_unique<BoxRoomSequence>(options);

@@ -6,6 +6,7 @@
 
 #include <memory>
 #include <optional>
+#include <cstdint>
 #include <string>
 
 #include "magist3r/io/dataset.h"
@@ -28,5 +29,11 @@ struct BoxRoomOptions {
 };
 
 std::unique_ptr<AgentSequence> MakeBoxRoomSequence(const BoxRoomOptions& options = {});
+
+// The procedural texture of the test scenes at point `p` of a face whose
+// normal is axis `axis`: a colour per 20 cm checker cell, hashed with
+// `material`, plus a fine sinusoidal pattern (so ORB and photometric
+// odometry find structure). Writes 3 bytes of RGB.
+void TestTexture(const Eigen::Vector3d& p, int axis, std::uint32_t material, std::uint8_t* rgb);
 
 }  // namespace magist3r::testing

@@ -8,7 +8,7 @@ target_compile_definitions(magist3r_loop PRIVATE
 add_executable(loop_benchmark loop_benchmark_main.cc)
 target_link_libraries(loop_benchmark PRIVATE magist3r_loop)
 if(MAGIST3R_BUILD_TESTS)
-  magist3r_library(loop_testing SOURCES testing_rooms.cc DEPS magist3r_loop magist3r_frontend)
+  magist3r_library(loop_testing SOURCES testing_rooms.cc DEPS magist3r_loop magist3r_frontend magist3r_testing)
   magist3r_test(loop_test
     SOURCES vocabulary_test.cc keyframe_database_test.cc loop_verification_test.cc loop_evaluation_test.cc
     DEPS magist3r_loop magist3r_loop_testing magist3r_testing)

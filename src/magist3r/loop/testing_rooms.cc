@@ -1,5 +1,7 @@
 #include "magist3r/loop/testing_rooms.h"
 
+#include "magist3r/frontend/testing_scene.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -51,14 +53,6 @@ void HitInside(const TexturedBox& b, const Eigen::Vector3d& o, const Eigen::Vect
   }
 }
 
-std::uint32_t Hash(std::int64_t a, std::int64_t b, std::int64_t c) {
-  std::uint64_t h = static_cast<std::uint64_t>(a) * 73856093u ^ static_cast<std::uint64_t>(b) * 19349663u ^
-                    static_cast<std::uint64_t>(c) * 83492791u;
-  h ^= h >> 13;
-  h *= 0x5bd1e995u;
-  h ^= h >> 15;
-  return static_cast<std::uint32_t>(h);
-}
 
 class RoomSequence : public AgentSequence {
  public:
@@ -113,16 +107,9 @@ class RoomSequence : public AgentSequence {
         if (depth != nullptr) depth->at(u, v) = static_cast<float>(t);
         if (rgb != nullptr) {
           // Texture in the box's own frame (its low corner), per face.
-          const Eigen::Vector3d p = T.translation + t * d - box->lo;
-          const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-          const auto c1 = static_cast<std::int64_t>(std::floor(p[a1] * 5.0));
-          const auto c2 = static_cast<std::int64_t>(std::floor(p[a2] * 5.0));
-          const std::uint32_t h = Hash(c1, c2, box->texture * 16 + axis * 2 + (high ? 1 : 0));
-          const double fine = 0.5 + 0.5 * std::sin(p[a1] * 31.0) * std::cos(p[a2] * 23.0);
-          for (int c = 0; c < 3; ++c) {
-            const double base = 40 + ((h >> (8 * c)) & 0xFF) * 0.6;
-            rgb->at(u, v, c) = static_cast<std::uint8_t>(std::clamp(base + 40 * fine, 0.0, 255.0));
-          }
+          TestTexture(T.translation + t * d - box->lo, axis,
+                      static_cast<std::uint32_t>(box->texture * 16 + axis * 2 + (high ? 1 : 0)),
+                      &rgb->at(u, v, 0));
         }
       }
   }
