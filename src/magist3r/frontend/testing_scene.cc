@@ -17,43 +17,6 @@ struct Box {
 const Box kRoom{{-2.5, -1.3, -2.0}, {2.5, 1.2, 2.0}};
 const Box kObstacles[2] = {{{0.9, 0.4, 0.8}, {1.6, 1.2, 1.5}}, {{-1.8, -0.2, -1.2}, {-1.1, 1.2, -0.4}}};
 
-// Ray vs. box from outside (slab method); returns t > 0 and the hit normal axis.
-bool HitOutside(const Box& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t, int& axis) {
-  double t0 = 0, t1 = std::numeric_limits<double>::infinity();
-  int ax = -1;
-  for (int k = 0; k < 3; ++k) {
-    if (std::abs(d[k]) < 1e-12) {
-      if (o[k] < b.lo[k] || o[k] > b.hi[k]) return false;
-      continue;
-    }
-    double a = (b.lo[k] - o[k]) / d[k], c = (b.hi[k] - o[k]) / d[k];
-    if (a > c) std::swap(a, c);
-    if (a > t0) {
-      t0 = a;
-      ax = k;
-    }
-    t1 = std::min(t1, c);
-    if (t0 > t1) return false;
-  }
-  if (ax < 0 || t0 <= 1e-9) return false;
-  t = t0;
-  axis = ax;
-  return true;
-}
-
-// Ray vs. box from inside.
-void HitInside(const Box& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t, int& axis) {
-  t = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 3; ++k) {
-    if (std::abs(d[k]) < 1e-12) continue;
-    const double tk = ((d[k] > 0 ? b.hi[k] : b.lo[k]) - o[k]) / d[k];
-    if (tk < t) {
-      t = tk;
-      axis = k;
-    }
-  }
-}
-
 std::uint32_t Hash(std::int64_t a, std::int64_t b, std::int64_t c) {
   std::uint64_t h = static_cast<std::uint64_t>(a) * 73856093u ^ static_cast<std::uint64_t>(b) * 19349663u ^
                     static_cast<std::uint64_t>(c) * 83492791u;
@@ -116,16 +79,15 @@ class BoxRoomSequence : public AgentSequence {
       for (int u = 0; u < camera_.width; ++u) {
         const Eigen::Vector3d ray_cam = camera_.Ray(Eigen::Vector2d(u, v));  // z = 1
         const Eigen::Vector3d d = R * ray_cam;
-        double t;
-        int axis = 0;
-        HitInside(kRoom, T.translation, d, t, axis);
+        const BoxHit room = RayLeavesBox(kRoom.lo, kRoom.hi, T.translation, d);
+        double t = room.t;
+        int axis = room.axis;
         int material = axis;
         for (int b = 0; b < 2; ++b) {
-          double tb;
-          int ab;
-          if (HitOutside(kObstacles[b], T.translation, d, tb, ab) && tb < t) {
-            t = tb;
-            axis = ab;
+          const auto hit = RayEntersBox(kObstacles[b].lo, kObstacles[b].hi, T.translation, d);
+          if (hit && hit->t < t) {
+            t = hit->t;
+            axis = hit->axis;
             material = 3 + b;
           }
         }
@@ -140,6 +102,48 @@ class BoxRoomSequence : public AgentSequence {
 };
 
 }  // namespace
+
+std::optional<BoxHit> RayEntersBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                                   const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  double t0 = 0, t1 = std::numeric_limits<double>::infinity();
+  BoxHit hit;
+  hit.axis = -1;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) {
+      if (o[k] < lo[k] || o[k] > hi[k]) return std::nullopt;
+      continue;
+    }
+    double a = (lo[k] - o[k]) / d[k], c = (hi[k] - o[k]) / d[k];
+    const bool entering_high = a > c;
+    if (a > c) std::swap(a, c);
+    if (a > t0) {
+      t0 = a;
+      hit.axis = k;
+      hit.high = entering_high;
+    }
+    t1 = std::min(t1, c);
+    if (t0 > t1) return std::nullopt;
+  }
+  if (hit.axis < 0 || t0 <= 1e-9) return std::nullopt;
+  hit.t = t0;
+  return hit;
+}
+
+BoxHit RayLeavesBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, const Eigen::Vector3d& o,
+                    const Eigen::Vector3d& d) {
+  BoxHit hit;
+  hit.t = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) continue;
+    const double tk = ((d[k] > 0 ? hi[k] : lo[k]) - o[k]) / d[k];
+    if (tk < hit.t) {
+      hit.t = tk;
+      hit.axis = k;
+      hit.high = d[k] > 0;
+    }
+  }
+  return hit;
+}
 
 void TestTexture(const Eigen::Vector3d& p, int axis, std::uint32_t material, std::uint8_t* rgb) {
   const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;

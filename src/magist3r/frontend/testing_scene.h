@@ -9,6 +9,8 @@
 #include <cstdint>
 #include <string>
 
+#include <Eigen/Core>
+
 #include "magist3r/io/dataset.h"
 
 namespace magist3r::testing {
@@ -29,6 +31,19 @@ struct BoxRoomOptions {
 };
 
 std::unique_ptr<AgentSequence> MakeBoxRoomSequence(const BoxRoomOptions& options = {});
+
+// A ray o + t d against the axis-aligned box [lo, hi] (slab method).
+struct BoxHit {
+  double t = 0;       // distance along d (z-depth when d has z = 1 in the camera)
+  int axis = 0;       // normal axis of the face hit
+  bool high = false;  // the face at hi[axis] (else lo[axis])
+};
+// From outside: the entry point, if the ray enters the box at t > 0.
+std::optional<BoxHit> RayEntersBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                                   const Eigen::Vector3d& o, const Eigen::Vector3d& d);
+// From inside: the exit point.
+BoxHit RayLeavesBox(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, const Eigen::Vector3d& o,
+                    const Eigen::Vector3d& d);
 
 // The procedural texture of the test scenes at point `p` of a face whose
 // normal is axis `axis`: a colour per 20 cm checker cell, hashed with

@@ -22,3 +22,4 @@ magist3r_test(io_test
     dataset_test.cc
     io_test_util.cc
   DEPS magist3r_io)
+magist3r_test(safetensors_test SOURCES safetensors_test.cc DEPS magist3r_io)

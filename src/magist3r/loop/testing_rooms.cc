@@ -11,49 +11,6 @@
 namespace magist3r::testing {
 namespace {
 
-bool HitOutside(const TexturedBox& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t, int& axis,
-                bool& high) {
-  double t0 = 0, t1 = std::numeric_limits<double>::infinity();
-  int ax = -1;
-  bool hi = false;
-  for (int k = 0; k < 3; ++k) {
-    if (std::abs(d[k]) < 1e-12) {
-      if (o[k] < b.lo[k] || o[k] > b.hi[k]) return false;
-      continue;
-    }
-    double a = (b.lo[k] - o[k]) / d[k], c = (b.hi[k] - o[k]) / d[k];
-    const bool entering_high = a > c;
-    if (a > c) std::swap(a, c);
-    if (a > t0) {
-      t0 = a;
-      ax = k;
-      hi = entering_high;
-    }
-    t1 = std::min(t1, c);
-    if (t0 > t1) return false;
-  }
-  if (ax < 0 || t0 <= 1e-9) return false;
-  t = t0;
-  axis = ax;
-  high = hi;
-  return true;
-}
-
-void HitInside(const TexturedBox& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t, int& axis,
-               bool& high) {
-  t = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 3; ++k) {
-    if (std::abs(d[k]) < 1e-12) continue;
-    const double tk = ((d[k] > 0 ? b.hi[k] : b.lo[k]) - o[k]) / d[k];
-    if (tk < t) {
-      t = tk;
-      axis = k;
-      high = d[k] > 0;
-    }
-  }
-}
-
-
 class RoomSequence : public AgentSequence {
  public:
   RoomSequence(RoomScene scene, RoomSequenceOptions o)
@@ -88,27 +45,20 @@ class RoomSequence : public AgentSequence {
     for (int v = 0; v < camera_.height; ++v)
       for (int u = 0; u < camera_.width; ++u) {
         const Eigen::Vector3d d = R * camera_.Ray(Eigen::Vector2d(u, v));
-        double t;
-        int axis = 0;
-        bool high = false;
-        HitInside(scene_.bounds, T.translation, d, t, axis, high);
+        BoxHit hit = RayLeavesBox(scene_.bounds.lo, scene_.bounds.hi, T.translation, d);
         const TexturedBox* box = &scene_.bounds;
         for (const TexturedBox& b : scene_.obstacles) {
-          double tb;
-          int ab;
-          bool hb;
-          if (HitOutside(b, T.translation, d, tb, ab, hb) && tb < t) {
-            t = tb;
-            axis = ab;
-            high = hb;
+          const auto entry = RayEntersBox(b.lo, b.hi, T.translation, d);
+          if (entry && entry->t < hit.t) {
+            hit = *entry;
             box = &b;
           }
         }
-        if (depth != nullptr) depth->at(u, v) = static_cast<float>(t);
+        if (depth != nullptr) depth->at(u, v) = static_cast<float>(hit.t);
         if (rgb != nullptr) {
           // Texture in the box's own frame (its low corner), per face.
-          TestTexture(T.translation + t * d - box->lo, axis,
-                      static_cast<std::uint32_t>(box->texture * 16 + axis * 2 + (high ? 1 : 0)),
+          TestTexture(T.translation + hit.t * d - box->lo, hit.axis,
+                      static_cast<std::uint32_t>(box->texture * 16 + hit.axis * 2 + (hit.high ? 1 : 0)),
                       &rgb->at(u, v, 0));
         }
       }

@@ -13,6 +13,20 @@
 
 namespace magist3r {
 
+SubmapMessage MakeSubmapMessage(const AgentMap& map, int index) {
+  SubmapMessage m;
+  m.agent = map.agent();
+  m.submap = map.submap(index);
+  m.agent_from_submap = map.WorldFromSubmap(index);
+  for (const SubmapEdge& e : map.edges()) {
+    if (e.source == index) {
+      m.has_edge_to_previous = true;
+      m.edge_to_previous = e;
+    }
+  }
+  return m;
+}
+
 LoopDetectorOptions DefaultServerLoopOptions() {
   LoopDetectorOptions o;
   o.verification.min_inliers = 15;

@@ -30,16 +30,7 @@ void RunAgents(MapServer& server, std::vector<std::unique_ptr<AgentSequence>>& s
     SimulatedSource source(so);
     AgentPipeline pipeline(*s, source, Options());
     pipeline.SetSubmapCallback([&server](const AgentMap& map, int index) {
-      SubmapMessage m;
-      m.agent = map.agent();
-      m.submap = map.submap(index);
-      m.agent_from_submap = map.WorldFromSubmap(index);
-      for (const SubmapEdge& e : map.edges())
-        if (e.source == index) {
-          m.has_edge_to_previous = true;
-          m.edge_to_previous = e;
-        }
-      server.Submit(std::move(m));
+      server.Submit(MakeSubmapMessage(map, index));
     });
     pipeline.Run();
   }

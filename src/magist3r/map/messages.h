@@ -23,4 +23,9 @@ struct SubmapMessage {
   SubmapEdge edge_to_previous;
 };
 
+// The message for submap `index` that has just entered an agent's map: the
+// submap, its pose in the agent's frame, and the merge edge to the previous
+// submap if the merge succeeded.
+SubmapMessage MakeSubmapMessage(const AgentMap& map, int index);
+
 }  // namespace magist3r

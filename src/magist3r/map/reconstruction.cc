@@ -38,21 +38,6 @@ int RunResult::TotalFrames() const {
 
 namespace {
 
-// The message for submap `index` that just entered an agent's map.
-SubmapMessage MakeMessage(const AgentMap& map, int index) {
-  SubmapMessage m;
-  m.agent = map.agent();
-  m.submap = map.submap(index);
-  m.agent_from_submap = map.WorldFromSubmap(index);
-  for (const SubmapEdge& e : map.edges()) {
-    if (e.source == index) {
-      m.has_edge_to_previous = true;
-      m.edge_to_previous = e;
-    }
-  }
-  return m;
-}
-
 // An agent's whole main segment as one submap (for the final RICP baseline).
 Submap WholeMap(const AgentMap& map, double voxel) {
   Submap s;
@@ -123,7 +108,7 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     if (result.server) {
       MapServer* server = result.server.get();
       jobs[i].pipeline->SetSubmapCallback(
-          [server](const AgentMap& map, int index) { server->Submit(MakeMessage(map, index)); });
+          [server](const AgentMap& map, int index) { server->Submit(MakeSubmapMessage(map, index)); });
     }
     total_windows += jobs[i].pipeline->NumWindows();
   }

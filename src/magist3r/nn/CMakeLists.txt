@@ -7,19 +7,8 @@ endif()
 # Debian's libtorch-dev: /usr/lib/x86_64-linux-gnu/cmake/Torch/TorchConfig.cmake
 find_package(Torch REQUIRED)
 
-# io/safetensors.cc belongs to magist3r_io; while io/CMakeLists.txt does not
-# list it (or io is not built), it is compiled here.
-set(_magist3r_nn_safetensors ../io/safetensors.cc)
-if(TARGET magist3r_io)
-  get_target_property(_magist3r_io_sources magist3r_io SOURCES)
-  if("safetensors.cc" IN_LIST _magist3r_io_sources)
-    set(_magist3r_nn_safetensors "")
-  endif()
-endif()
-
 magist3r_library(nn
   SOURCES
-    ${_magist3r_nn_safetensors}
     vggt/vggt_config.cc
     vggt/layers.cc
     vggt/dinov2.cc
@@ -30,16 +19,10 @@ magist3r_library(nn
     vggt/weights.cc
     vggt/preprocess.cc
     vggt/vggt_runner.cc
-  DEPS magist3r_util magist3r_geometry nlohmann_json::nlohmann_json Eigen3::Eigen)
-if(TARGET magist3r_io)
-  target_link_libraries(magist3r_nn PUBLIC magist3r_io)
-endif()
+  DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
 # torch/torch.h is most of the compile time: one precompiled header for the folder.
 target_precompile_headers(magist3r_nn PRIVATE <torch/torch.h>)
-
-# The safetensors reader/writer (io/safetensors.*) is tested here with the VGGT code.
-magist3r_test(safetensors_test SOURCES ../io/safetensors_test.cc DEPS magist3r_nn)
 
 magist3r_test(vggt_test
   SOURCES
