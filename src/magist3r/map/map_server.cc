@@ -90,7 +90,7 @@ MapServer::~MapServer() {
 
 void MapServer::RegisterAgent(const std::string& agent) {
   std::lock_guard<std::mutex> lock(mutex_);
-  MAGIST3R_CHECK(nodes_.empty() && queue_.empty(), "agents register before the first submap");
+  MAGIST3R_CHECK(nodes_.empty() && inbox_.empty(), "agents register before the first submap");
   MAGIST3R_REQUIRE(!maps_.count(agent), "agent '", agent, "' is registered twice");
   agent_order_.push_back(agent);
   maps_.emplace(agent, AgentMap(agent));
@@ -99,8 +99,18 @@ void MapServer::RegisterAgent(const std::string& agent) {
 void MapServer::Submit(SubmapMessage message) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    MAGIST3R_CHECK(!finishing_, "Submit after Finish");
-    queue_.push_back(std::move(message));
+    MAGIST3R_CHECK(!finishing_ && !done_agents_.count(message.agent), "Submit after Finish");
+    MAGIST3R_REQUIRE(maps_.count(message.agent), "map server: submap from unregistered agent '",
+                     message.agent, "'");
+    inbox_[message.agent].push_back(std::move(message));
+  }
+  cv_.notify_one();
+}
+
+void MapServer::FinishAgent(const std::string& agent) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    done_agents_.insert(agent);
   }
   cv_.notify_one();
 }
@@ -110,10 +120,30 @@ void MapServer::Loop() {
     SubmapMessage message;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      cv_.wait(lock, [this] { return finishing_ || !queue_.empty(); });
-      if (queue_.empty()) return;
-      message = std::move(queue_.front());
-      queue_.pop_front();
+      // The agent whose turn it is: fewest processed submaps among the agents
+      // that may still send some; wait for its next submap.
+      const std::string* next = nullptr;
+      bool all_exhausted = false;
+      cv_.wait(lock, [&] {
+        next = nullptr;
+        all_exhausted = true;
+        for (const std::string& a : agent_order_) {
+          const bool done = finishing_ || done_agents_.count(a);
+          const auto it = inbox_.find(a);
+          const bool empty = it == inbox_.end() || it->second.empty();
+          if (done && empty) continue;
+          all_exhausted = false;
+          if (next == nullptr || processed_[a] < processed_[*next]) next = &a;
+        }
+        if (all_exhausted) return true;
+        const auto it = inbox_.find(*next);
+        return it != inbox_.end() && !it->second.empty();
+      });
+      if (all_exhausted) return;
+      std::deque<SubmapMessage>& box = inbox_[*next];
+      message = std::move(box.front());
+      box.pop_front();
+      processed_[*next]++;
     }
     if (error_) continue;  // drain after an error
     try {

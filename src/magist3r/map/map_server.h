@@ -22,6 +22,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -123,6 +124,8 @@ class MapServer {
   void RegisterAgent(const std::string& agent);
   // Thread-safe; never blocks on processing.
   void Submit(SubmapMessage message);
+  // The agent will send no more submaps (thread-safe).
+  void FinishAgent(const std::string& agent);
   // Processes what is queued, runs the final optimisation and stops the
   // server thread. Rethrows an error the server thread met.
   void Finish();
@@ -179,7 +182,13 @@ class MapServer {
 
   std::mutex mutex_;
   std::condition_variable cv_;
-  std::deque<SubmapMessage> queue_;
+  // Messages wait per agent and are processed in a fixed order: always the
+  // next submap of the agent with the fewest processed submaps (ties by
+  // registration). So a run gives the same result whatever the threads'
+  // timing. An agent that is done (FinishAgent) no longer holds others up.
+  std::map<std::string, std::deque<SubmapMessage>> inbox_;
+  std::map<std::string, int> processed_;
+  std::set<std::string> done_agents_;
   bool finishing_ = false;
   std::exception_ptr error_;
   std::thread thread_;

@@ -126,6 +126,7 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
       if (i >= jobs.size()) return;
       try {
         while (jobs[i].pipeline->Step()) bar.Tick();
+        if (result.server) result.server->FinishAgent(seqs[i]->name());
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mutex);
         if (!error) error = std::current_exception();
