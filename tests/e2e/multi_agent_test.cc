@@ -10,6 +10,7 @@
 #include "magist3r/eval/evaluate_run.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
+#include "magist3r/util/check.h"
 #include "tests/e2e/scene_fixture.h"
 
 namespace magist3r {
@@ -22,11 +23,13 @@ struct MultiOutcome {
   int inter_loops = 0;
 };
 
-MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& name) {
+MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& name,
+                       const std::string& merge = "points") {
   const auto dataset = OpenDataset(scene);
   RunOptions opt;
   opt.pipeline.progress = false;
   opt.server.optimize = pgo;
+  opt.server.merge = merge;
   const RunResult r = ReconstructAgents(*dataset, {"all"}, opt);
   const std::string out = e2e::TempFolder(name);
   WriteRunOutputs(out, r, opt, nlohmann::json::object());
@@ -40,8 +43,8 @@ MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& na
     e.evaluate_reconstruction = false;
     o.joint_ate_cm = 100 * EvaluateRun(*dataset, out, e).trajectory.ate_joint.rmse;
   }
-  std::printf("%s (pgo %s): %d component(s), %d inter-agent loops, joint ATE %.2f cm\n", name.c_str(),
-              pgo ? "on" : "off", o.components, o.inter_loops, o.joint_ate_cm);
+  std::printf("%s (merge %s, pgo %s): %d component(s), %d inter-agent loops, joint ATE %.2f cm\n", name.c_str(),
+              merge.c_str(), pgo ? "on" : "off", o.components, o.inter_loops, o.joint_ate_cm);
   return o;
 }
 
@@ -67,6 +70,31 @@ TEST(MultiAgent, OverlappingAgentsAreLinkedAndThePoseGraphHelps) {
   EXPECT_LT(with.joint_ate_cm, without.joint_ate_cm);
   // Two agents of ~10 m each: a correct link puts them within decimetres.
   EXPECT_LT(with.joint_ate_cm, 15.0);
+}
+
+// The `joint` merge (the source re-run on frames of both agents) links the
+// same scene as well; a source that cannot predict such windows (rgbd
+// odometry needs consecutive frames) is refused with the reason.
+TEST(MultiAgent, JointMergeLinksAgentsAndNeedsASourceThatSupportsIt) {
+  const std::string scene = e2e::GeneratedScene("shared_route", 2, 2, 600, 0.6, 5, 320, 180);
+  const MultiOutcome joint = RunFusion(scene, true, "joint", "joint");
+  ASSERT_TRUE(joint.all_in_world);
+  EXPECT_EQ(joint.components, 1);
+  EXPECT_GT(joint.inter_loops, 0);
+  EXPECT_LT(joint.joint_ate_cm, 15.0);
+
+  const auto dataset = OpenDataset(scene);
+  RunOptions opt;
+  opt.pipeline.progress = false;
+  opt.source.name = "rgbd";
+  opt.server.merge = "joint";
+  try {
+    ReconstructAgents(*dataset, {"all"}, opt);
+    ADD_FAILURE() << "rgbd with --merge joint ran";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--merge joint"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("rgbd"), std::string::npos) << e.what();
+  }
 }
 
 // Agents in rooms that look alike (same size, furniture and textures) and

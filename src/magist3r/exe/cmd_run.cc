@@ -67,7 +67,13 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", o.threads, "Agents processed at once (0 = one per core)")
       ->capture_default_str();
-  cmd->add_option("--merge", o.server.merge, "Loop merge strategy: points or ricp")->capture_default_str();
+  cmd->add_option("--merge", o.server.merge,
+                  "Loop merge strategy: points (verified feature matches), ricp (FPFH + ICP) or "
+                  "joint (the source re-run on frames of both sides)")
+      ->capture_default_str();
+  cmd->add_option("--joint-frames", o.server.joint_frames_per_side,
+                  "--merge joint: frames per side in the joint window")
+      ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
   cmd->add_flag("--no-fusion", args->no_fusion,
                 "Reconstruct each agent alone (no map server, no loops)");

@@ -3,7 +3,19 @@
 #include <cmath>
 #include <limits>
 
+#include "magist3r/util/check.h"
+
 namespace magist3r {
+
+const AgentSequence& WindowInput::SequenceOf(std::size_t i) const {
+  if (frame_sequences.empty()) {
+    MAGIST3R_CHECK(sequence != nullptr, "window input without a sequence");
+    return *sequence;
+  }
+  MAGIST3R_CHECK(i < frame_sequences.size() && frame_sequences[i] != nullptr,
+                 "window input: no sequence for frame ", i);
+  return *frame_sequences[i];
+}
 
 std::int64_t SanitizePrediction(FramePrediction& frame) {
   std::int64_t bad = 0;

@@ -23,10 +23,16 @@ namespace magist3r {
 struct WindowInput {
   // The agent's sequence (sources that use ground truth or depth read it).
   const AgentSequence* sequence = nullptr;
+  // A joint window (frames of several agents, for the `joint` inter-agent
+  // merge): the sequence of each frame. Empty: every frame is of `sequence`.
+  std::vector<const AgentSequence*> frame_sequences;
   std::vector<int> frames;        // sequence frame indices
   std::vector<RgbImage> rgb;      // one per frame, full resolution
   std::vector<DepthImage> depth;  // empty, or one per frame (sensor/rendered depth)
   int window_index = 0;
+
+  // The sequence frame i belongs to.
+  const AgentSequence& SequenceOf(std::size_t i) const;
 };
 
 // A dense feature tensor kept for learned components (e.g. VGGT tokens).
@@ -69,6 +75,10 @@ class PointMapSource {
   // True if one instance may serve several agents' threads at once (then a
   // run creates one source for all agents, e.g. one network in memory).
   virtual bool ThreadSafe() const { return false; }
+  // True if Predict accepts joint windows (WindowInput::frame_sequences: frames
+  // from several agents, in any order). Sources that need the frames between
+  // window frames (rgbd odometry) do not.
+  virtual bool SupportsJointWindows() const { return false; }
   virtual WindowPrediction Predict(const WindowInput& input) = 0;
 };
 

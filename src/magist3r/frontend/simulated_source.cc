@@ -80,15 +80,19 @@ SimulatedSource::SimulatedSource(const SimulatedSourceOptions& options) : option
 }
 
 WindowPrediction SimulatedSource::Predict(const WindowInput& input) {
-  MAGIST3R_CHECK(input.sequence != nullptr);
-  const AgentSequence& seq = *input.sequence;
-  MAGIST3R_REQUIRE(seq.HasGroundTruth(), "source 'simulated' needs ground-truth poses, agent '",
-                   seq.name(), "' has none (use --source rgbd or vggt)");
-  MAGIST3R_REQUIRE(input.depth.size() == input.frames.size(),
-                   "source 'simulated' needs ground-truth depth for every frame of agent '",
-                   seq.name(), "'");
   const std::size_t n = input.frames.size();
   MAGIST3R_CHECK(n >= 1 && input.rgb.size() == n);
+  MAGIST3R_REQUIRE(input.frame_sequences.empty() || input.frame_sequences.size() == n,
+                 "simulated source: frame_sequences must list one sequence per frame");
+  const AgentSequence& seq = input.SequenceOf(0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const AgentSequence& s = input.SequenceOf(i);
+    MAGIST3R_REQUIRE(s.HasGroundTruth(), "source 'simulated' needs ground-truth poses, agent '",
+                     s.name(), "' has none (use --source rgbd or vggt)");
+  }
+  MAGIST3R_REQUIRE(input.depth.size() == n,
+                   "source 'simulated' needs ground-truth depth for every frame of agent '",
+                   seq.name(), "'");
 
   std::seed_seq seeds{static_cast<std::uint64_t>(options_.seed),
                       static_cast<std::uint64_t>(std::hash<std::string>{}(seq.name())),
@@ -106,12 +110,17 @@ WindowPrediction SimulatedSource::Predict(const WindowInput& input) {
                         ? std::max(1, static_cast<int>(std::lround(static_cast<double>(native.height) *
                                                                    out_w / native.width)))
                         : native.height;
-  const PinholeCamera true_cam = native.Scaled(out_w, out_h);
-  PinholeCamera cam = true_cam;
-  cam.fx *= focal_factor;
-  cam.fy *= focal_factor;
-  cam.cx = 0.5 * (out_w - 1);
-  cam.cy = 0.5 * (out_h - 1);
+  // Each frame's camera (a joint window may mix agents with different
+  // cameras): the true one at the output size, one focal error for the window,
+  // the principal point at the centre.
+  std::vector<PinholeCamera> cams(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    cams[i] = input.SequenceOf(i).Camera().Scaled(out_w, out_h);
+    cams[i].fx *= focal_factor;
+    cams[i].fy *= focal_factor;
+    cams[i].cx = 0.5 * (out_w - 1);
+    cams[i].cy = 0.5 * (out_h - 1);
+  }
 
   // Ground-truth poses in the window frame, scaled.
   std::vector<Rigid3d> gt_window_from_cam(n);
@@ -121,8 +130,9 @@ WindowPrediction SimulatedSource::Predict(const WindowInput& input) {
   const Rigid3d cam0_from_world = world_from_cam0->Inverse();
   double extent = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const auto world_from_cam = seq.GroundTruthWorldFromCam(input.frames[i]);
-    MAGIST3R_REQUIRE(world_from_cam.has_value(), "agent '", seq.name(),
+    const AgentSequence& s = input.SequenceOf(i);
+    const auto world_from_cam = s.GroundTruthWorldFromCam(input.frames[i]);
+    MAGIST3R_REQUIRE(world_from_cam.has_value(), "agent '", s.name(),
                      "' has no ground-truth pose for frame ", input.frames[i]);
     Rigid3d p = cam0_from_world * *world_from_cam;
     p.translation *= scale;
@@ -137,6 +147,7 @@ WindowPrediction SimulatedSource::Predict(const WindowInput& input) {
   for (std::size_t i = 0; i < n; ++i) {
     FramePrediction& fp = out.frames[i];
     fp.frame = input.frames[i];
+    const PinholeCamera& cam = cams[i];
     fp.camera = cam;
     if (i == 0) {
       fp.window_from_cam = Rigid3d::Identity();

@@ -25,6 +25,12 @@
 //  - Point maps: the noisy depth unprojected with the noisy camera and placed
 //    with the noisy pose, so points, depth and cameras agree as VGGT's
 //    "points from depth" do.
+// Joint windows (frames of several agents, for the `joint` inter-agent merge)
+// are predicted the same way from the agents' ground truth, which must be in
+// one world frame (true of generated scenes). Unlike a network, the source
+// knows the relative pose of frames that see nothing in common: a merge that
+// relies on it must check the result against the images (the map server
+// compares it with the verified feature matches).
 // The prediction is at `width` pixels wide (default 518, the network's width;
 // 0 = the dataset's resolution), ground-truth depth resampled by nearest
 // neighbour, RGB by area averaging.
@@ -68,6 +74,7 @@ class SimulatedSource : public PointMapSource {
   explicit SimulatedSource(const SimulatedSourceOptions& options);
   std::string name() const override { return "simulated"; }
   bool NeedsDepth() const override { return true; }
+  bool SupportsJointWindows() const override { return true; }
   WindowPrediction Predict(const WindowInput& input) override;
 
  private:

@@ -112,6 +112,43 @@ TEST(SimulatedSource, DeterministicPerSeedAndWindow) {
   EXPECT_NE(a.Predict(in).frames[1].depth.data, c.Predict(in).frames[1].depth.data);
 }
 
+TEST(SimulatedSource, JointWindowsMixFramesOfSeveralAgents) {
+  testing::BoxRoomOptions a, b;
+  a.name = "agent_a";
+  b.name = "agent_b";
+  b.start_angle = 1.2;
+  const auto sa = testing::MakeBoxRoomSequence(a);
+  const auto sb = testing::MakeBoxRoomSequence(b);
+  SimulatedSourceOptions so;
+  so.width = 0;
+  so.rotation_sigma_deg = 0;
+  so.translation_sigma_rel = 0;
+  SimulatedSource source(so);
+  WindowInput in;
+  in.window_index = 1000000;
+  in.frame_sequences = {sa.get(), sb.get(), sb.get()};
+  in.frames = {3, 5, 9};
+  for (std::size_t i = 0; i < 3; ++i) {
+    in.rgb.push_back(in.SequenceOf(i).ReadRgb(in.frames[i]));
+    in.depth.push_back(in.SequenceOf(i).ReadDepth(in.frames[i]));
+  }
+  in.sequence = sa.get();
+  const WindowPrediction p = source.Predict(in);
+  ASSERT_EQ(p.frames.size(), 3u);
+  // Without pose noise the poses are the ground truth of each frame's own
+  // sequence in the first frame's camera, up to the window scale.
+  const Rigid3d cam0_from_world = sa->GroundTruthWorldFromCam(3)->Inverse();
+  const Rigid3d t1 = cam0_from_world * *sb->GroundTruthWorldFromCam(5);
+  const Rigid3d t2 = cam0_from_world * *sb->GroundTruthWorldFromCam(9);
+  const double s = p.frames[1].window_from_cam.translation.norm() / t1.translation.norm();
+  EXPECT_LT(RotationAngle(p.frames[1].window_from_cam.rotation, t1.rotation), 1e-9);
+  EXPECT_LT((p.frames[1].window_from_cam.translation - s * t1.translation).norm(), 1e-9);
+  EXPECT_LT((p.frames[2].window_from_cam.translation - s * t2.translation).norm(), 1e-9);
+  // A list of sequences that does not match the frames is a bug.
+  in.frame_sequences.pop_back();
+  EXPECT_THROW(source.Predict(in), Error);
+}
+
 TEST(SimulatedSource, BadOptions) {
   SimulatedSourceOptions so;
   so.outlier_fraction = 2;

@@ -26,6 +26,7 @@ class VggtSource : public PointMapSource {
   std::string name() const override { return "vggt"; }
   bool NeedsDepth() const override { return false; }
   bool ThreadSafe() const override { return true; }
+  bool SupportsJointWindows() const override { return true; }
   WindowPrediction Predict(const WindowInput& input) override;
 
  private:

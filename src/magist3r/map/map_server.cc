@@ -6,6 +6,9 @@
 #include <numeric>
 #include <set>
 
+#include <Eigen/Dense>
+
+#include "magist3r/geometry/lie.h"
 #include "magist3r/geometry/voxel_grid.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/logging.h"
@@ -37,8 +40,11 @@ void MapServerOptions::Check() const {
   loop.Check();
   pose_graph.Check();
   aligner.Check();
-  MAGIST3R_REQUIRE(merge == "points" || merge == "ricp", "unknown inter-agent merge '", merge,
-                   "' (option --merge): expected points or ricp");
+  MAGIST3R_REQUIRE(merge == "points" || merge == "ricp" || merge == "joint",
+                   "unknown inter-agent merge '", merge,
+                   "' (option --merge): expected points, ricp or joint");
+  MAGIST3R_REQUIRE(joint_frames_per_side >= 1, "option joint_frames_per_side must be >= 1, got ",
+                   joint_frames_per_side);
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
   MAGIST3R_REQUIRE(min_link_loops >= 1, "option min_link_loops must be >= 1, got ", min_link_loops);
   MAGIST3R_REQUIRE(link_max_rotation_deg > 0 && link_max_scale_ratio > 0 &&
@@ -56,6 +62,11 @@ std::string MapServerReport::Summary() const {
                 submaps, candidates, verified, accepted_intra, accepted_inter, optimizations,
                 optimization_seconds);
   s += buf;
+  if (joint_windows > 0) {
+    std::snprintf(buf, sizeof(buf), "  joint merge: %d joint windows predicted (%.2f s)\n",
+                  joint_windows, joint_seconds);
+    s += buf;
+  }
   for (std::size_t c = 0; c < components.size(); ++c) {
     std::string names;
     for (const std::string& a : components[c]) names += (names.empty() ? "" : ", ") + a;
@@ -68,12 +79,17 @@ std::string MapServerReport::Summary() const {
   return s;
 }
 
-MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const GlobalDescriptor> descriptor)
-    : options_(options) {
+MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const GlobalDescriptor> descriptor,
+                     JointPredictor joint)
+    : options_(options), joint_(std::move(joint)) {
   options_.Check();
+  MAGIST3R_REQUIRE(options_.merge != "joint" || joint_,
+                   "--merge joint needs a point-map source that predicts windows of several "
+                   "agents' frames (simulated or vggt)");
   detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
                          : std::make_unique<LoopDetector>(options_.loop);
   if (options_.merge == "ricp") ricp_ = CreateSubmapAligner("ricp", options_.aligner);
+  if (options_.merge == "joint") overlap_ = CreateSubmapAligner("overlap", options_.aligner);
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -357,7 +373,16 @@ void MapServer::Process(SubmapMessage message) {
       e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
       bool ok = true;
       t.Restart();
-      if (options_.merge == "ricp") {
+      if (options_.merge == "joint") {
+        const SubmapAlignment a =
+            JointAlign(maps_.at(d.query_agent).submap(d.query_submap),
+                       maps_.at(d.candidate_agent).submap(d.candidate_submap),
+                       d.verification.query_submap_from_candidate_submap);
+        ok = a.success;
+        if (!ok) rec.failure = "joint: " + a.failure;
+        e.target_from_source = a.target_from_source;
+        e.information = a.information;
+      } else if (options_.merge == "ricp") {
         const SubmapAlignment a = ricp_->Align(maps_.at(d.query_agent).submap(d.query_submap),
                                                maps_.at(d.candidate_agent).submap(d.candidate_submap));
         ok = a.success;
@@ -402,6 +427,115 @@ void MapServer::Process(SubmapMessage message) {
   else
     for (int n = 0; n < graph_.NumNodes(); ++n)
       maps_.at(nodes_[n].agent).SetWorldFromSubmap(nodes_[n].submap, graph_.WorldFromNode(n));
+}
+
+namespace {
+
+// The keyframe and the frames of `submap` nearest to it, up to `count`.
+std::vector<int> JointFramesOf(const Submap& submap, int count) {
+  std::vector<int> out{submap.Keyframe().frame};
+  const int n = static_cast<int>(submap.frames.size());
+  for (int step = 1; static_cast<int>(out.size()) < count && step < n; ++step) {
+    for (int i : {submap.keyframe + step, submap.keyframe - step}) {
+      if (i >= 0 && i < n && static_cast<int>(out.size()) < count) out.push_back(submap.frames[i].frame);
+    }
+  }
+  return out;
+}
+
+// The joint prediction's frame `i` as a one-frame submap (frame id `frame`).
+Submap JointView(const WindowPrediction& p, std::size_t i, int frame) {
+  Submap s;
+  s.metric_scale = p.metric_scale;
+  const FramePrediction& f = p.frames[i];
+  DenseFrame d;
+  d.frame = frame;
+  d.camera = f.camera;
+  d.submap_from_cam = f.window_from_cam;
+  d.depth = f.depth;
+  d.confidence = f.confidence;
+  d.point_map = f.point_map;
+  s.dense.push_back(std::move(d));
+  SubmapFrame sf;
+  sf.frame = frame;
+  sf.camera = f.camera;
+  sf.submap_from_cam = f.window_from_cam;
+  s.frames.push_back(sf);
+  return s;
+}
+
+Eigen::Matrix<double, 7, 7> Covariance(const Eigen::Matrix<double, 7, 7>& information) {
+  return information.completeOrthogonalDecomposition().pseudoInverse();
+}
+
+}  // namespace
+
+SubmapAlignment MapServer::JointAlign(const Submap& query, const Submap& candidate,
+                                      const Sim3d& feature_estimate) {
+  SubmapAlignment out;
+  JointWindowRequest request;
+  request.window_index = 1000000 + report_.joint_windows;
+  const std::vector<int> qf = JointFramesOf(query, options_.joint_frames_per_side);
+  const std::vector<int> cf = JointFramesOf(candidate, options_.joint_frames_per_side);
+  for (int f : qf) request.frames.push_back({query.agent, f});
+  for (int f : cf) request.frames.push_back({candidate.agent, f});
+  WindowPrediction p;
+  Timer t;
+  report_.joint_windows++;
+  try {
+    p = joint_(request);
+  } catch (const Error& e) {
+    out.failure = StrCat("the joint window could not be predicted: ", e.what());
+    return out;
+  }
+  report_.joint_seconds += t.Seconds();
+  if (p.frames.size() != request.frames.size()) {
+    out.failure = StrCat("the source returned ", p.frames.size(), " frames for a joint window of ",
+                         request.frames.size());
+    return out;
+  }
+  for (FramePrediction& f : p.frames) SanitizePrediction(f);
+  // Each side's keyframe in the joint frame J: query_from_J and candidate_from_J.
+  const SubmapAlignment aq = overlap_->Align(query, JointView(p, 0, qf[0]));
+  if (!aq.success) {
+    out.failure = "query side: " + aq.failure;
+    return out;
+  }
+  const SubmapAlignment ac = overlap_->Align(candidate, JointView(p, qf.size(), cf[0]));
+  if (!ac.success) {
+    out.failure = "candidate side: " + ac.failure;
+    return out;
+  }
+  out.target_from_source = aq.target_from_source * ac.target_from_source.Inverse();
+  // query_from_J Exp(d1) (candidate_from_J Exp(d2))^-1
+  //   = query_from_candidate Exp(Ad(candidate_from_J) (d1 - d2)).
+  const Eigen::Matrix<double, 7, 7> A = Sim3Adjoint(ac.target_from_source);
+  const Eigen::Matrix<double, 7, 7> cov =
+      A * (Covariance(aq.information) + Covariance(ac.information)) * A.transpose();
+  out.information = Covariance(cov);
+  out.information = 0.5 * (out.information + out.information.transpose()).eval();
+  out.num_correspondences = std::min(aq.num_correspondences, ac.num_correspondences);
+  out.num_inliers = std::min(aq.num_inliers, ac.num_inliers);
+  out.rms = std::max(aq.rms, ac.rms);
+  out.relative_rms = std::max(aq.relative_rms, ac.relative_rms);
+  if (options_.joint_check_features) {
+    const Sim3d& j = out.target_from_source;
+    const double rot_deg = RotationAngle(j.rotation, feature_estimate.rotation) * 180 / M_PI;
+    const double dscale = std::abs(std::log(j.scale / feature_estimate.scale));
+    // Where each puts the candidate's keyframe camera, relative to the query's depth.
+    const Eigen::Vector3d c = candidate.Keyframe().submap_from_cam.translation;
+    const double dt = (j * c - feature_estimate * c).norm() /
+                      std::max(1e-9, query.median_depth > 0 ? query.median_depth : 1.0);
+    if (rot_deg > options_.link_max_rotation_deg || dscale > options_.link_max_scale_ratio ||
+        dt > options_.link_max_translation_relative) {
+      out.failure = StrCat("the joint estimate disagrees with the verified feature matches (",
+                           static_cast<int>(std::lround(rot_deg)), " deg, scale ",
+                           std::exp(dscale), "x, ", dt, " of the depth apart)");
+      return out;
+    }
+  }
+  out.success = true;
+  return out;
 }
 
 void MapServer::Optimize() {

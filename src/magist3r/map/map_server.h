@@ -7,7 +7,9 @@
 //     verification (loop/), intra- and inter-agent;
 //  3. estimates each verified loop's Sim(3) with the inter-agent merge
 //     strategy ("points": the verified 3D-3D feature matches, RANSAC + IRLS;
-//     "ricp": FPFH RANSAC + ICP on the two submaps' clouds) and adds an edge;
+//     "ricp": FPFH RANSAC + ICP on the two submaps' clouds; "joint": the
+//     point-map source run once more on frames of both submaps, each side
+//     aligned to that joint prediction through its keyframe) and adds an edge;
 //  4. links components: before an agent has a verified link to the world
 //     (the first registered agent's first submap), it lives in a frame of its
 //     own; when a loop joins two components, the one without the world moves
@@ -51,9 +53,18 @@ struct MapServerOptions {
   // Optimise after this many new submaps without a new loop (0: only after
   // loops and at the end).
   int optimize_every = 20;
-  // How a verified loop's Sim(3) is estimated: "points" or "ricp".
+  // How a verified loop's Sim(3) is estimated: "points", "ricp" or "joint".
   std::string merge = "points";
   AlignerOptions aligner;
+  // joint: frames per side in the joint window (the keyframe and the nearest
+  // frames of its submap; only the keyframes are aligned, the others give
+  // the network context).
+  int joint_frames_per_side = 2;
+  // joint: refuse an estimate that disagrees with the verified feature
+  // matches (by the link_max_* tolerances below). A network given two
+  // places that only look alike still returns a pose; so does the simulated
+  // source, from ground truth, which no network could.
+  bool joint_check_features = true;
   // Detect loops inside one agent too (not only between agents).
   bool intra_agent_loops = true;
   // Two components (e.g. two agents) are linked only once this many verified
@@ -99,6 +110,8 @@ struct MapServerReport {
   int accepted_intra = 0;
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
+  int joint_windows = 0;  // joint predictions requested (merge "joint")
+  double joint_seconds = 0;  // of which in the point-map source
   int optimizations = 0;
   double detection_seconds = 0;
   double merge_seconds = 0;
@@ -114,8 +127,10 @@ struct MapServerReport {
 class MapServer {
  public:
   // `descriptor`: shared global descriptor (null: created from options.loop).
+  // `joint`: answers joint-window requests; required for merge "joint".
   explicit MapServer(const MapServerOptions& options,
-                     std::shared_ptr<const GlobalDescriptor> descriptor = nullptr);
+                     std::shared_ptr<const GlobalDescriptor> descriptor = nullptr,
+                     JointPredictor joint = nullptr);
   ~MapServer();
   MapServer(const MapServer&) = delete;
   MapServer& operator=(const MapServer&) = delete;
@@ -158,12 +173,17 @@ class MapServer {
   // Fraction of comparable points that contradict moving component `moved`
   // by T onto component `fixed` (see free_space_tolerance).
   double FreeSpaceViolation(int fixed_root, int moved_root, const Sim3d& T);
+  // The `joint` estimate of query_from_candidate for a verified loop.
+  SubmapAlignment JointAlign(const Submap& query, const Submap& candidate,
+                             const Sim3d& feature_estimate);
   void Optimize();
   void UpdateComponents();
 
   MapServerOptions options_;
   std::unique_ptr<LoopDetector> detector_;
   std::unique_ptr<SubmapAligner> ricp_;
+  std::unique_ptr<SubmapAligner> overlap_;  // joint: each side to the joint prediction
+  JointPredictor joint_;
   std::vector<std::string> agent_order_;
   std::map<std::string, AgentMap> maps_;
   std::map<std::pair<std::string, int>, int> node_of_;

@@ -23,6 +23,7 @@ AgentPipelineOptions Options() {
 // Runs agents through pipelines feeding one server; returns per-agent
 // sequences so that the test can compare with ground truth.
 void RunAgents(MapServer& server, std::vector<std::unique_ptr<AgentSequence>>& seqs) {
+  // (the server may ask for joint windows while the agents run)
   for (const auto& s : seqs) server.RegisterAgent(s->name());
   for (const auto& s : seqs) {
     SimulatedSourceOptions so;
@@ -35,6 +36,145 @@ void RunAgents(MapServer& server, std::vector<std::unique_ptr<AgentSequence>>& s
     pipeline.Run();
   }
   server.Finish();
+}
+
+// The two box-room agents of the tests below.
+std::vector<std::unique_ptr<AgentSequence>> TwoBoxRoomAgents() {
+  testing::BoxRoomOptions a, b;
+  a.width = b.width = 320;
+  a.height = b.height = 240;
+  a.num_frames = b.num_frames = 40;
+  a.name = "agent_a";
+  b.name = "agent_b";
+  b.start_angle = 1.2;
+  std::vector<std::unique_ptr<AgentSequence>> seqs;
+  seqs.push_back(testing::MakeBoxRoomSequence(a));
+  seqs.push_back(testing::MakeBoxRoomSequence(b));
+  return seqs;
+}
+
+// Root-mean-square distance of the world-component camera centres to the
+// ground truth after one Sim(3) for all agents (joint ATE, metres).
+double JointAte(const MapServer& server, const std::vector<std::unique_ptr<AgentSequence>>& seqs) {
+  std::vector<Eigen::Vector3d> est, gt;
+  for (const auto& s : seqs) {
+    const AgentMap& map = server.agent_map(s->name());
+    const std::vector<int> submaps = server.SubmapsIn(s->name(), 0);
+    const Trajectory t = map.TrajectoryOf(submaps);
+    const std::vector<int> frames = map.FramesOf(submaps);
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      est.push_back(t[i].world_from_cam.translation);
+      gt.push_back(s->GroundTruthWorldFromCam(frames[i])->translation);
+    }
+  }
+  const Sim3Alignment align = EstimateSim3(est, gt);
+  return align.success ? align.rms_residual : 1e9;
+}
+
+// A joint predictor over `seqs` with a simulated source, counting requests.
+JointPredictor SimulatedJoint(const std::vector<std::unique_ptr<AgentSequence>>& seqs,
+                              int* requests, std::vector<JointWindowRequest>* log = nullptr) {
+  SimulatedSourceOptions so;
+  so.width = 0;
+  auto source = std::make_shared<SimulatedSource>(so);
+  return [source, &seqs, requests, log](const JointWindowRequest& r) {
+    ++*requests;
+    if (log) log->push_back(r);
+    WindowInput in;
+    in.window_index = r.window_index;
+    for (const auto& f : r.frames) {
+      const AgentSequence* seq = nullptr;
+      for (const auto& s : seqs)
+        if (s->name() == f.agent) seq = s.get();
+      MAGIST3R_REQUIRE(seq != nullptr, "no agent ", f.agent);
+      in.frame_sequences.push_back(seq);
+      in.frames.push_back(f.frame);
+      in.rgb.push_back(seq->ReadRgb(f.frame));
+      in.depth.push_back(seq->ReadDepth(f.frame));
+    }
+    in.sequence = in.frame_sequences.front();
+    return source->Predict(in);
+  };
+}
+
+TEST(MapServer, JointMergeLinksTheAgentsThroughOneJointPrediction) {
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = "joint";
+  int requests = 0;
+  std::vector<JointWindowRequest> log;
+  MapServer server(o, nullptr, SimulatedJoint(seqs, &requests, &log));
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  EXPECT_GE(r.accepted_inter, 1) << r.Summary();
+  ASSERT_EQ(r.components.size(), 1u) << r.Summary();
+  EXPECT_EQ(r.joint_windows, requests);
+  ASSERT_GT(requests, 0);
+  // Each request holds frames of the query side first, then the candidate
+  // side, joint_frames_per_side each, with distinct window indices.
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    ASSERT_EQ(log[i].frames.size(), 2u * o.joint_frames_per_side);
+    EXPECT_EQ(log[i].window_index, 1000000 + static_cast<int>(i));
+  }
+  EXPECT_LT(JointAte(server, seqs), 0.05) << r.Summary();
+}
+
+TEST(MapServer, JointMergeFailuresAreLoopFailuresNotCrashes) {
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = "joint";
+  int requests = 0;
+  // A source whose frames cannot be read: every joint loop fails with the
+  // reason, the run goes on and the agents stay apart.
+  JointPredictor broken = [&requests](const JointWindowRequest& r) -> WindowPrediction {
+    ++requests;
+    MAGIST3R_REQUIRE(false, "frame ", r.frames[0].frame, " of agent ", r.frames[0].agent,
+                     " is unreadable");
+    return {};
+  };
+  MapServer server(o, nullptr, broken);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  ASSERT_GT(requests, 0);
+  EXPECT_EQ(r.accepted_inter, 0);
+  EXPECT_EQ(r.components.size(), 2u);
+  bool reported = false;
+  for (const LoopRecord& l : r.loops)
+    reported = reported || l.failure.find("is unreadable") != std::string::npos;
+  EXPECT_TRUE(reported);
+}
+
+TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = "joint";
+  int requests = 0;
+  // A "network" that returns the candidate side shifted by the scene's depth:
+  // the features disagree, so no loop is accepted.
+  JointPredictor inner = SimulatedJoint(seqs, &requests);
+  const int per_side = o.joint_frames_per_side;
+  JointPredictor shifted = [inner, per_side](const JointWindowRequest& r) {
+    WindowPrediction p = inner(r);
+    std::vector<float> depths;
+    for (float d : p.frames[0].depth.data)
+      if (d > 0) depths.push_back(d);
+    std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+    const float shift = depths[depths.size() / 2];
+    for (std::size_t i = per_side; i < p.frames.size(); ++i) {
+      p.frames[i].window_from_cam.translation.x() += shift;
+      for (Eigen::Vector3f& x : p.frames[i].point_map) x.x() += shift;
+    }
+    return p;
+  };
+  MapServer server(o, nullptr, shifted);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  ASSERT_GT(requests, 0);
+  EXPECT_EQ(r.accepted_inter, 0) << r.Summary();
+  bool reported = false;
+  for (const LoopRecord& l : r.loops)
+    reported = reported || l.failure.find("disagrees with the verified feature") != std::string::npos;
+  EXPECT_TRUE(reported);
 }
 
 TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
@@ -91,6 +231,13 @@ TEST(MapServer, BadOptionsAndUnknownAgents) {
   MapServerOptions o;
   o.merge = "glue";
   EXPECT_THROW(MapServer{o}, Error);
+  o.merge = "joint";  // needs a joint predictor
+  try {
+    MapServer server(o);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--merge joint"), std::string::npos) << e.what();
+  }
   MapServer server(MapServerOptions{});
   server.RegisterAgent("a");
   EXPECT_THROW(server.RegisterAgent("a"), Error);

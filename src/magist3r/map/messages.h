@@ -2,7 +2,9 @@
 // agent's memory) so that a network transport can serialise them later.
 #pragma once
 
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "magist3r/frontend/submap.h"
 #include "magist3r/geometry/sim3d.h"
@@ -22,6 +24,23 @@ struct SubmapMessage {
   // target = previous submap id, source = submap.id.
   SubmapEdge edge_to_previous;
 };
+
+// The `joint` inter-agent merge asks the agents' point-map source for one
+// prediction over frames of several agents (a joint window). In one process
+// the request is answered from the agents' sequences; over a network it
+// becomes a request to the agents for those frames (or the keyframe images
+// travel with the submaps).
+struct JointWindowRequest {
+  struct Frame {
+    std::string agent;
+    int frame = 0;  // sequence frame index of that agent
+  };
+  std::vector<Frame> frames;
+  int window_index = 0;  // unique per request (sources seed draws with it)
+};
+// Returns the prediction with one frame per requested frame, in order.
+// Throws magist3r::Error when a frame cannot be read (the loop then fails).
+using JointPredictor = std::function<WindowPrediction(const JointWindowRequest&)>;
 
 // The message for submap `index` that has just entered an agent's map: the
 // submap, its pose in the agent's frame, and the merge edge to the previous

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -86,24 +87,51 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
 
   Timer timer;
   RunResult result;
-  if (options.fusion) {
-    result.server = std::make_unique<MapServer>(options.server);
-    for (const AgentSequence* s : seqs) result.server->RegisterAgent(s->name());
-  }
   struct Job {
     std::shared_ptr<PointMapSource> source;
     std::unique_ptr<AgentPipeline> pipeline;
   };
   std::vector<Job> jobs(seqs.size());
-  std::size_t total_windows = 0;
-  AgentPipelineOptions popt = options.pipeline;
-  popt.progress = false;  // one bar for all agents below
   for (std::size_t i = 0; i < seqs.size(); ++i) {
     // A thread-safe source (one network in memory) serves every agent.
     if (i > 0 && jobs[0].source->ThreadSafe())
       jobs[i].source = jobs[0].source;
     else
       jobs[i].source = CreatePointMapSource(options.source);
+  }
+  if (options.fusion) {
+    JointPredictor joint;
+    if (options.server.merge == "joint") {
+      // The server's own source (the shared one when it is thread-safe).
+      std::shared_ptr<PointMapSource> source =
+          jobs[0].source->ThreadSafe() ? jobs[0].source : CreatePointMapSource(options.source);
+      MAGIST3R_REQUIRE(source->SupportsJointWindows(), "--merge joint: source '", source->name(),
+                       "' cannot predict a window of several agents' frames (use --merge points "
+                       "or ricp, or --source simulated or vggt)");
+      std::map<std::string, const AgentSequence*> by_name;
+      for (const AgentSequence* s : seqs) by_name[s->name()] = s;
+      joint = [source, by_name](const JointWindowRequest& request) {
+        WindowInput input;
+        input.window_index = request.window_index;
+        const bool need_depth = source->NeedsDepth();
+        for (const JointWindowRequest::Frame& f : request.frames) {
+          const AgentSequence* seq = by_name.at(f.agent);
+          input.frame_sequences.push_back(seq);
+          input.frames.push_back(f.frame);
+          input.rgb.push_back(seq->ReadRgb(f.frame));
+          if (need_depth) input.depth.push_back(seq->ReadDepth(f.frame));
+        }
+        input.sequence = input.frame_sequences.front();
+        return source->Predict(input);
+      };
+    }
+    result.server = std::make_unique<MapServer>(options.server, nullptr, std::move(joint));
+    for (const AgentSequence* s : seqs) result.server->RegisterAgent(s->name());
+  }
+  std::size_t total_windows = 0;
+  AgentPipelineOptions popt = options.pipeline;
+  popt.progress = false;  // one bar for all agents below
+  for (std::size_t i = 0; i < seqs.size(); ++i) {
     jobs[i].pipeline = std::make_unique<AgentPipeline>(*seqs[i], *jobs[i].source, popt);
     if (result.server) {
       MapServer* server = result.server.get();
@@ -210,6 +238,8 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"accepted_intra_agent", r.accepted_intra},
           {"accepted_inter_agent", r.accepted_inter},
           {"refused_links", r.refused_links},
+          {"joint_windows", r.joint_windows},
+          {"joint_seconds", r.joint_seconds},
           {"optimizations", r.optimizations},
           {"detection_seconds", r.detection_seconds},
           {"merge_seconds", r.merge_seconds},
