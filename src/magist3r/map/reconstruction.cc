@@ -53,10 +53,20 @@ Submap WholeMap(const AgentMap& map, double voxel) {
 void RunFinalRicpBaseline(const RunOptions& options, std::vector<AgentResult>& agents) {
   if (agents.empty()) return;
   agents[0].in_world = true;
-  auto ricp = CreateSubmapAligner("ricp", options.pipeline.aligner);
   const AgentMap& world = *agents[0].map;
   const double voxel = MapVoxelSize(world, options.map_voxel_fraction) * 4;
   const Submap target = WholeMap(world, voxel);
+  // RICP's feature voxel: the submap default (a fraction of the median
+  // depth), grown until the world map has at most kMaxFeaturePoints there;
+  // FPFH RANSAC over a whole apartment at submap resolution takes hours.
+  constexpr std::size_t kMaxFeaturePoints = 20000;
+  AlignerOptions aligner = options.pipeline.aligner;
+  const double depth = target.median_depth > 0 ? target.median_depth : 1.0;
+  double feature_voxel = aligner.ricp_voxel_relative * depth;
+  while (VoxelDownsample(target.points, feature_voxel).size() > kMaxFeaturePoints) feature_voxel *= 1.25;
+  aligner.ricp_voxel_relative = feature_voxel / depth;
+  MAGIST3R_LOG(INFO) << "final RICP baseline: feature voxel " << feature_voxel << " (world map units)";
+  auto ricp = CreateSubmapAligner("ricp", aligner);
   for (std::size_t k = 1; k < agents.size(); ++k) {
     AgentMap& map = *agents[k].map;
     const SubmapAlignment a = ricp->Align(target, WholeMap(map, voxel));
@@ -219,6 +229,15 @@ nlohmann::json StatsJson(const AgentRunStats& s) {
 
 nlohmann::json ServerJson(const MapServer& server) {
   const MapServerReport& r = server.report();
+  // Per agent, the keyframe (sequence frame index) of each submap: what the
+  // loops' submap ids refer to (magist3r eval scores the loops with it).
+  nlohmann::json keyframes = nlohmann::json::object();
+  for (const std::string& agent : server.agents()) {
+    const AgentMap& map = server.agent_map(agent);
+    nlohmann::json k = nlohmann::json::array();
+    for (int s = 0; s < map.NumSubmaps(); ++s) k.push_back(map.submap(s).Keyframe().frame);
+    keyframes[agent] = k;
+  }
   nlohmann::json loops = nlohmann::json::array();
   for (const LoopRecord& l : r.loops) {
     loops.push_back({{"query", {l.query_agent, l.query_submap}},
@@ -246,6 +265,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"optimization_seconds", r.optimization_seconds},
           {"last_optimization", r.optimizations > 0 ? r.last_optimization.BriefReport() : ""},
           {"components", r.components},
+          {"keyframes", keyframes},
           {"loops", loops}};
 }
 
