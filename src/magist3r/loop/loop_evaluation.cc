@@ -80,7 +80,8 @@ LoopEvaluation EvaluateLoops(const std::vector<LoopGroundTruthKeyframe>& keyfram
     index[{keyframes[i].agent, keyframes[i].submap_id}] = static_cast<int>(i);
   auto excluded = [&](int i, int j) {
     return keyframes[i].agent == keyframes[j].agent &&
-           std::abs(keyframes[i].submap_id - keyframes[j].submap_id) <= options.temporal_exclusion;
+           (options.inter_agent_only ||
+            std::abs(keyframes[i].submap_id - keyframes[j].submap_id) <= options.temporal_exclusion);
   };
   const int n = static_cast<int>(keyframes.size());
   std::vector<std::vector<double>> overlap(n, std::vector<double>(n, 0.0));

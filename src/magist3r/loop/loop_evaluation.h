@@ -9,6 +9,7 @@
 // B's frustum. The pair's overlap is the smaller of the two directions.
 // Same-agent pairs within temporal_exclusion submaps of each other are left out
 // (neither true loops nor false detections): the database never returns them.
+// With inter_agent_only, every same-agent pair is left out the same way.
 #pragma once
 
 #include <string>
@@ -39,6 +40,9 @@ struct LoopEvaluationOptions {
   double depth_tolerance = 0.05;
   // Same-agent pairs with |submap id difference| <= this are left out.
   int temporal_exclusion = 2;
+  // Leave out every pair of keyframes of the same agent (pairs, true loops and
+  // detections alike): the inter-agent loops alone.
+  bool inter_agent_only = false;
 
   void Check() const;
 };
@@ -55,7 +59,7 @@ struct LoopPair {
 };
 
 struct LoopEvaluation {
-  int num_pairs = 0;        // pairs considered (after temporal exclusion)
+  int num_pairs = 0;        // pairs considered (after temporal and inter-agent exclusion)
   int true_loops = 0;       // of them, with overlap >= min_overlap
   int detected = 0;         // distinct detected pairs among the considered ones
   int true_positives = 0;

@@ -62,6 +62,38 @@ TEST(EvaluateLoops, CountsTruePositivesFalsePositivesAndMisses) {
   EXPECT_EQ(e.false_positive_pairs[0].submap_b, 1);
 }
 
+TEST(EvaluateLoops, InterAgentOnlyLeavesOutSameAgentPairs) {
+  std::vector<LoopGroundTruthKeyframe> k = {
+      Keyframe("a", 0, 0, 0, true),   Keyframe("a", 1, 5, 0, true),   Keyframe("a", 5, 0.2, 0, true),
+      Keyframe("b", 0, 0.1, 0, true), Keyframe("b", 1, 5.1, 0, true), Keyframe("b", 2, 0, 180, false),
+  };
+  // a0-a5: a true intra-agent loop outside the temporal exclusion, detected;
+  // a1-a5: a false intra-agent detection; a0-b0: true, a1-b0: false.
+  const std::vector<LoopPair> detected = {
+      {"a", 5, "a", 0}, {"a", 1, "a", 5}, {"a", 0, "b", 0}, {"b", 0, "a", 1}};
+  LoopEvaluationOptions o;
+  const LoopEvaluation all = EvaluateLoops(k, detected, o);
+  EXPECT_EQ(all.num_pairs, 11);
+  EXPECT_EQ(all.true_loops, 4);
+  EXPECT_EQ(all.detected, 4);
+  EXPECT_EQ(all.true_positives, 2);
+  EXPECT_EQ(all.false_positives, 2);
+  o.inter_agent_only = true;
+  const LoopEvaluation inter = EvaluateLoops(k, detected, o);
+  EXPECT_EQ(inter.num_pairs, 9);   // 3 x 3
+  EXPECT_EQ(inter.true_loops, 3);  // a0-b0, a5-b0, a1-b1
+  EXPECT_EQ(inter.detected, 2);
+  EXPECT_EQ(inter.true_positives, 1);
+  EXPECT_EQ(inter.false_positives, 1);
+  EXPECT_NEAR(inter.precision, 0.5, 1e-12);
+  EXPECT_NEAR(inter.recall, 1.0 / 3, 1e-12);
+  ASSERT_EQ(inter.false_positive_pairs.size(), 1u);
+  EXPECT_EQ(inter.false_positive_pairs[0].agent_a, "b");
+  // Even with no temporal exclusion, no same-agent pair is counted.
+  o.temporal_exclusion = 0;
+  EXPECT_EQ(EvaluateLoops(k, detected, o).num_pairs, 9);
+}
+
 TEST(EvaluateLoops, UnknownKeyframeIsAnError) {
   std::vector<LoopGroundTruthKeyframe> k = {Keyframe("a", 0, 0, 0, true)};
   EXPECT_THROW(EvaluateLoops(k, {{"a", 0, "c", 3}}, LoopEvaluationOptions()), Error);
