@@ -2,7 +2,11 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
+#include <limits>
 #include <set>
+
+#include <nlohmann/json.hpp>
 
 #include "magist3r/io/ply.h"
 #include "magist3r/util/check.h"
@@ -23,6 +27,7 @@ void EvalOptions::Check() const {
   reconstruction.Check();
   MAGIST3R_REQUIRE(std::isfinite(est_voxel_size) && est_voxel_size >= 0,
                    "EvalOptions.est_voxel_size must be >= 0, got ", est_voxel_size);
+  loops.Check();
 }
 
 Trajectory GroundTruthTrajectory(const AgentSequence& agent, AssociationMode mode) {
@@ -62,7 +67,133 @@ std::string GtPointsPath(const Dataset& gt) {
   return fs::is_regular_file(p, ec) ? p.string() : "";
 }
 
+// `field` of loop record `i`: [agent, submap] with a listed keyframe.
+std::pair<std::string, int> LoopEnd(const nlohmann::json& loop, const char* field, std::size_t i,
+                                    const std::map<std::string, std::vector<int>>& keyframes,
+                                    const std::string& path) {
+  const auto it = loop.find(field);
+  MAGIST3R_REQUIRE(it != loop.end() && it->is_array() && it->size() == 2 && (*it)[0].is_string() &&
+                       (*it)[1].is_number_integer(),
+                   path, ": server.loops[", i, "].", field, " must be [agent, submap id], got ",
+                   it == loop.end() ? std::string("nothing") : it->dump());
+  const std::string agent = (*it)[0].get<std::string>();
+  const long long submap = (*it)[1].get<long long>();
+  const auto k = keyframes.find(agent);
+  MAGIST3R_REQUIRE(k != keyframes.end(), path, ": server.loops[", i, "].", field, " names agent '", agent,
+                   "', which server.keyframes does not list");
+  MAGIST3R_REQUIRE(submap >= 0 && submap < static_cast<long long>(k->second.size()), path, ": server.loops[", i,
+                   "].", field, " names submap ", submap, " of agent '", agent, "', but server.keyframes lists ",
+                   k->second.size(), " submaps for it");
+  return {agent, static_cast<int>(submap)};
+}
+
+// Scores the accepted loops of the run into result.loops and
+// result.inter_agent_loops, or says in result.loops_note why not.
+void EvaluateRunLoops(const Dataset& gt, const std::string& run_dir, const EvalOptions& options,
+                      EvalResult& result) {
+  const std::optional<RunLoops> run = ReadRunLoops(run_dir);
+  if (!run) {
+    result.loops_note = "no map server keyframes in run.json";
+    return;
+  }
+  const std::string path = (fs::path(run_dir) / "run.json").string();
+  std::vector<LoopGroundTruthKeyframe> keyframes;
+  std::set<std::string> listed;
+  for (const auto& [name, frames] : run->keyframes) {
+    const AgentSequence* agent = nullptr;
+    for (const auto& a : gt.agents)
+      if (a->name() == name) agent = a.get();
+    if (agent == nullptr) {
+      MAGIST3R_LOG(WARNING) << path << ": agent '" << name
+                            << "' is not in the ground truth; its loops are not scored";
+      continue;
+    }
+    if (!agent->HasGroundTruth()) {
+      result.loops_note = StrCat("agent '", name, "' has no ground-truth poses");
+      return;
+    }
+    const PinholeCamera camera = agent->Camera();
+    for (std::size_t s = 0; s < frames.size(); ++s) {
+      const int f = frames[s];
+      MAGIST3R_REQUIRE(f < agent->NumFrames(), path, ": server.keyframes.", name, "[", s, "] is frame ", f,
+                       ", but the ground truth of agent '", name, "' has ", agent->NumFrames(),
+                       " frames (a run of another dataset?)");
+      const std::optional<Rigid3d> pose = agent->GroundTruthWorldFromCam(f);
+      if (!pose) {
+        result.loops_note = StrCat("no ground-truth pose for keyframe ", f, " of agent '", name, "'");
+        return;
+      }
+      LoopGroundTruthKeyframe k;
+      k.agent = name;
+      k.submap_id = static_cast<int>(s);
+      k.camera = camera;
+      k.world_from_cam = *pose;
+      if (agent->HasDepth()) k.depth = agent->ReadDepth(f);
+      keyframes.push_back(std::move(k));
+    }
+    listed.insert(name);
+  }
+  std::vector<LoopPair> detected;
+  for (const LoopPair& p : run->accepted)
+    if (listed.count(p.agent_a) && listed.count(p.agent_b)) detected.push_back(p);
+  LoopEvaluationOptions o = options.loops;
+  o.inter_agent_only = false;
+  result.loops = EvaluateLoops(keyframes, detected, o);
+  o.inter_agent_only = true;
+  result.inter_agent_loops = EvaluateLoops(keyframes, detected, o);
+}
+
 }  // namespace
+
+std::optional<RunLoops> ReadRunLoops(const std::string& run_dir) {
+  const std::string path = (fs::path(run_dir) / "run.json").string();
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return std::nullopt;
+  std::ifstream in(path, std::ios::binary);
+  MAGIST3R_REQUIRE(in.good(), path, ": cannot open for reading");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    ThrowError(path, ": not valid JSON (", e.what(), ")");
+  }
+  MAGIST3R_REQUIRE(j.is_object(), path, ": expected a JSON object at the top level");
+  const auto server = j.find("server");
+  if (server == j.end() || server->is_null()) return std::nullopt;
+  MAGIST3R_REQUIRE(server->is_object(), path, ": 'server' must be an object, got ", server->type_name());
+  const auto keyframes = server->find("keyframes");
+  if (keyframes == server->end()) return std::nullopt;
+  MAGIST3R_REQUIRE(keyframes->is_object(), path,
+                   ": server.keyframes must be an object (agent -> keyframe frame per submap), got ",
+                   keyframes->type_name());
+  RunLoops r;
+  for (const auto& [agent, frames] : keyframes->items()) {
+    MAGIST3R_REQUIRE(frames.is_array(), path, ": server.keyframes.", agent,
+                     " must be an array of frame indices, got ", frames.type_name());
+    std::vector<int>& out = r.keyframes[agent];
+    for (std::size_t s = 0; s < frames.size(); ++s) {
+      MAGIST3R_REQUIRE(frames[s].is_number_integer() && frames[s].get<long long>() >= 0 &&
+                           frames[s].get<long long>() <= std::numeric_limits<int>::max(),
+                       path, ": server.keyframes.", agent, "[", s, "] must be a frame index (an integer >= 0), got ",
+                       frames[s].dump());
+      out.push_back(frames[s].get<int>());
+    }
+  }
+  const auto loops = server->find("loops");
+  MAGIST3R_REQUIRE(loops != server->end() && loops->is_array(), path,
+                   ": server.loops must be an array of loop records (server.keyframes is there)");
+  for (std::size_t i = 0; i < loops->size(); ++i) {
+    const nlohmann::json& l = (*loops)[i];
+    MAGIST3R_REQUIRE(l.is_object(), path, ": server.loops[", i, "] must be an object, got ", l.type_name());
+    const auto accepted = l.find("accepted");
+    MAGIST3R_REQUIRE(accepted != l.end() && accepted->is_boolean(), path, ": server.loops[", i,
+                     "].accepted must be true or false");
+    const auto [qa, qs] = LoopEnd(l, "query", i, r.keyframes, path);
+    const auto [ca, cs] = LoopEnd(l, "candidate", i, r.keyframes, path);
+    if (accepted->get<bool>()) r.accepted.push_back({qa, qs, ca, cs});
+  }
+  return r;
+}
 
 EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const EvalOptions& options) {
   options.Check();
@@ -125,6 +256,8 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
     p.errors = result.trajectory.agents[k].errors_joint;
     result.plots.push_back(std::move(p));
   }
+
+  if (options.evaluate_loops) EvaluateRunLoops(gt, run_dir, options, result);
 
   if (!options.evaluate_reconstruction) return result;
   result.est_cloud_path = FindRunCloud(run_dir);

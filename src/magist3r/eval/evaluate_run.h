@@ -3,10 +3,15 @@
 //   RUN_DIR/<agent>.tum     one estimated trajectory per ground-truth agent
 //                           (TUM format, world_from_cam)
 //   RUN_DIR/map.ply or RUN_DIR/global.ply   the reconstructed cloud
+//   RUN_DIR/run.json        optional; with a map server section that lists
+//                           each submap's keyframe ("server.keyframes"), the
+//                           accepted loops are scored against ground-truth
+//                           view overlap (loop precision and recall)
 // Trajectories are aligned jointly (one gt_from_est for all agents) and the
 // cloud is moved by the same alignment before the reconstruction metrics.
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,6 +23,7 @@
 #include "magist3r/eval/trajectory_eval.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/io/trajectory.h"
+#include "magist3r/loop/loop_evaluation.h"
 
 namespace magist3r {
 
@@ -40,6 +46,10 @@ struct EvalOptions {
   // Voxel size (metres) for downsampling the estimated cloud before the
   // metrics, after alignment (0: use it as it is).
   double est_voxel_size = 0;
+  // Whether to score the run's accepted loops (needs RUN_DIR/run.json with
+  // server.keyframes), and how; inter_agent_only is set per evaluation.
+  bool evaluate_loops = true;
+  LoopEvaluationOptions loops;
 
   void Check() const;
 };
@@ -66,7 +76,24 @@ struct EvalResult {
   std::optional<ReconstructionMetrics> reconstruction;
   std::string est_cloud_path;  // the PLY used ("" without reconstruction)
   std::string gt_cloud_origin;  // "DATASET/gt_points.ply" or "depth (...)"
+  // Accepted loops of the map server against ground-truth view overlap: all
+  // loops (intra- and inter-agent) and the inter-agent ones alone. nullopt
+  // when not evaluated: no run.json, no server section or no server.keyframes
+  // (e.g. runs with --no-fusion), or a keyframe without ground truth.
+  std::optional<LoopEvaluation> loops;
+  std::optional<LoopEvaluation> inter_agent_loops;
+  std::string loops_note;  // why loops were not evaluated ("" when they were)
 };
+
+// The keyframes and accepted loops of RUN_DIR/run.json's server section.
+struct RunLoops {
+  std::map<std::string, std::vector<int>> keyframes;  // agent -> frame of submap s
+  std::vector<LoopPair> accepted;
+};
+// Reads them; nullopt when run.json or its server.keyframes is absent. Throws
+// magist3r::Error naming the file for invalid JSON or malformed keyframes or
+// loops.
+std::optional<RunLoops> ReadRunLoops(const std::string& run_dir);
 
 // The trajectory file expected for `agent`: RUN_DIR/<agent>.tum.
 std::string AgentTrajectoryPath(const std::string& run_dir, const std::string& agent);
@@ -77,7 +104,8 @@ std::string FindRunCloud(const std::string& run_dir);
 // Loads the run, evaluates, and returns everything the reports need. Throws
 // magist3r::Error naming the file or option for a missing run folder, a
 // missing or empty agent trajectory, too few associated poses, a missing
-// cloud, or a dataset without ground truth.
+// cloud, or a dataset without ground truth, and for a malformed run.json
+// (see ReadRunLoops) or one whose keyframes the dataset does not have.
 EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const EvalOptions& options);
 
 }  // namespace magist3r

@@ -304,3 +304,209 @@ TEST(EvaluateRun, ASubsetOfAgentsIsEvaluatedAlone) {
 
 }  // namespace
 }  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// Loop scoring from run.json. Cameras look along +z at the wall (z = 6 m, a
+// view 9.6 m wide there); views 10 m or more apart in x do not overlap, views
+// 0.1 m apart overlap almost fully.
+//   agent_a frames at x = 0, 10, 20, 30, 40; keyframes [0, 2, 4, 0], so its
+//   submaps are at x = 0, 20, 40, 0 (submap 3 repeats frame 0).
+//   agent_b frames at x = 0.1, 40.1, 60; keyframes [0, 1, 2].
+// True loops: a0-a3 (intra), a0-b0, a3-b0, a2-b1 (inter). Pairs: 12 inter,
+// and a0-a3 the only same-agent pair outside the temporal exclusion (2).
+struct LoopFixture {
+  fs::path root, scene, run;
+};
+
+LoopFixture MakeLoopFixture(const std::string& name) {
+  LoopFixture fx;
+  fx.root = fs::path(::testing::TempDir()) / ("magist3r_eval_loops_" + name);
+  fs::remove_all(fx.root);
+  fx.scene = fx.root / "scene";
+  fx.run = fx.root / "run";
+  fs::create_directories(fx.run);
+  const Eigen::Quaterniond forward = Eigen::Quaterniond::Identity();
+  const std::vector<Rigid3d> a = {
+      Rigid3d(forward, {0, 0, 0}),       Rigid3d(forward, {10, 0.3, 0.2}), Rigid3d(forward, {20, -0.2, 0.1}),
+      Rigid3d(forward, {30, 0.1, -0.2}), Rigid3d(forward, {40, 0.2, 0.3})};
+  const std::vector<Rigid3d> b = {Rigid3d(forward, {0.1, 0.1, 0}), Rigid3d(forward, {40.1, -0.1, 0.2}),
+                                  Rigid3d(forward, {60, 0.3, 0.1})};
+  WriteAgent(fx.scene / "agent_a", a);
+  WriteAgent(fx.scene / "agent_b", b);
+  WriteCameraJson((fx.scene / "camera.json").string(), kCamera);
+  const auto dataset = OpenDataset(fx.scene.string());
+  WriteEstimate(AgentTrajectoryPath(fx.run.string(), "agent_a"), dataset->Agent("agent_a"), a);
+  WriteEstimate(AgentTrajectoryPath(fx.run.string(), "agent_b"), dataset->Agent("agent_b"), b);
+  return fx;
+}
+
+nlohmann::json Loop(const std::string& qa, int qs, const std::string& ca, int cs, bool accepted) {
+  return {{"query", {qa, qs}},           {"candidate", {ca, cs}}, {"score", 0.8},
+          {"verified", accepted},        {"accepted", accepted},  {"linked_components", false},
+          {"pending", false},            {"free_space_violation", 0.0},
+          {"inliers", accepted ? 40 : 3}, {"failure", accepted ? "" : "too few inliers"}};
+}
+
+nlohmann::json ServerWithLoops() {
+  nlohmann::json server;
+  server["submaps"] = 7;
+  server["keyframes"] = {{"agent_a", {0, 2, 4, 0}}, {"agent_b", {0, 1, 2}}};
+  server["loops"] = {Loop("agent_a", 3, "agent_a", 0, true),    // intra, true
+                     Loop("agent_b", 0, "agent_a", 0, true),    // inter, true
+                     Loop("agent_a", 1, "agent_b", 2, true),    // inter, false (x 20 vs 60)
+                     Loop("agent_a", 2, "agent_b", 1, false)};  // true, but not accepted
+  return server;
+}
+
+void WriteRunJson(const fs::path& run, const std::string& text) {
+  std::ofstream f(run / "run.json");
+  f << text;
+}
+
+EvalOptions LoopOptions() {
+  EvalOptions o = FastOptions();
+  o.evaluate_reconstruction = false;
+  return o;
+}
+
+std::string ReadText(const fs::path& p) {
+  std::ifstream f(p);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+TEST(EvaluateRun, LoopPrecisionAndRecallFromRunJson) {
+  const LoopFixture fx = MakeLoopFixture("pr");
+  const auto dataset = OpenDataset(fx.scene.string());
+  nlohmann::json run;
+  run["agents"] = {{"agent_a", {{"in_world", true}}}, {"agent_b", {{"in_world", true}}}};
+  run["server"] = ServerWithLoops();
+  WriteRunJson(fx.run, run.dump(2));
+
+  const EvalResult r = EvaluateRun(*dataset, fx.run.string(), LoopOptions());
+  ASSERT_TRUE(r.loops.has_value()) << r.loops_note;
+  ASSERT_TRUE(r.inter_agent_loops.has_value());
+  const LoopEvaluation& all = *r.loops;
+  EXPECT_EQ(all.num_pairs, 13);
+  EXPECT_EQ(all.true_loops, 4);
+  EXPECT_EQ(all.detected, 3);
+  EXPECT_EQ(all.true_positives, 2);
+  EXPECT_EQ(all.false_positives, 1);
+  EXPECT_NEAR(all.precision, 2.0 / 3, 1e-12);
+  EXPECT_NEAR(all.recall, 0.5, 1e-12);
+  const LoopEvaluation& inter = *r.inter_agent_loops;
+  EXPECT_EQ(inter.num_pairs, 12);
+  EXPECT_EQ(inter.true_loops, 3);
+  EXPECT_EQ(inter.detected, 2);
+  EXPECT_EQ(inter.true_positives, 1);
+  EXPECT_EQ(inter.false_positives, 1);
+  EXPECT_NEAR(inter.precision, 0.5, 1e-12);
+  EXPECT_NEAR(inter.recall, 1.0 / 3, 1e-12);
+  ASSERT_EQ(inter.false_positive_pairs.size(), 1u);
+  EXPECT_EQ(inter.false_positive_pairs[0].submap_a, 1);
+  EXPECT_EQ(LoopSummaryLine(r),
+            "loops: inter-agent precision 0.500 (1/2), recall 0.333 (1/3) at overlap >= 0.3");
+
+  const fs::path out = fx.root / "out";
+  WriteEvalReports(r, out.string());
+  const nlohmann::json j = nlohmann::json::parse(ReadText(out / "metrics.json"));
+  ASSERT_TRUE(j["loops"].is_object()) << j.dump(2);
+  EXPECT_EQ(j["loops"]["all"]["pairs"], 13);
+  EXPECT_EQ(j["loops"]["all"]["true_positives"], 2);
+  EXPECT_EQ(j["loops"]["inter_agent"]["true_loops"], 3);
+  EXPECT_EQ(j["loops"]["inter_agent"]["detected"], 2);
+  EXPECT_EQ(j["loops"]["inter_agent"]["false_positives"], 1);
+  EXPECT_NEAR(j["loops"]["inter_agent"]["precision"].get<double>(), 0.5, 1e-12);
+  EXPECT_NEAR(j["loops"]["inter_agent"]["recall"].get<double>(), 1.0 / 3, 1e-12);
+  EXPECT_NEAR(j["loops"]["all"]["min_overlap"].get<double>(), 0.3, 1e-12);
+  const std::string md = ReadText(out / "metrics.md");
+  EXPECT_NE(md.find("| inter-agent | 12 | 3 | 2 | 1 | 1 | 50.0% | 33.3% |"), std::string::npos) << md;
+  EXPECT_NE(ReadText(out / "report.html").find("<h2>Loops</h2>"), std::string::npos);
+
+  // A stricter overlap threshold keeps the near-identical views as loops.
+  EvalOptions strict = LoopOptions();
+  strict.loops.min_overlap = 0.8;
+  EXPECT_EQ(EvaluateRun(*dataset, fx.run.string(), strict).loops->true_loops, 4);
+  // Switched off.
+  EvalOptions off = LoopOptions();
+  off.evaluate_loops = false;
+  EXPECT_FALSE(EvaluateRun(*dataset, fx.run.string(), off).loops.has_value());
+  fs::remove_all(fx.root);
+}
+
+TEST(EvaluateRun, RunWithoutServerHasNoLoopMetrics) {
+  const LoopFixture fx = MakeLoopFixture("noserver");
+  const auto dataset = OpenDataset(fx.scene.string());
+  // No run.json at all.
+  EvalResult r = EvaluateRun(*dataset, fx.run.string(), LoopOptions());
+  EXPECT_FALSE(r.loops.has_value());
+  EXPECT_FALSE(r.inter_agent_loops.has_value());
+  // A --no-fusion run: no server section.
+  WriteRunJson(fx.run, R"({"agents": {"agent_a": {"in_world": true}, "agent_b": {"in_world": false}}})");
+  r = EvaluateRun(*dataset, fx.run.string(), LoopOptions());
+  EXPECT_FALSE(r.loops.has_value());
+  EXPECT_FALSE(r.inter_agent_loops.has_value());
+  EXPECT_EQ(LoopSummaryLine(r), "");
+  EXPECT_TRUE(MetricsToJson(r)["loops"].is_null());
+  EXPECT_EQ(MetricsMarkdown(r).find("Loops"), std::string::npos);
+  // A server section written before keyframes were listed.
+  nlohmann::json server = ServerWithLoops();
+  server.erase("keyframes");
+  WriteRunJson(fx.run, nlohmann::json{{"server", server}}.dump());
+  EXPECT_FALSE(EvaluateRun(*dataset, fx.run.string(), LoopOptions()).loops.has_value());
+  fs::remove_all(fx.root);
+}
+
+TEST(EvaluateRun, MalformedRunJsonNamesTheFile) {
+  const LoopFixture fx = MakeLoopFixture("malformed");
+  const auto dataset = OpenDataset(fx.scene.string());
+  const std::string path = (fx.run / "run.json").string();
+  auto message = [&](const std::string& text) {
+    WriteRunJson(fx.run, text);
+    return Message([&] { EvaluateRun(*dataset, fx.run.string(), LoopOptions()); });
+  };
+  std::string m = message("{\"server\": {\"keyframes\": ");
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("not valid JSON"), std::string::npos) << m;
+
+  nlohmann::json server = ServerWithLoops();
+  server["keyframes"]["agent_a"] = {0, "two", 4};
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("server.keyframes.agent_a[1]"), std::string::npos) << m;
+
+  server = ServerWithLoops();
+  server["keyframes"] = {0, 1};
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("server.keyframes must be an object"), std::string::npos) << m;
+
+  server = ServerWithLoops();
+  server["loops"][2]["candidate"] = {"agent_b", 7};
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("server.loops[2].candidate"), std::string::npos) << m;
+  EXPECT_NE(m.find("submap 7"), std::string::npos) << m;
+
+  server = ServerWithLoops();
+  server["loops"][0]["query"] = "agent_a/3";
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find("server.loops[0].query"), std::string::npos) << m;
+
+  server = ServerWithLoops();
+  server.erase("loops");
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find("server.loops"), std::string::npos) << m;
+
+  // A keyframe beyond the dataset's frames: a run of another dataset.
+  server = ServerWithLoops();
+  server["keyframes"]["agent_b"] = {0, 1, 9};
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("server.keyframes.agent_b[2] is frame 9"), std::string::npos) << m;
+  fs::remove_all(fx.root);
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -75,7 +75,34 @@ std::string TickLabel(double v, double step) {
   return Fmt(v, decimals);
 }
 
+nlohmann::ordered_json LoopJson(const LoopEvaluation& e, double min_overlap) {
+  return nlohmann::ordered_json{{"pairs", e.num_pairs},
+                                {"true_loops", e.true_loops},
+                                {"detected", e.detected},
+                                {"true_positives", e.true_positives},
+                                {"false_positives", e.false_positives},
+                                {"precision", e.precision},
+                                {"recall", e.recall},
+                                {"min_overlap", min_overlap}};
+}
+
+// Rows of the loop table: label and evaluation.
+std::vector<std::pair<std::string, const LoopEvaluation*>> LoopRows(const EvalResult& r) {
+  std::vector<std::pair<std::string, const LoopEvaluation*>> rows;
+  if (r.loops) rows.emplace_back("all (intra + inter)", &*r.loops);
+  if (r.inter_agent_loops) rows.emplace_back("inter-agent", &*r.inter_agent_loops);
+  return rows;
+}
+
 }  // namespace
+
+std::string LoopSummaryLine(const EvalResult& r) {
+  if (!r.inter_agent_loops) return "";
+  const LoopEvaluation& e = *r.inter_agent_loops;
+  return StrCat("loops: inter-agent precision ", Fmt(e.precision, 3), " (", e.true_positives, "/", e.detected,
+                "), recall ", Fmt(e.recall, 3), " (", e.true_positives, "/", e.true_loops, ") at overlap >= ",
+                r.options.loops.min_overlap);
+}
 
 std::pair<int, int> LargestSpreadAxes(const std::vector<Eigen::Vector3d>& points) {
   Eigen::Vector3d mean = Eigen::Vector3d::Zero(), var = Eigen::Vector3d::Zero();
@@ -215,6 +242,13 @@ nlohmann::ordered_json MetricsToJson(const EvalResult& r) {
   } else {
     j["reconstruction"] = nullptr;
   }
+  if (r.loops && r.inter_agent_loops) {
+    const double min_overlap = r.options.loops.min_overlap;
+    j["loops"] = nlohmann::ordered_json{{"all", LoopJson(*r.loops, min_overlap)},
+                                        {"inter_agent", LoopJson(*r.inter_agent_loops, min_overlap)}};
+  } else {
+    j["loops"] = nullptr;
+  }
   return j;
 }
 
@@ -255,6 +289,16 @@ std::string MetricsMarkdown(const EvalResult& r) {
       << r.gt_cloud_origin << ".\n";
   } else {
     o << "Reconstruction not evaluated.\n";
+  }
+  if (!LoopRows(r).empty()) {
+    o << "\n## Loops (true loop: ground-truth view overlap >= " << Fmt(r.options.loops.min_overlap, 2)
+      << ")\n\n";
+    o << "| loops | pairs | true loops | detected | TP | FP | precision | recall |\n";
+    o << "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
+    for (const auto& [label, e] : LoopRows(r))
+      o << "| " << label << " | " << e->num_pairs << " | " << e->true_loops << " | " << e->detected << " | "
+        << e->true_positives << " | " << e->false_positives << " | " << Fmt(e->precision * 100, 1) << "% | "
+        << Fmt(e->recall * 100, 1) << "% |\n";
   }
   return o.str();
 }
@@ -315,6 +359,17 @@ std::string ReportHtml(const EvalResult& r) {
       << " cm, F-score " << Fmt(m.fscore_threshold * kCm, 1) << " cm; " << m.num_est_points
       << " estimated and " << m.num_gt_points << " ground-truth points (" << Escape(r.gt_cloud_origin)
       << ").</p>\n";
+  }
+  if (!LoopRows(r).empty()) {
+    o << "<h2>Loops</h2>\n<table><tr><th>loops</th><th>pairs</th><th>true loops</th><th>detected</th>"
+         "<th>TP</th><th>FP</th><th>precision</th><th>recall</th></tr>\n";
+    for (const auto& [label, e] : LoopRows(r))
+      o << "<tr><td>" << Escape(label) << "</td><td>" << e->num_pairs << "</td><td>" << e->true_loops
+        << "</td><td>" << e->detected << "</td><td>" << e->true_positives << "</td><td>" << e->false_positives
+        << "</td><td>" << Fmt(e->precision * 100, 1) << "%</td><td>" << Fmt(e->recall * 100, 1)
+        << "%</td></tr>\n";
+    o << "</table>\n<p>A pair of keyframes is a true loop when their ground-truth views overlap by at least "
+      << Fmt(r.options.loops.min_overlap, 2) << "; detections are the map server's accepted loops.</p>\n";
   }
   o << "<h2>Top-down view</h2>\n"
     << SvgLinePlot(map_series, "Trajectories (dashed: ground truth)",

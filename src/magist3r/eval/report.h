@@ -17,6 +17,9 @@ namespace magist3r {
 nlohmann::ordered_json MetricsToJson(const EvalResult& result);
 std::string MetricsMarkdown(const EvalResult& result);
 std::string ReportHtml(const EvalResult& result);
+// "loops: inter-agent precision P (tp/detected), recall R (tp/true) at
+// overlap >= X", or "" when loops were not evaluated.
+std::string LoopSummaryLine(const EvalResult& result);
 
 // Writes OUT/metrics.json, OUT/metrics.md and OUT/report.html (creating OUT).
 // Throws magist3r::Error naming a file that cannot be written.

@@ -1,6 +1,7 @@
 // `magist3r eval --gt DATASET --est RUN_DIR [--align sim3|se3|none] [--out DIR]`:
 // trajectory and reconstruction metrics of a run against a dataset's ground
-// truth; writes metrics.json, metrics.md and report.html.
+// truth, and loop precision/recall when run.json lists the map server's
+// keyframes; writes metrics.json, metrics.md and report.html.
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -26,7 +27,7 @@ struct EvalArgs {
   std::string gt, est, out, align = "sim3", assoc = "timestamp", format = "auto";
   std::string gt_cloud = "auto";
   std::string agents = "auto";
-  bool no_recon = false;
+  bool no_recon = false, no_loops = false;
   EvalOptions options;
 };
 // --agents: names, "all" (every ground-truth agent) or "auto" (the agents
@@ -119,12 +120,19 @@ void AddEvalCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", o.reconstruction.num_threads, "Threads (0: all cores)")
       ->capture_default_str();
+  cmd->add_flag("--no-loops", args->no_loops,
+                "Do not score the run's loops (by default: when RUN_DIR/run.json lists the map "
+                "server's keyframes)");
+  cmd->add_option("--loop-overlap", o.loops.min_overlap,
+                  "Ground-truth view overlap that makes two keyframes a true loop, in (0, 1]")
+      ->capture_default_str();
   cmd->callback([args] {
     EvalOptions options = args->options;
     options.trajectory.alignment = ParseAlignmentMode(args->align, "--align");
     options.association.mode = ParseAssociationMode(args->assoc, "--assoc");
     options.gt_cloud_source = args->gt_cloud;
     options.evaluate_reconstruction = !args->no_recon;
+    options.evaluate_loops = !args->no_loops;
     MAGIST3R_REQUIRE(args->gt_cloud == "auto" || args->gt_cloud == "depth" ||
                          args->gt_cloud == "ply",
                      "--gt-cloud: unknown source '", args->gt_cloud,
@@ -139,6 +147,8 @@ void AddEvalCommand(CLI::App& app) {
     const std::string out = args->out.empty() ? args->est : args->out;
     WriteEvalReports(result, out);
     std::printf("%s\n", MetricsMarkdown(result).c_str());
+    const std::string loops = LoopSummaryLine(result);
+    if (!loops.empty()) std::printf("%s\n", loops.c_str());
     const std::filesystem::path o(out);
     std::printf("wrote %s, %s, %s (%.1f s)\n", (o / "metrics.json").string().c_str(),
                 (o / "metrics.md").string().c_str(), (o / "report.html").string().c_str(),
