@@ -151,7 +151,9 @@ void MapServer::Loop() {
           all_exhausted = false;
           if (next == nullptr || processed_[a] < processed_[*next]) next = &a;
         }
-        if (all_exhausted) return true;
+        // Every agent done and drained: stop only once Finish() says so (an
+        // agent may still be about to register; the thread starts before).
+        if (all_exhausted) return finishing_;
         const auto it = inbox_.find(*next);
         return it != inbox_.end() && !it->second.empty();
       });

@@ -1,4 +1,6 @@
+#include <chrono>
 #include <cmath>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -224,6 +226,21 @@ TEST(MapServer, AnAgentAloneIsItsOwnWorld) {
   RunAgents(server, seqs);
   EXPECT_EQ(server.report().components.size(), 1u);
   EXPECT_EQ(server.report().submaps, 3);  // frames 0,2,..,18 in windows of 5 sharing 1
+  EXPECT_TRUE(server.InWorld("agent_0"));
+}
+
+// The server thread starts in the constructor, before any agent registers:
+// it must wait for them, not conclude that every agent is done. (It once
+// stopped at once when it ran before RegisterAgent and dropped every submap.)
+TEST(MapServer, AgentsThatRegisterLateAreStillServed) {
+  testing::BoxRoomOptions a;
+  a.num_frames = 20;
+  std::vector<std::unique_ptr<AgentSequence>> seqs;
+  seqs.push_back(testing::MakeBoxRoomSequence(a));
+  MapServer server(MapServerOptions{});
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  RunAgents(server, seqs);
+  EXPECT_EQ(server.report().submaps, 3);
   EXPECT_TRUE(server.InWorld("agent_0"));
 }
 
