@@ -1,5 +1,6 @@
 // End to end, several agents: generated scene -> per-agent pipelines -> map
 // server (loops across agents, linking, pose graph) -> evaluation.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -95,6 +96,32 @@ TEST(MultiAgent, JointMergeLinksAgentsAndNeedsASourceThatSupportsIt) {
     EXPECT_NE(std::string(e.what()).find("--merge joint"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("rgbd"), std::string::npos) << e.what();
   }
+}
+
+// The MAGiSt3R paper's baseline (--final-ricp): each agent alone, then RICP
+// between the final agent maps. It must link the second agent on a scene
+// where they share a route, write its trajectory in the world frame and be
+// evaluable. (How far off it is, is for the benchmarks: 0.5-2 m joint ATE
+// on generated apartments, against centimetres with loops and the graph.)
+TEST(MultiAgent, FinalRicpBaselineLinksTheAgentsOnWholeMaps) {
+  const std::string scene = e2e::GeneratedScene("shared_route", 2, 2, 600, 0.6, 5, 320, 180);
+  const auto dataset = OpenDataset(scene);
+  RunOptions opt;
+  opt.pipeline.progress = false;
+  opt.fusion = false;
+  opt.final_ricp_baseline = true;
+  const RunResult r = ReconstructAgents(*dataset, {"all"}, opt);
+  ASSERT_EQ(r.agents.size(), 2u);
+  ASSERT_TRUE(r.agents[1].in_world) << r.agents[1].link_failure;
+  const std::string out = e2e::TempFolder("final_ricp");
+  WriteRunOutputs(out, r, opt, nlohmann::json::object());
+  EvalOptions e;
+  e.evaluate_reconstruction = false;
+  const double ate_cm = 100 * EvaluateRun(*dataset, out, e).trajectory.ate_joint.rmse;
+  std::printf("final RICP baseline: joint ATE %.2f cm\n", ate_cm);
+  EXPECT_TRUE(std::filesystem::exists(out + "/agent_1.tum"));
+  EXPECT_TRUE(std::isfinite(ate_cm));
+  EXPECT_LT(ate_cm, 1000.0);  // the apartment is about 10 m across
 }
 
 // Agents in rooms that look alike (same size, furniture and textures) and

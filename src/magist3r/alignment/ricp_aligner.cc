@@ -67,9 +67,23 @@ SubmapAlignment RicpAligner::Align(const Submap& target, const Submap& source) {
     result.failure = "RANSAC on FPFH features found no consistent model";
     return result;
   }
-  const reg::RegistrationResult fine = reg::RegistrationICP(
+  reg::RegistrationResult fine = reg::RegistrationICP(
       *src, *tgt, distance, global.transformation_,
       reg::TransformationEstimationPointToPoint(!metric), reg::ICPConvergenceCriteria(1e-6, 1e-6, 50));
+  // Coarse to fine: ICP again at half the voxel each time, down to the
+  // refinement voxel (features need a coarse voxel on large maps, accuracy
+  // a fine one).
+  const double refine_voxel = options_.ricp_refine_voxel_relative * ref;
+  for (double v = voxel / 2; refine_voxel > 0 && v >= refine_voxel * 0.999; v /= 2) {
+    auto tgt_v = ToOpen3d(target.points, 1.0)->VoxelDownSample(v);
+    auto src_v = ToOpen3d(source.points, pre_scale)->VoxelDownSample(v);
+    if (tgt_v->points_.size() < 10 || src_v->points_.size() < 10) break;
+    fine = reg::RegistrationICP(*src_v, *tgt_v, 1.5 * v, fine.transformation_,
+                                reg::TransformationEstimationPointToPoint(!metric),
+                                reg::ICPConvergenceCriteria(1e-6, 1e-6, 50));
+    tgt = tgt_v;
+    src = src_v;
+  }
 
   const Sim3d tgt_from_prescaled = Sim3d::FromMatrix(Matrix3x4d(fine.transformation_.topRows<3>()));
   const Sim3d prescale(pre_scale, Eigen::Quaterniond::Identity(), Eigen::Vector3d::Zero());

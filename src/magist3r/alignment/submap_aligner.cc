@@ -23,6 +23,7 @@ void AlignerOptions::Check() const {
   MAGIST3R_REQUIRE(information_effective_points >= 1,
                    "aligner option information_effective_points must be >= 1");
   MAGIST3R_REQUIRE(ricp_voxel_relative > 0, "aligner option ricp_voxel_relative must be > 0");
+  MAGIST3R_REQUIRE(ricp_refine_voxel_relative >= 0, "aligner option ricp_refine_voxel_relative must be >= 0");
   MAGIST3R_REQUIRE(ricp_max_iterations >= 1, "aligner option ricp_max_iterations must be >= 1");
   MAGIST3R_REQUIRE(ricp_confidence > 0 && ricp_confidence < 1,
                    "aligner option ricp_confidence must be in (0, 1)");

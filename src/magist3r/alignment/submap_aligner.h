@@ -50,6 +50,9 @@ struct AlignerOptions {
   int information_effective_points = 500;
   // ricp: voxel size relative to the submap's median depth for features.
   double ricp_voxel_relative = 0.03;
+  // ricp: after ICP at the feature voxel, ICP again at half the voxel each
+  // time down to this one (relative to the median depth; 0 = no refinement).
+  double ricp_refine_voxel_relative = 0;
   int ricp_max_iterations = 100000;
   double ricp_confidence = 0.999;
   std::uint64_t seed = 0;

@@ -124,9 +124,13 @@ void AddRunCommand(CLI::App& app) {
         {"loop_inliers", opt.server.loop.verification.min_inliers},
         {"orb_features", opt.server.loop.orb.max_features}};
     WriteRunOutputs(args->out, result, opt, options_json);
-    std::printf("magist3r run: %zu agent%s, source %s, merge %s\n%s  outputs in %s\n",
+    const std::string merge = opt.fusion ? opt.server.merge
+                              : opt.final_ricp_baseline ? "final RICP baseline" : "none (--no-fusion)";
+    std::printf("magist3r run: %zu agent%s, source %s, align %s, merge %s%s\n%s  outputs in %s\n",
                 result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),
-                opt.pipeline.aligner_name.c_str(), RunSummary(result).c_str(), args->out.c_str());
+                opt.pipeline.aligner_name.c_str(), merge.c_str(),
+                opt.fusion && !opt.server.optimize ? " (no pose graph)" : "",
+                RunSummary(result).c_str(), args->out.c_str());
     // With ground truth, the metrics and the HTML report right away.
     bool has_gt = false;
     for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();

@@ -27,6 +27,8 @@ void RunOptions::Check() const {
   if (fusion) server.Check();
   MAGIST3R_REQUIRE(!(fusion && final_ricp_baseline),
                    "the final-RICP baseline replaces fusion: use it with --no-fusion");
+  MAGIST3R_REQUIRE(final_ricp_max_points >= 100, "option final_ricp_max_points must be >= 100, got ",
+                   final_ricp_max_points);
   MAGIST3R_REQUIRE(map_voxel_fraction > 0 && map_voxel_fraction < 1,
                    "option map_voxel_fraction must be in (0, 1), got ", map_voxel_fraction);
 }
@@ -57,13 +59,16 @@ void RunFinalRicpBaseline(const RunOptions& options, std::vector<AgentResult>& a
   const double voxel = MapVoxelSize(world, options.map_voxel_fraction) * 4;
   const Submap target = WholeMap(world, voxel);
   // RICP's feature voxel: the submap default (a fraction of the median
-  // depth), grown until the world map has at most kMaxFeaturePoints there;
+  // depth), grown until the world map has at most final_ricp_max_points there;
   // FPFH RANSAC over a whole apartment at submap resolution takes hours.
-  constexpr std::size_t kMaxFeaturePoints = 20000;
+  // ICP then refines coarse to fine back down to the submap voxel.
   AlignerOptions aligner = options.pipeline.aligner;
   const double depth = target.median_depth > 0 ? target.median_depth : 1.0;
   double feature_voxel = aligner.ricp_voxel_relative * depth;
-  while (VoxelDownsample(target.points, feature_voxel).size() > kMaxFeaturePoints) feature_voxel *= 1.25;
+  while (VoxelDownsample(target.points, feature_voxel).size() >
+         static_cast<std::size_t>(options.final_ricp_max_points))
+    feature_voxel *= 1.25;
+  aligner.ricp_refine_voxel_relative = aligner.ricp_voxel_relative;  // ICP back down to it
   aligner.ricp_voxel_relative = feature_voxel / depth;
   MAGIST3R_LOG(INFO) << "final RICP baseline: feature voxel " << feature_voxel << " (world map units)";
   auto ricp = CreateSubmapAligner("ricp", aligner);

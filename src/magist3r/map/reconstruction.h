@@ -41,6 +41,9 @@ struct RunOptions {
   // Baseline of the MAGiSt3R paper: each agent alone, then RICP between the
   // final agent maps (replaces the server's loop-based merging).
   bool final_ricp_baseline = false;
+  // Its FPFH features use a voxel coarse enough that the world map has at
+  // most this many points (ICP then refines down to the submap voxel).
+  int final_ricp_max_points = 50000;
   // Voxel of the exported maps, relative to the first submap's median depth.
   double map_voxel_fraction = 0.005;
 
