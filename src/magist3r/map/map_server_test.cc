@@ -180,16 +180,8 @@ TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
 }
 
 TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
-  testing::BoxRoomOptions a, b;
-  a.width = b.width = 320;
-  a.height = b.height = 240;
-  a.num_frames = b.num_frames = 40;
-  a.name = "agent_a";
-  b.name = "agent_b";
-  b.start_angle = 1.2;  // starts elsewhere on the circle, walks over a's path
-  std::vector<std::unique_ptr<AgentSequence>> seqs;
-  seqs.push_back(testing::MakeBoxRoomSequence(a));
-  seqs.push_back(testing::MakeBoxRoomSequence(b));
+  // agent_b starts elsewhere on the circle and walks over a's path.
+  auto seqs = TwoBoxRoomAgents();
   MapServer server(MapServerOptions{});
   RunAgents(server, seqs);
 
@@ -200,20 +192,8 @@ TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
   EXPECT_TRUE(server.InWorld("agent_b"));
   // One Sim(3) for both agents aligns them to the ground truth: the agents
   // agree with each other, not only with themselves.
-  std::vector<Eigen::Vector3d> est, gt;
-  for (const auto& s : seqs) {
-    const AgentMap& map = server.agent_map(s->name());
-    const std::vector<int> submaps = server.SubmapsIn(s->name(), 0);
-    const Trajectory t = map.TrajectoryOf(submaps);
-    const std::vector<int> frames = map.FramesOf(submaps);
-    for (std::size_t i = 0; i < t.size(); ++i) {
-      est.push_back(t[i].world_from_cam.translation);
-      gt.push_back(s->GroundTruthWorldFromCam(frames[i])->translation);
-    }
-  }
-  const Sim3Alignment align = EstimateSim3(est, gt);
-  ASSERT_TRUE(align.success);
-  EXPECT_LT(align.rms_residual, 0.05) << "joint ATE " << align.rms_residual << " m";
+  const double ate = JointAte(server, seqs);
+  EXPECT_LT(ate, 0.05) << "joint ATE " << ate << " m";
   EXPECT_GT(server.WorldCloud(0.02).size(), 1000u);
 }
 
