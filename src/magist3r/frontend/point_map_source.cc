@@ -17,6 +17,22 @@ const AgentSequence& WindowInput::SequenceOf(std::size_t i) const {
   return *frame_sequences[i];
 }
 
+WindowInput ReadJointWindow(const std::vector<std::pair<const AgentSequence*, int>>& frames,
+                            bool need_depth, int window_index) {
+  MAGIST3R_CHECK(!frames.empty(), "a joint window needs frames");
+  WindowInput input;
+  input.window_index = window_index;
+  for (const auto& [seq, frame] : frames) {
+    MAGIST3R_CHECK(seq != nullptr, "joint window frame without a sequence");
+    input.frame_sequences.push_back(seq);
+    input.frames.push_back(frame);
+    input.rgb.push_back(seq->ReadRgb(frame));
+    if (need_depth) input.depth.push_back(seq->ReadDepth(frame));
+  }
+  input.sequence = input.frame_sequences.front();
+  return input;
+}
+
 std::int64_t SanitizePrediction(FramePrediction& frame) {
   std::int64_t bad = 0;
   const std::size_t n = frame.depth.data.size();

@@ -8,6 +8,7 @@
 
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -81,6 +82,12 @@ class PointMapSource {
   virtual bool SupportsJointWindows() const { return false; }
   virtual WindowPrediction Predict(const WindowInput& input) = 0;
 };
+
+// Reads a joint window: frame i is frame frames[i].second of sequence
+// frames[i].first (RGB, and depth when `need_depth`); `sequence` is the first
+// frame's. Throws magist3r::Error from the reader for a frame that cannot be read.
+WindowInput ReadJointWindow(const std::vector<std::pair<const AgentSequence*, int>>& frames,
+                            bool need_depth, int window_index);
 
 // Replaces non-finite depth/confidence/points by invalid pixels (depth 0,
 // confidence 0, NaN point) and returns how many pixels were affected.

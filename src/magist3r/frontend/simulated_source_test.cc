@@ -124,15 +124,8 @@ TEST(SimulatedSource, JointWindowsMixFramesOfSeveralAgents) {
   so.rotation_sigma_deg = 0;
   so.translation_sigma_rel = 0;
   SimulatedSource source(so);
-  WindowInput in;
-  in.window_index = 1000000;
-  in.frame_sequences = {sa.get(), sb.get(), sb.get()};
-  in.frames = {3, 5, 9};
-  for (std::size_t i = 0; i < 3; ++i) {
-    in.rgb.push_back(in.SequenceOf(i).ReadRgb(in.frames[i]));
-    in.depth.push_back(in.SequenceOf(i).ReadDepth(in.frames[i]));
-  }
-  in.sequence = sa.get();
+  WindowInput in = ReadJointWindow({{sa.get(), 3}, {sb.get(), 5}, {sb.get(), 9}},
+                                   /*need_depth=*/true, 1000000);
   const WindowPrediction p = source.Predict(in);
   ASSERT_EQ(p.frames.size(), 3u);
   // Without pose noise the poses are the ground truth of each frame's own

@@ -82,19 +82,15 @@ JointPredictor SimulatedJoint(const std::vector<std::unique_ptr<AgentSequence>>&
   return [source, &seqs, requests, log](const JointWindowRequest& r) {
     ++*requests;
     if (log) log->push_back(r);
-    WindowInput in;
-    in.window_index = r.window_index;
+    std::vector<std::pair<const AgentSequence*, int>> frames;
     for (const auto& f : r.frames) {
       const AgentSequence* seq = nullptr;
       for (const auto& s : seqs)
         if (s->name() == f.agent) seq = s.get();
       MAGIST3R_REQUIRE(seq != nullptr, "no agent ", f.agent);
-      in.frame_sequences.push_back(seq);
-      in.frames.push_back(f.frame);
-      in.rgb.push_back(seq->ReadRgb(f.frame));
-      in.depth.push_back(seq->ReadDepth(f.frame));
+      frames.emplace_back(seq, f.frame);
     }
-    in.sequence = in.frame_sequences.front();
+    const WindowInput in = ReadJointWindow(frames, /*need_depth=*/true, r.window_index);
     return source->Predict(in);
   };
 }

@@ -126,18 +126,10 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
       std::map<std::string, const AgentSequence*> by_name;
       for (const AgentSequence* s : seqs) by_name[s->name()] = s;
       joint = [source, by_name](const JointWindowRequest& request) {
-        WindowInput input;
-        input.window_index = request.window_index;
-        const bool need_depth = source->NeedsDepth();
-        for (const JointWindowRequest::Frame& f : request.frames) {
-          const AgentSequence* seq = by_name.at(f.agent);
-          input.frame_sequences.push_back(seq);
-          input.frames.push_back(f.frame);
-          input.rgb.push_back(seq->ReadRgb(f.frame));
-          if (need_depth) input.depth.push_back(seq->ReadDepth(f.frame));
-        }
-        input.sequence = input.frame_sequences.front();
-        return source->Predict(input);
+        std::vector<std::pair<const AgentSequence*, int>> frames;
+        for (const JointWindowRequest::Frame& f : request.frames)
+          frames.emplace_back(by_name.at(f.agent), f.frame);
+        return source->Predict(ReadJointWindow(frames, source->NeedsDepth(), request.window_index));
       };
     }
     result.server = std::make_unique<MapServer>(options.server, nullptr, std::move(joint));
