@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <map>
 
+#include "magist3r/util/check.h"
+
 namespace magist3r::e2e {
 namespace fs = std::filesystem;
 namespace {
@@ -39,8 +41,6 @@ std::string TempFolder(const std::string& name) {
 std::string GeneratedScene(const std::string& name, int rooms, int agents, int frames,
                            double overlap, std::uint64_t seed, int width, int height,
                            bool look_alike) {
-  static std::map<std::string, std::string> cache;
-  if (auto it = cache.find(name); it != cache.end()) return it->second;
   synthetic::SimulateOptions o;
   o.scene.type = "apartment";
   o.scene.num_rooms = rooms;
@@ -54,9 +54,19 @@ std::string GeneratedScene(const std::string& name, int rooms, int agents, int f
   o.height = height;
   o.hfov_deg = 90;
   o.progress = false;
+  // Keyed on every parameter of the scene, not on its name: two tests that
+  // ask for the same name with other parameters get an error, not the other
+  // test's scene.
+  static std::map<std::string, std::string> cache;  // name -> parameters
+  const std::string parameters = synthetic::ParametersToJson(o).dump();
   const std::string dir = (Root().path / name).string();
+  if (auto it = cache.find(name); it != cache.end()) {
+    MAGIST3R_CHECK(it->second == parameters, "e2e scene '", name,
+                   "' was generated before with other parameters: ", it->second, " vs ", parameters);
+    return dir;
+  }
   synthetic::SimulateDataset(o, dir);
-  cache[name] = dir;
+  cache[name] = parameters;
   return dir;
 }
 

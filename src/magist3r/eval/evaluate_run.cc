@@ -5,6 +5,7 @@
 #include <fstream>
 #include <limits>
 #include <set>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
@@ -195,10 +196,128 @@ std::optional<RunLoops> ReadRunLoops(const std::string& run_dir) {
   return r;
 }
 
+namespace {
+
+// What run.json says of one agent.
+struct RunAgentInfo {
+  bool in_world = true;
+  int frames_used = -1;  // -1: not recorded
+};
+
+// RUN_DIR/run.json's "agents" section; empty without run.json. Throws naming
+// the file for invalid JSON or malformed fields.
+std::map<std::string, RunAgentInfo> ReadRunAgents(const std::string& run_dir) {
+  std::map<std::string, RunAgentInfo> out;
+  const std::string path = (fs::path(run_dir) / "run.json").string();
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return out;
+  std::ifstream in(path, std::ios::binary);
+  MAGIST3R_REQUIRE(in.good(), path, ": cannot open for reading");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    ThrowError(path, ": not valid JSON (", e.what(), ")");
+  }
+  MAGIST3R_REQUIRE(j.is_object(), path, ": expected a JSON object at the top level");
+  const auto agents = j.find("agents");
+  if (agents == j.end()) return out;
+  MAGIST3R_REQUIRE(agents->is_object(), path, ": 'agents' must be an object, got ", agents->type_name());
+  for (const auto& [name, a] : agents->items()) {
+    MAGIST3R_REQUIRE(a.is_object(), path, ": agents.", name, " must be an object, got ", a.type_name());
+    RunAgentInfo info;
+    if (const auto w = a.find("in_world"); w != a.end()) {
+      MAGIST3R_REQUIRE(w->is_boolean(), path, ": agents.", name, ".in_world must be true or false, got ",
+                       w->dump());
+      info.in_world = w->get<bool>();
+    }
+    if (const auto f = a.find("frames_used"); f != a.end()) {
+      MAGIST3R_REQUIRE(f->is_number_integer() && f->get<long long>() >= 0 &&
+                           f->get<long long>() <= std::numeric_limits<int>::max(),
+                       path, ": agents.", name, ".frames_used must be an integer >= 0, got ", f->dump());
+      info.frames_used = f->get<int>();
+    }
+    out[name] = info;
+  }
+  return out;
+}
+
+// The trajectory files of `agent` in the run folder besides <agent>.tum:
+// (kind, index, path) for <agent>.componentK.tum and <agent>.segmentK.tum,
+// sorted.
+struct PartFile {
+  std::string kind;  // "component" or "segment"
+  int index = 0;
+  std::string path;
+  bool operator<(const PartFile& o) const {
+    return std::tie(kind, index, path) < std::tie(o.kind, o.index, o.path);
+  }
+};
+std::vector<PartFile> AgentPartFiles(const std::string& run_dir, const std::string& agent) {
+  std::vector<PartFile> out;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(run_dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    for (const char* kind : {"component", "segment"}) {
+      const std::string prefix = agent + "." + kind;
+      if (name.size() <= prefix.size() + 4 || name.compare(0, prefix.size(), prefix) != 0 ||
+          name.compare(name.size() - 4, 4, ".tum") != 0)
+        continue;
+      const std::string digits = name.substr(prefix.size(), name.size() - prefix.size() - 4);
+      if (digits.empty() || digits.size() > 6 ||
+          !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; }))
+        continue;
+      out.push_back({kind, std::stoi(digits), entry.path().string()});
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Reads and associates one trajectory file; nullopt (and the reason in
+// *why) when it is missing, unreadable, empty or matches too few poses.
+std::optional<AssociatedTrajectory> TryAssociate(const AgentSequence& agent, const std::string& path,
+                                                 const EvalOptions& options, std::string* why) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) {
+    *why = StrCat("missing trajectory ", path);
+    return std::nullopt;
+  }
+  try {
+    MAGIST3R_REQUIRE(fs::is_regular_file(path, ec), path, ": not a regular file");
+    const Trajectory est = ReadTumTrajectory(path);
+    const Trajectory gt_traj = GroundTruthTrajectory(agent, options.association.mode);
+    return AssociateTrajectories(agent.name(), est, gt_traj, options.association, path);
+  } catch (const Error& e) {
+    *why = e.what();
+    return std::nullopt;
+  }
+}
+
+// Median distance to the nearest other point over a sample of the cloud.
+double CloudSpacing(const std::vector<Eigen::Vector3f>& points) {
+  if (points.size() < 2) return 0;
+  const PointKdTree tree(points);
+  const std::size_t step = std::max<std::size_t>(1, points.size() / 2000);
+  std::vector<double> d;
+  for (std::size_t i = 0; i < points.size(); i += step) {
+    const double dist = tree.NearestOtherDistance(i);
+    if (std::isfinite(dist)) d.push_back(dist);
+  }
+  if (d.empty()) return 0;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+}  // namespace
+
 EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const EvalOptions& options) {
   options.Check();
   std::error_code ec;
-  MAGIST3R_REQUIRE(fs::is_directory(run_dir, ec), "run folder not found: ", run_dir);
+  MAGIST3R_REQUIRE(fs::exists(run_dir, ec), "run folder not found: ", run_dir, " (option --est)");
+  MAGIST3R_REQUIRE(fs::is_directory(run_dir, ec), run_dir,
+                   ": not a folder (option --est takes the run's output folder, which holds "
+                   "<agent>.tum and global.ply)");
   EvalResult result;
   result.gt_path = gt.root;
   result.run_dir = run_dir;
@@ -223,43 +342,129 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
   MAGIST3R_REQUIRE(!agents.empty(), gt.root, ": the dataset has no ground-truth poses (agents: ",
                    names, ")");
 
+  const std::map<std::string, RunAgentInfo> run_agents = ReadRunAgents(run_dir);
   std::vector<AssociatedTrajectory> associated;
   std::set<std::string> expected;
+  // Parts outside the world frame, keyed by label.
+  std::map<std::string, std::vector<AssociatedTrajectory>> parts;
+  std::map<std::string, std::vector<std::string>> part_files;
   for (const AgentSequence* agent : agents) {
-    const std::string path = AgentTrajectoryPath(run_dir, agent->name());
+    const std::string& name = agent->name();
+    const std::string path = AgentTrajectoryPath(run_dir, name);
     expected.insert(fs::path(path).filename().string());
-    MAGIST3R_REQUIRE(fs::is_regular_file(path, ec), path, ": missing trajectory for agent '",
-                     agent->name(), "' (the ground truth has agents: ", names, ")");
-    const Trajectory est = ReadTumTrajectory(path);
-    const Trajectory gt_traj = GroundTruthTrajectory(*agent, options.association.mode);
-    associated.push_back(
-        AssociateTrajectories(agent->name(), est, gt_traj, options.association, path));
+    const auto info = run_agents.find(name);
+    const bool in_world = info == run_agents.end() || info->second.in_world;
+    AgentCoverage cov;
+    cov.agent = name;
+    std::string why;
+    std::optional<AssociatedTrajectory> world = TryAssociate(*agent, path, options, &why);
+    std::set<long long> seen;  // timestamps (us) of every pose of the agent's files
+    auto count_poses = [&](const std::string& p) {
+      if (!fs::is_regular_file(p, ec)) return;
+      try {
+        for (const TimedPose& tp : ReadTumTrajectory(p)) seen.insert(std::llround(tp.timestamp * 1e6));
+      } catch (const Error&) {
+      }
+    };
+    count_poses(path);
+    if (world && in_world) {
+      cov.covered_frames = world->size();
+      associated.push_back(std::move(*world));
+    } else if (world) {
+      cov.note = "never linked to the world frame";
+      parts[name + " (own frame)"].push_back(std::move(*world));
+      part_files[name + " (own frame)"].push_back(path);
+    } else {
+      cov.note = why;
+    }
+    for (const PartFile& f : AgentPartFiles(run_dir, name)) {
+      expected.insert(fs::path(f.path).filename().string());
+      count_poses(f.path);
+      const std::string label =
+          f.kind == "component" ? StrCat("component ", f.index) : StrCat(name, " segment ", f.index);
+      std::string part_why;
+      std::optional<AssociatedTrajectory> t = TryAssociate(*agent, f.path, options, &part_why);
+      if (!t) {
+        MAGIST3R_LOG(WARNING) << part_why << "; this part is not scored";
+        continue;
+      }
+      parts[label].push_back(std::move(*t));
+      part_files[label].push_back(f.path);
+    }
+    if (info != run_agents.end() && info->second.frames_used >= 0) {
+      cov.evaluated_frames = info->second.frames_used;
+      cov.frames_origin = "run.json frames_used";
+    } else if (!seen.empty()) {
+      cov.evaluated_frames = static_cast<int>(seen.size());
+      cov.frames_origin = "the agent's trajectory files";
+    } else {
+      cov.evaluated_frames = static_cast<int>(GroundTruthTrajectory(*agent, options.association.mode).size());
+      cov.frames_origin = "ground-truth frames";
+    }
+    cov.covered_frames = std::min(cov.covered_frames, cov.evaluated_frames);
+    cov.coverage = cov.evaluated_frames > 0 ? static_cast<double>(cov.covered_frames) / cov.evaluated_frames : 0;
+    if (!cov.note.empty())
+      MAGIST3R_LOG(WARNING) << "agent '" << name << "' is not in the world frame (" << cov.note
+                            << "): coverage 0 of its " << cov.evaluated_frames << " frames";
+    result.team_evaluated_frames += cov.evaluated_frames;
+    result.team_covered_frames += cov.covered_frames;
+    result.coverage.push_back(std::move(cov));
   }
+  result.team_coverage = result.team_evaluated_frames > 0
+                             ? static_cast<double>(result.team_covered_frames) / result.team_evaluated_frames
+                             : 0;
   for (const auto& entry : fs::directory_iterator(run_dir, ec)) {
     const std::string name = entry.path().filename().string();
     if (entry.path().extension() == ".tum" && !expected.count(name)) {
       MAGIST3R_LOG(WARNING) << entry.path().string()
-                            << ": no ground-truth agent of this name; not evaluated";
+                            << ": no scored ground-truth agent of this name; not evaluated";
     }
   }
 
-  result.trajectory = EvaluateTrajectories(associated, options.trajectory);
-  for (std::size_t k = 0; k < associated.size(); ++k) {
-    const AssociatedTrajectory& t = associated[k];
-    AgentPlotData p;
-    p.agent = t.agent;
-    p.timestamps = t.timestamps;
-    for (int i = 0; i < t.size(); ++i) {
-      p.gt_positions.push_back(t.gt[i].translation);
-      p.est_positions.push_back(result.trajectory.joint_gt_from_est * t.est[i].translation);
+  for (auto& [label, trajs] : parts) {
+    PartMetrics pm;
+    pm.label = label;
+    pm.files = part_files[label];
+    std::vector<double> errors;
+    try {
+      pm.gt_from_est = AlignTrajectories(trajs, options.trajectory.alignment);
+    } catch (const Error& e) {
+      MAGIST3R_LOG(WARNING) << label << ": " << e.what() << "; this part is not scored";
+      continue;
     }
-    p.errors = result.trajectory.agents[k].errors_joint;
-    result.plots.push_back(std::move(p));
+    for (const AssociatedTrajectory& t : trajs) {
+      pm.agents.push_back(t.agent);
+      pm.num_poses += t.size();
+      const std::vector<double> e = AbsolutePositionErrors(t, pm.gt_from_est);
+      errors.insert(errors.end(), e.begin(), e.end());
+    }
+    pm.ate = ComputeStats(errors);
+    result.parts.push_back(std::move(pm));
+  }
+
+  if (associated.empty()) {
+    MAGIST3R_LOG(WARNING) << run_dir << ": no agent is in the world frame; no joint ATE and no "
+                          << "reconstruction metrics";
+  } else {
+    result.has_world_trajectories = true;
+    result.trajectory = EvaluateTrajectories(associated, options.trajectory);
+    for (std::size_t k = 0; k < associated.size(); ++k) {
+      const AssociatedTrajectory& t = associated[k];
+      AgentPlotData p;
+      p.agent = t.agent;
+      p.timestamps = t.timestamps;
+      for (int i = 0; i < t.size(); ++i) {
+        p.gt_positions.push_back(t.gt[i].translation);
+        p.est_positions.push_back(result.trajectory.joint_gt_from_est * t.est[i].translation);
+      }
+      p.errors = result.trajectory.agents[k].errors_joint;
+      result.plots.push_back(std::move(p));
+    }
   }
 
   if (options.evaluate_loops) EvaluateRunLoops(gt, run_dir, options, result);
 
-  if (!options.evaluate_reconstruction) return result;
+  if (!options.evaluate_reconstruction || !result.has_world_trajectories) return result;
   result.est_cloud_path = FindRunCloud(run_dir);
   const PointCloud est_cloud = ReadPly(result.est_cloud_path);
   MAGIST3R_REQUIRE(!est_cloud.empty(), result.est_cloud_path, ": the point cloud is empty");
@@ -271,11 +476,10 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
     est_points = v.Centroids();
   }
 
+  // One ground-truth cloud for the dataset, whichever agents are scored.
   std::vector<Eigen::Vector3f> gt_points;
   const std::string ply = GtPointsPath(gt);
-  const bool subset = !options.agents.empty() && agents.size() < gt.agents.size();
-  if (options.gt_cloud_source == "ply" ||
-      (options.gt_cloud_source == "auto" && !ply.empty() && !subset)) {
+  if (options.gt_cloud_source == "ply" || (options.gt_cloud_source == "auto" && !ply.empty())) {
     MAGIST3R_REQUIRE(!ply.empty(), gt.root,
                      ": --gt-cloud ply needs a gt_points.ply in the dataset folder");
     gt_points = ReadPly(ply).points;
@@ -283,16 +487,42 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
     result.gt_cloud_origin = ply;
   } else {
     GroundTruthCloudOptions cloud_options = options.gt_cloud;
-    if (subset)
-      for (const AgentSequence* a : agents) cloud_options.agents.push_back(a->name());
+    cloud_options.agents.clear();
     gt_points = BuildGroundTruthCloud(gt, cloud_options);
     result.gt_cloud_origin =
-        StrCat("depth (every ", options.gt_cloud.frame_stride, " frames, every ",
-               options.gt_cloud.pixel_stride, " pixels, ", options.gt_cloud.voxel_size,
-               " m voxels)");
+        StrCat("depth of every agent (every ", options.gt_cloud.frame_stride, " frames, every ",
+               options.gt_cloud.pixel_stride, " pixels, ", options.gt_cloud.voxel_size, " m voxels)");
+  }
+  result.gt_cloud_spacing = CloudSpacing(gt_points);
+  if (result.gt_cloud_spacing > 0.5 * options.reconstruction.fscore_threshold) {
+    result.gt_cloud_note = StrCat("the ground-truth points are ", result.gt_cloud_spacing * 100,
+                                  " cm apart (median), not well below the F-score threshold of ",
+                                  options.reconstruction.fscore_threshold * 100,
+                                  " cm: precision, recall and F-score are quantised by the ground truth");
+    MAGIST3R_LOG(WARNING) << result.gt_cloud_origin << ": " << result.gt_cloud_note;
   }
   result.reconstruction = EvaluateReconstruction(est_points, gt_points, options.reconstruction);
   return result;
+}
+
+std::string CoverageSummaryLine(const EvalResult& r) {
+  int in_world = 0;
+  std::string apart;
+  for (const AgentCoverage& c : r.coverage) {
+    if (c.note.empty()) ++in_world;
+    else apart += StrCat(apart.empty() ? "" : ", ", c.agent);
+  }
+  char buf[128];
+  if (r.has_world_trajectories)
+    std::snprintf(buf, sizeof(buf), "joint ATE %.2f cm", r.trajectory.ate_joint.rmse * 100);
+  else
+    std::snprintf(buf, sizeof(buf), "joint ATE n/a");
+  char cov[160];
+  std::snprintf(cov, sizeof(cov), " over %d of %zu agents, coverage %.1f %% (%d/%d frames)", in_world,
+                r.coverage.size(), 100 * r.team_coverage, r.team_covered_frames, r.team_evaluated_frames);
+  std::string s = std::string(buf) + cov;
+  if (!apart.empty()) s += "; not in the world frame: " + apart;
+  return s;
 }
 
 }  // namespace magist3r

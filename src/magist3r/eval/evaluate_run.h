@@ -7,8 +7,22 @@
 //                           each submap's keyframe ("server.keyframes"), the
 //                           accepted loops are scored against ground-truth
 //                           view overlap (loop precision and recall)
-// Trajectories are aligned jointly (one gt_from_est for all agents) and the
-// cloud is moved by the same alignment before the reconstruction metrics.
+// Every ground-truth agent is scored (or every agent of `agents`):
+//  - the agents whose RUN_DIR/<agent>.tum lies in the world frame (run.json's
+//    agents.<a>.in_world, true without run.json) are aligned jointly (one
+//    gt_from_est for all of them) and give the joint ATE; the cloud is moved
+//    by the same alignment before the reconstruction metrics;
+//  - coverage: per agent the share of its evaluated frames (run.json's
+//    agents.<a>.frames_used: every window frame, once) that the run places in
+//    the world frame; an agent without a world trajectory (never linked, file
+//    missing or unreadable) has coverage 0 and a warning, never a silent drop;
+//    the team's coverage is over the frames of all agents together;
+//  - parts left apart (<agent>.componentK.tum across agents,
+//    <agent>.segmentK.tum, an <agent>.tum outside the world frame) are scored
+//    each with its own alignment as extra rows, never as the headline.
+// The ground-truth cloud is the same for every evaluation of a dataset:
+// DATASET/gt_points.ply (written by `magist3r simulate`), else the
+// ground-truth depth of every agent, whichever agents are scored.
 #pragma once
 
 #include <map>
@@ -28,10 +42,9 @@
 namespace magist3r {
 
 struct EvalOptions {
-  // Agents to evaluate: empty means every ground-truth agent (then a missing
-  // trajectory is an error); otherwise only these, and a GT cloud built from
-  // depth uses only these agents (DATASET/gt_points.ply covers all agents and
-  // is then not used).
+  // Agents to score: empty means every ground-truth agent; otherwise only
+  // these (each must be a ground-truth agent). The ground-truth cloud covers
+  // every agent either way.
   std::vector<std::string> agents;
   AssociationOptions association;
   TrajectoryEvalOptions trajectory;
@@ -67,15 +80,51 @@ struct AgentPlotData {
   std::vector<double> errors;                  // metres, joint alignment
 };
 
+// How much of one agent the run places in the world frame.
+struct AgentCoverage {
+  std::string agent;
+  int evaluated_frames = 0;  // the denominator (see frames_origin)
+  int covered_frames = 0;    // poses of the world trajectory matched to ground truth
+  double coverage = 0;       // covered / evaluated, in [0, 1]
+  // "run.json frames_used", "the agent's trajectory files" or "ground-truth
+  // frames" (no run.json and no trajectory at all).
+  std::string frames_origin;
+  // "" when in the world frame; otherwise why not ("never linked to the world
+  // frame", "missing trajectory FILE", the error reading it, ...).
+  std::string note;
+};
+
+// A part of the run outside the world frame, scored with its own alignment.
+struct PartMetrics {
+  std::string label;                // "component 1", "agent_1 segment 2", ...
+  std::vector<std::string> agents;  // agents with poses in it
+  std::vector<std::string> files;
+  int num_poses = 0;
+  Sim3d gt_from_est;
+  ErrorStats ate;
+};
+
 struct EvalResult {
   std::string gt_path;
   std::string run_dir;
   EvalOptions options;
+  // The joint metrics of the agents in the world frame (trajectory.agents:
+  // those only); has_world_trajectories is false when no agent is.
   TrajectoryMetrics trajectory;
+  bool has_world_trajectories = false;
+  // One entry per scored agent, in ground-truth order.
+  std::vector<AgentCoverage> coverage;
+  int team_evaluated_frames = 0, team_covered_frames = 0;
+  double team_coverage = 0;
+  std::vector<PartMetrics> parts;
   std::vector<AgentPlotData> plots;
   std::optional<ReconstructionMetrics> reconstruction;
   std::string est_cloud_path;  // the PLY used ("" without reconstruction)
   std::string gt_cloud_origin;  // "DATASET/gt_points.ply" or "depth (...)"
+  // Median distance between neighbouring ground-truth points (a sample), and
+  // a warning when the F-score threshold is not well above it.
+  double gt_cloud_spacing = 0;
+  std::string gt_cloud_note;
   // Accepted loops of the map server against ground-truth view overlap: all
   // loops (intra- and inter-agent) and the inter-agent ones alone. nullopt
   // when not evaluated: no run.json, no server section or no server.keyframes
@@ -101,11 +150,18 @@ std::string AgentTrajectoryPath(const std::string& run_dir, const std::string& a
 // magist3r::Error naming both otherwise.
 std::string FindRunCloud(const std::string& run_dir);
 
-// Loads the run, evaluates, and returns everything the reports need. Throws
-// magist3r::Error naming the file or option for a missing run folder, a
-// missing or empty agent trajectory, too few associated poses, a missing
-// cloud, or a dataset without ground truth, and for a malformed run.json
-// (see ReadRunLoops) or one whose keyframes the dataset does not have.
+// One line for the terminal: "joint ATE X cm over A of N agents, coverage
+// C % (covered/evaluated frames)" plus the agents left out.
+std::string CoverageSummaryLine(const EvalResult& result);
+
+// Loads the run, evaluates, and returns everything the reports need. An agent
+// whose trajectory is missing, empty, unreadable or matches too few
+// ground-truth poses is uncovered (a warning naming the file). Throws
+// magist3r::Error naming the file or option for a missing run folder, an
+// unknown agent in `agents`, a missing cloud (when some agent is in the world
+// frame and the reconstruction is evaluated), a dataset without ground truth,
+// and for a malformed run.json (see ReadRunLoops) or one whose keyframes the
+// dataset does not have.
 EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const EvalOptions& options);
 
 }  // namespace magist3r

@@ -229,20 +229,38 @@ TEST(EvaluateRun, BadInputNamesTheFile) {
   EvalOptions opt = FastOptions();
   WriteEstimate(path_a, dataset->Agent("agent_a"), fx.est_poses[0]);
 
-  // Missing agent trajectory.
-  std::string m = Message([&] { EvaluateRun(*dataset, run, opt); });
-  EXPECT_NE(m.find(path_b), std::string::npos) << m;
-  EXPECT_NE(m.find("missing trajectory"), std::string::npos) << m;
-  // Empty trajectory (header only).
+  // An agent whose trajectory is missing, empty or matches no ground-truth
+  // pose is scored as uncovered (coverage 0, the reason names the file); the
+  // run is evaluated on the others.
+  opt.evaluate_reconstruction = false;
+  auto uncovered = [&](const std::string& expect) {
+    const EvalResult r = EvaluateRun(*dataset, run, opt);
+    ASSERT_EQ(r.coverage.size(), 2u);
+    EXPECT_EQ(r.coverage[0].agent, "agent_a");
+    EXPECT_DOUBLE_EQ(r.coverage[0].coverage, 1.0);
+    EXPECT_EQ(r.coverage[1].agent, "agent_b");
+    EXPECT_EQ(r.coverage[1].covered_frames, 0);
+    EXPECT_EQ(r.coverage[1].coverage, 0.0);
+    EXPECT_NE(r.coverage[1].note.find(path_b), std::string::npos) << r.coverage[1].note;
+    EXPECT_NE(r.coverage[1].note.find(expect), std::string::npos) << r.coverage[1].note;
+    // Without run.json, the uncovered agent's frames are its ground-truth
+    // frames; the team's coverage counts them.
+    EXPECT_EQ(r.coverage[1].evaluated_frames, 10);
+    EXPECT_NEAR(r.team_coverage, 16.0 / 26.0, 1e-12);
+    ASSERT_EQ(r.trajectory.agents.size(), 1u);
+    EXPECT_TRUE(r.has_world_trajectories);
+    EXPECT_NE(CoverageSummaryLine(r).find("1 of 2 agents"), std::string::npos) << CoverageSummaryLine(r);
+    EXPECT_NE(CoverageSummaryLine(r).find("agent_b"), std::string::npos) << CoverageSummaryLine(r);
+    EXPECT_EQ(MetricsToJson(r)["coverage"]["agents"][1]["in_world"], false);
+  };
+  uncovered("missing trajectory");
   WriteTumTrajectory(path_b, {});
-  m = Message([&] { EvaluateRun(*dataset, run, opt); });
-  EXPECT_NE(m.find(path_b), std::string::npos) << m;
-  EXPECT_NE(m.find("empty"), std::string::npos) << m;
+  uncovered("empty");
   // Too few associated poses: timestamps far from the ground truth.
   WriteEstimate(path_b, dataset->Agent("agent_b"), fx.est_poses[1], false, 100.0);
-  m = Message([&] { EvaluateRun(*dataset, run, opt); });
-  EXPECT_NE(m.find(path_b), std::string::npos) << m;
-  EXPECT_NE(m.find("only 0"), std::string::npos) << m;
+  uncovered("only 0");
+  opt.evaluate_reconstruction = true;
+  std::string m;
   // No cloud.
   WriteEstimate(path_b, dataset->Agent("agent_b"), fx.est_poses[1]);
   m = Message([&] { EvaluateRun(*dataset, run, opt); });
@@ -299,6 +317,85 @@ TEST(EvaluateRun, ASubsetOfAgentsIsEvaluatedAlone) {
   opt.agents = {"agent_z"};
   const std::string m = Message([&] { EvaluateRun(*dataset, run, opt); });
   EXPECT_NE(m.find("agent_z"), std::string::npos) << m;
+  fs::remove_all(fx.root);
+}
+
+TEST(EvaluateRun, AgentsOutsideTheWorldFrameAreUncoveredAndScoredApart) {
+  const Fixture fx = MakeFixture("apart");
+  const auto dataset = OpenDataset(fx.scene.string());
+  const std::string run = fx.run.string();
+  WriteEstimate(AgentTrajectoryPath(run, "agent_a"), dataset->Agent("agent_a"), fx.est_poses[0]);
+  // agent_b: in its own frame (never linked), and a second part of agent_a
+  // and agent_b in component 1 (another frame again).
+  const Sim3d other(2.0, SO3Exp(Eigen::Vector3d(0.1, 0.2, 0.3)), Eigen::Vector3d(5, 0, 0));
+  std::vector<Rigid3d> b_own;
+  for (const Rigid3d& p : fx.est_poses[1]) b_own.push_back(other.TransformPose(p));
+  WriteEstimate(AgentTrajectoryPath(run, "agent_b"), dataset->Agent("agent_b"), b_own);
+  WriteEstimate((fx.run / "agent_b.component1.tum").string(), dataset->Agent("agent_b"), b_own);
+  std::ofstream(fx.run / "run.json") << R"({"agents": {"agent_a": {"in_world": true, "frames_used": 20},
+                                                    "agent_b": {"in_world": false, "frames_used": 12}}})";
+  EvalOptions opt = FastOptions();
+  opt.evaluate_reconstruction = false;
+  const EvalResult r = EvaluateRun(*dataset, run, opt);
+  ASSERT_EQ(r.coverage.size(), 2u);
+  // run.json's frames_used is the denominator: 16 of agent_a's 20 frames.
+  EXPECT_EQ(r.coverage[0].evaluated_frames, 20);
+  EXPECT_EQ(r.coverage[0].covered_frames, 16);
+  EXPECT_EQ(r.coverage[0].frames_origin, "run.json frames_used");
+  EXPECT_EQ(r.coverage[1].evaluated_frames, 12);
+  EXPECT_EQ(r.coverage[1].covered_frames, 0);
+  EXPECT_EQ(r.coverage[1].note, "never linked to the world frame");
+  EXPECT_NEAR(r.team_coverage, 16.0 / 32.0, 1e-12);
+  // The joint ATE holds agent_a alone; agent_b's exact estimate is scored
+  // apart, with its own alignment, in both of its parts.
+  ASSERT_EQ(r.trajectory.agents.size(), 1u);
+  EXPECT_NEAR(r.trajectory.ate_joint.rmse, fx.rmse_a, 1e-6);
+  ASSERT_EQ(r.parts.size(), 2u);
+  EXPECT_EQ(r.parts[0].label, "agent_b (own frame)");
+  EXPECT_EQ(r.parts[1].label, "component 1");
+  for (const PartMetrics& p : r.parts) {
+    EXPECT_EQ(p.num_poses, 10);
+    EXPECT_LT(p.ate.rmse, 1e-6);
+  }
+  const std::string md = MetricsMarkdown(r);
+  EXPECT_NE(md.find("50.0%"), std::string::npos) << md;
+  EXPECT_NE(md.find("component 1"), std::string::npos) << md;
+  // No agent in the world frame: no joint ATE, coverage 0, no exception.
+  std::ofstream(fx.run / "run.json") << R"({"agents": {"agent_a": {"in_world": false},
+                                                    "agent_b": {"in_world": false}}})";
+  const EvalResult none = EvaluateRun(*dataset, run, FastOptions());
+  EXPECT_FALSE(none.has_world_trajectories);
+  EXPECT_EQ(none.team_coverage, 0.0);
+  EXPECT_FALSE(none.reconstruction.has_value());
+  EXPECT_NE(CoverageSummaryLine(none).find("joint ATE n/a over 0 of 2 agents"), std::string::npos)
+      << CoverageSummaryLine(none);
+  EXPECT_TRUE(MetricsToJson(none)["joint"].is_null());
+  fs::remove_all(fx.root);
+}
+
+TEST(EvaluateRun, TheGroundTruthCloudDoesNotDependOnTheScoredAgents) {
+  const Fixture fx = MakeFixture("gtcloud");
+  const auto dataset = OpenDataset(fx.scene.string());
+  const std::string run = fx.run.string();
+  WriteEstimate(AgentTrajectoryPath(run, "agent_a"), dataset->Agent("agent_a"), fx.est_poses[0]);
+  WriteEstimate(AgentTrajectoryPath(run, "agent_b"), dataset->Agent("agent_b"), fx.est_poses[1]);
+  PointCloud c;
+  for (int i = 0; i < 50; ++i) c.points.push_back((kEstFromGt * Eigen::Vector3d(0.05 * i, 0.0, kWallZ)).cast<float>());
+  WritePly((fx.run / "global.ply").string(), c);
+  EvalOptions opt = FastOptions();
+  const EvalResult all = EvaluateRun(*dataset, run, opt);
+  opt.agents = {"agent_a"};
+  const EvalResult one = EvaluateRun(*dataset, run, opt);
+  ASSERT_TRUE(all.reconstruction && one.reconstruction);
+  EXPECT_GT(all.reconstruction->num_gt_points, 0u);
+  EXPECT_EQ(all.reconstruction->num_gt_points, one.reconstruction->num_gt_points);
+  EXPECT_NE(all.gt_cloud_origin.find("every agent"), std::string::npos) << all.gt_cloud_origin;
+  // 5 cm voxels against a 2 cm F-score threshold: the report says so.
+  EXPECT_GT(all.gt_cloud_spacing, 0.02);
+  EXPECT_NE(all.gt_cloud_note.find("F-score"), std::string::npos) << all.gt_cloud_note;
+  opt.gt_cloud.voxel_size = 0.005;
+  opt.reconstruction.fscore_threshold = 0.2;
+  EXPECT_EQ(EvaluateRun(*dataset, run, opt).gt_cloud_note, "");
   fs::remove_all(fx.root);
 }
 

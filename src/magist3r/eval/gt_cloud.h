@@ -23,7 +23,7 @@ struct GroundTruthCloudOptions {
   // Drop depths above this, metres (0: keep all).
   double max_depth = 0;
   // Voxel edge of the downsampling, metres (> 0).
-  double voxel_size = 0.02;
+  double voxel_size = 0.01;
   // Only these agents (empty: every agent).
   std::vector<std::string> agents;
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <nanoflann.hpp>
 
@@ -79,6 +80,18 @@ std::pair<std::size_t, double> PointKdTree::Nearest(const Eigen::Vector3f& query
   impl_->tree->findNeighbors(result, query.data(), nanoflann::SearchParams());
   // The tree works in float; the distance is recomputed in double.
   return {index, (query.cast<double>() - impl_->points[index].cast<double>()).norm()};
+}
+
+double PointKdTree::NearestOtherDistance(std::size_t i) const {
+  MAGIST3R_CHECK(i < impl_->points.size(), "point index out of range");
+  if (impl_->points.size() < 2) return std::numeric_limits<double>::infinity();
+  std::size_t index[2] = {0, 0};
+  float dist_sq[2] = {0, 0};
+  nanoflann::KNNResultSet<float, std::size_t> result(2);
+  result.init(index, dist_sq);
+  impl_->tree->findNeighbors(result, impl_->points[i].data(), nanoflann::SearchParams());
+  const std::size_t j = index[0] == i ? index[1] : index[0];
+  return (impl_->points[i].cast<double>() - impl_->points[j].cast<double>()).norm();
 }
 
 std::vector<double> PointKdTree::NearestDistances(const std::vector<Eigen::Vector3f>& queries,

@@ -33,6 +33,9 @@ class PointKdTree {
   // Index of the nearest point and its distance (not squared). The tree must
   // not be empty.
   std::pair<std::size_t, double> Nearest(const Eigen::Vector3f& query) const;
+  // Distance from point i of the tree to its nearest other point (infinity
+  // with fewer than two points).
+  double NearestOtherDistance(std::size_t i) const;
   // Distance to the nearest point for every query, on up to num_threads
   // threads (<= 0: all cores).
   std::vector<double> NearestDistances(const std::vector<Eigen::Vector3f>& queries,

@@ -203,10 +203,44 @@ nlohmann::ordered_json MetricsToJson(const EvalResult& r) {
   j["rpe_delta"] = t.rpe_delta;
   int total = 0;
   for (const auto& a : t.agents) total += a.num_poses;
-  nlohmann::ordered_json joint = StatsCm(t.ate_joint, "ate_");
-  joint["num_poses"] = total;
-  joint["gt_from_est"] = TransformJson(t.joint_gt_from_est);
-  j["joint"] = joint;
+  if (r.has_world_trajectories) {
+    nlohmann::ordered_json joint = StatsCm(t.ate_joint, "ate_");
+    joint["num_poses"] = total;
+    joint["agents_in_world"] = t.agents.size();
+    joint["agents_scored"] = r.coverage.size();
+    joint["coverage"] = r.team_coverage;
+    joint["gt_from_est"] = TransformJson(t.joint_gt_from_est);
+    j["joint"] = joint;
+  } else {
+    j["joint"] = nullptr;
+  }
+  nlohmann::ordered_json cov;
+  cov["team"] = r.team_coverage;
+  cov["covered_frames"] = r.team_covered_frames;
+  cov["evaluated_frames"] = r.team_evaluated_frames;
+  cov["definition"] =
+      "share of each agent's evaluated frames (every window frame) that the run places in the world frame";
+  cov["agents"] = nlohmann::ordered_json::array();
+  for (const AgentCoverage& c : r.coverage)
+    cov["agents"].push_back(nlohmann::ordered_json{{"name", c.agent},
+                                                   {"in_world", c.note.empty()},
+                                                   {"coverage", c.coverage},
+                                                   {"covered_frames", c.covered_frames},
+                                                   {"evaluated_frames", c.evaluated_frames},
+                                                   {"frames_from", c.frames_origin},
+                                                   {"note", c.note}});
+  j["coverage"] = cov;
+  j["parts"] = nlohmann::ordered_json::array();
+  for (const PartMetrics& p : r.parts) {
+    nlohmann::ordered_json pj;
+    pj["label"] = p.label;
+    pj["agents"] = p.agents;
+    pj["files"] = p.files;
+    pj["num_poses"] = p.num_poses;
+    pj.update(StatsCm(p.ate, "ate_"));
+    pj["gt_from_est"] = TransformJson(p.gt_from_est);
+    j["parts"].push_back(pj);
+  }
   j["agents"] = nlohmann::ordered_json::array();
   for (const auto& a : t.agents) {
     nlohmann::ordered_json aj;
@@ -238,6 +272,8 @@ nlohmann::ordered_json MetricsToJson(const EvalResult& r) {
         {"num_gt_points", m.num_gt_points},
         {"est_cloud", r.est_cloud_path},
         {"gt_cloud", r.gt_cloud_origin},
+        {"gt_cloud_spacing_cm", r.gt_cloud_spacing * kCm},
+        {"gt_cloud_note", r.gt_cloud_note},
     };
   } else {
     j["reconstruction"] = nullptr;
@@ -259,7 +295,16 @@ std::string MetricsMarkdown(const EvalResult& r) {
   o << "Ground truth `" << r.gt_path << "`, run `" << r.run_dir << "`, alignment `"
     << ToString(t.alignment) << "`, association by " << ToString(r.options.association.mode)
     << ", RPE delta " << t.rpe_delta << ".\n\n";
-  o << "## Trajectories (cm, degrees)\n\n";
+  o << "**Team: " << CoverageSummaryLine(r) << ".**\n\n";
+  o << "## Coverage (frames placed in the world frame)\n\n";
+  o << "| agent | evaluated frames | in the world frame | coverage | note |\n";
+  o << "| --- | ---: | ---: | ---: | --- |\n";
+  for (const AgentCoverage& c : r.coverage)
+    o << "| " << c.agent << " | " << c.evaluated_frames << " | " << c.covered_frames << " | "
+      << Fmt(100 * c.coverage, 1) << "% | " << (c.note.empty() ? "" : c.note) << " |\n";
+  o << "| **team** | " << r.team_evaluated_frames << " | " << r.team_covered_frames << " | **"
+    << Fmt(100 * r.team_coverage, 1) << "%** | |\n\n";
+  o << "## Trajectories in the world frame (cm, degrees)\n\n";
   o << "| agent | poses | ATE RMSE | ATE mean | ATE max | ATE RMSE (joint align) | RPE trans RMSE | "
        "RPE rot RMSE (deg) | scale |\n";
   o << "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
@@ -274,6 +319,17 @@ std::string MetricsMarkdown(const EvalResult& r) {
   o << "| **all (joint)** | " << total << " | " << Fmt(t.ate_joint.rmse * kCm) << " | "
     << Fmt(t.ate_joint.mean * kCm) << " | " << Fmt(t.ate_joint.max * kCm) << " | "
     << Fmt(t.ate_joint.rmse * kCm) << " | | | " << Fmt(t.joint_gt_from_est.scale, 4) << " |\n\n";
+  if (!r.parts.empty()) {
+    o << "## Parts outside the world frame (each with its own alignment; not in the joint ATE)\n\n";
+    o << "| part | agents | poses | ATE RMSE | ATE max | scale |\n| --- | --- | ---: | ---: | ---: | ---: |\n";
+    for (const PartMetrics& p : r.parts) {
+      std::string agents;
+      for (const std::string& a : p.agents) agents += (agents.empty() ? "" : ", ") + a;
+      o << "| " << p.label << " | " << agents << " | " << p.num_poses << " | " << Fmt(p.ate.rmse * kCm) << " | "
+        << Fmt(p.ate.max * kCm) << " | " << Fmt(p.gt_from_est.scale, 4) << " |\n";
+    }
+    o << "\n";
+  }
   if (r.reconstruction) {
     const ReconstructionMetrics& m = *r.reconstruction;
     o << "## Reconstruction (cm)\n\n";
@@ -286,9 +342,11 @@ std::string MetricsMarkdown(const EvalResult& r) {
       << Fmt(m.recall * 100, 1) << "% | " << Fmt(m.fscore * 100, 1) << "% | " << m.num_est_points
       << " | " << m.num_gt_points << " |\n\n";
     o << "Estimated cloud `" << r.est_cloud_path << "`; ground-truth cloud from "
-      << r.gt_cloud_origin << ".\n";
+      << r.gt_cloud_origin << ", points " << Fmt(r.gt_cloud_spacing * kCm, 2) << " cm apart (median).\n";
+    if (!r.gt_cloud_note.empty()) o << "\n**Warning:** " << r.gt_cloud_note << ".\n";
   } else {
-    o << "Reconstruction not evaluated.\n";
+    o << (r.has_world_trajectories ? "Reconstruction not evaluated.\n"
+                                   : "Reconstruction not evaluated: no agent is in the world frame.\n");
   }
   if (!LoopRows(r).empty()) {
     o << "\n## Loops (true loop: ground-truth view overlap >= " << Fmt(r.options.loops.min_overlap, 2)
@@ -334,6 +392,14 @@ std::string ReportHtml(const EvalResult& r) {
     << ToString(r.trajectory.alignment) << "</b> (one alignment for all agents in the plots).</p>\n";
   // Tables, from the same numbers as metrics.md.
   const TrajectoryMetrics& t = r.trajectory;
+  o << "<p><b>Team: " << Escape(CoverageSummaryLine(r)) << ".</b></p>\n";
+  o << "<h2>Coverage</h2>\n<table><tr><th>agent</th><th>evaluated frames</th><th>in the world frame</th>"
+       "<th>coverage</th><th>note</th></tr>\n";
+  for (const AgentCoverage& c : r.coverage)
+    o << "<tr><td>" << Escape(c.agent) << "</td><td>" << c.evaluated_frames << "</td><td>" << c.covered_frames
+      << "</td><td>" << Fmt(100 * c.coverage, 1) << "%</td><td>" << Escape(c.note) << "</td></tr>\n";
+  o << "<tr><td><b>team</b></td><td>" << r.team_evaluated_frames << "</td><td>" << r.team_covered_frames
+    << "</td><td><b>" << Fmt(100 * r.team_coverage, 1) << "%</b></td><td></td></tr></table>\n";
   o << "<h2>Trajectories</h2>\n<table><tr><th>agent</th><th>poses</th><th>ATE RMSE (cm)</th>"
        "<th>ATE RMSE, joint alignment (cm)</th><th>RPE trans RMSE (cm)</th><th>RPE rot RMSE "
        "(deg)</th><th>scale</th></tr>\n";

@@ -102,12 +102,11 @@ void AddDemoCommand(CLI::App& app) {
 
     std::printf("[3/3] evaluate against the ground truth\n");
     std::fflush(stdout);
-    EvalOptions eval;
-    for (const AgentResult& a : result.agents)
-      if (result.server->InWorld(a.agent)) eval.agents.push_back(a.agent);
-    const EvalResult metrics = EvaluateRun(*dataset, run_dir.string(), eval);
+    // Every agent is scored; one left outside the world frame counts as
+    // uncovered.
+    const EvalResult metrics = EvaluateRun(*dataset, run_dir.string(), EvalOptions());
     WriteEvalReports(metrics, run_dir.string());
-    std::printf("%s\n", MetricsMarkdown(metrics).c_str());
+    std::printf("%s\n%s\n", MetricsMarkdown(metrics).c_str(), CoverageSummaryLine(metrics).c_str());
     std::printf("demo done in %.0f s\n  report:  %s\n  map:     %s\n  metrics: %s\n", total.Seconds(),
                 (run_dir / "report.html").string().c_str(), (run_dir / "global.ply").string().c_str(),
                 (run_dir / "metrics.json").string().c_str());

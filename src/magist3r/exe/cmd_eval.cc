@@ -30,13 +30,16 @@ struct EvalArgs {
   bool no_recon = false, no_loops = false;
   EvalOptions options;
 };
-// --agents: names, "all" (every ground-truth agent) or "auto" (the agents
-// RUN_DIR/run.json lists, else all).
+// --agents: names, "all" (every ground-truth agent) or "auto" (every agent
+// RUN_DIR/run.json lists, in the world frame or not; without run.json every
+// ground-truth agent).
 std::vector<std::string> ResolveAgents(const std::string& value, const std::string& run_dir) {
   std::vector<std::string> names;
   if (value == "all") return names;
   if (value == "auto") {
     const std::filesystem::path run_json = std::filesystem::path(run_dir) / "run.json";
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(run_json, ec)) return names;
     std::ifstream in(run_json);
     if (!in) return names;
     nlohmann::json j;
@@ -45,18 +48,8 @@ std::vector<std::string> ResolveAgents(const std::string& value, const std::stri
     } catch (const std::exception& e) {
       ThrowError(run_json.string(), ": not valid JSON (", e.what(), ")");
     }
-    if (j.contains("agents") && j["agents"].is_object()) {
-      for (const auto& [name, agent] : j["agents"].items()) {
-        if (agent.is_object() && agent.contains("in_world") && !agent["in_world"].get<bool>()) {
-          std::fprintf(stderr,
-                       "magist3r eval: agent '%s' was never linked to the world frame; not evaluated "
-                       "(pass --agents to choose)\n",
-                       name.c_str());
-          continue;
-        }
-        names.push_back(name);
-      }
-    }
+    if (j.is_object() && j.contains("agents") && j["agents"].is_object())
+      for (const auto& [name, agent] : j["agents"].items()) names.push_back(name);
     return names;
   }
   for (const std::string& a : Split(value, ','))
@@ -93,8 +86,9 @@ void AddEvalCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_flag("--no-recon", args->no_recon, "Evaluate trajectories only");
   cmd->add_option("--agents", args->agents,
-                  "Agents to evaluate: comma-separated names, 'all', or 'auto' (those the run's "
-                  "run.json lists as in the world frame, else all)")
+                  "Agents to score: comma-separated names, 'all', or 'auto' (every agent the run's "
+                  "run.json lists, linked to the world frame or not; else all). An agent outside "
+                  "the world frame counts as uncovered")
       ->capture_default_str();
   cmd->add_option("--gt-cloud", args->gt_cloud,
                   "GT cloud: auto (DATASET/gt_points.ply if present, else depth), depth, ply")
@@ -147,6 +141,7 @@ void AddEvalCommand(CLI::App& app) {
     const std::string out = args->out.empty() ? args->est : args->out;
     WriteEvalReports(result, out);
     std::printf("%s\n", MetricsMarkdown(result).c_str());
+    std::printf("%s\n", CoverageSummaryLine(result).c_str());
     const std::string loops = LoopSummaryLine(result);
     if (!loops.empty()) std::printf("%s\n", loops.c_str());
     const std::filesystem::path o(out);

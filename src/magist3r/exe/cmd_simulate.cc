@@ -37,7 +37,7 @@ struct SimulateArgs {
   double speed = 1.0;
   bool no_return = false;
   int gt_stride = 10;
-  double gt_voxel = 0.02;
+  double gt_voxel = 0.01;  // well below the 2 cm F-score threshold
   int threads = 0;
   bool quiet = false;
 };
@@ -74,7 +74,7 @@ void AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--speed", args->speed, "Mean walking speed (m/s)");
   cmd->add_flag("--no-return", args->no_return, "Do not walk back towards the start at the end");
   cmd->add_option("--gt-stride", args->gt_stride, "Every k-th frame goes into gt_points/overlap");
-  cmd->add_option("--gt-voxel", args->gt_voxel, "Voxel size of gt_points.ply (m)");
+  cmd->add_option("--gt-voxel", args->gt_voxel, "Voxel size of gt_points.ply (m)")->capture_default_str();
   cmd->add_option("--threads", args->threads, "Render threads (0 = all cores)");
   cmd->add_flag("--quiet", args->quiet, "No progress bar");
   cmd->callback([args, o_scene, o_preset, o_rooms, o_agents, o_width, o_height, o_hfov, o_focal,

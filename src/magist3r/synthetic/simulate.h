@@ -52,7 +52,7 @@ struct SimulateOptions {
   // Every k-th frame of every agent goes into gt_points.ply and overlap.json.
   int gt_frame_stride = 10;
   // Voxel sizes (metres) of gt_points.ply and of the overlap figures.
-  double gt_voxel = 0.02;
+  double gt_voxel = 0.01;
   double overlap_voxel = 0.05;
   int jpeg_quality = 95;
   // Name of the preset the options came from ("" = none); recorded only.
