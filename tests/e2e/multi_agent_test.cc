@@ -20,7 +20,8 @@ namespace {
 struct MultiOutcome {
   int components = 0;
   bool all_in_world = false;
-  double joint_ate_cm = 0;  // only when all agents are in the world
+  double joint_ate_cm = 0;  // of the agents in the world frame
+  double coverage = 0;      // share of all agents' frames in the world frame
   int inter_loops = 0;
 };
 
@@ -39,13 +40,15 @@ MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& na
   o.inter_loops = r.server->report().accepted_inter;
   o.all_in_world = true;
   for (const AgentResult& a : r.agents) o.all_in_world = o.all_in_world && r.server->InWorld(a.agent);
-  if (o.all_in_world) {
-    EvalOptions e;
-    e.evaluate_reconstruction = false;
-    o.joint_ate_cm = 100 * EvaluateRun(*dataset, out, e).trajectory.ate_joint.rmse;
-  }
-  std::printf("%s (merge %s, pgo %s): %d component(s), %d inter-agent loops, joint ATE %.2f cm\n", name.c_str(),
-              merge.c_str(), pgo ? "on" : "off", o.components, o.inter_loops, o.joint_ate_cm);
+  // Every agent is scored; one outside the world frame lowers the coverage.
+  EvalOptions e;
+  e.evaluate_reconstruction = false;
+  const EvalResult eval = EvaluateRun(*dataset, out, e);
+  o.joint_ate_cm = 100 * eval.trajectory.ate_joint.rmse;
+  o.coverage = eval.team_coverage;
+  EXPECT_EQ(o.all_in_world, o.coverage > 0.999) << "coverage " << o.coverage;
+  std::printf("%s (merge %s, pgo %s): %d component(s), %d inter-agent loops, %s\n", name.c_str(), merge.c_str(),
+              pgo ? "on" : "off", o.components, o.inter_loops, CoverageSummaryLine(eval).c_str());
   return o;
 }
 

@@ -11,6 +11,7 @@
 #include "magist3r/exe/commands.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
+#include "magist3r/util/check.h"
 #include "magist3r/util/strings.h"
 
 namespace magist3r::cli {
@@ -26,6 +27,8 @@ struct RunArgs {
   bool no_pgo = false;
   bool no_fusion = false;
   bool no_eval = false;
+  std::string sim_preset = "vggt-like";
+  std::vector<std::string> sim_sets;
 };
 
 }  // namespace
@@ -59,6 +62,12 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seed", o.source.simulated.seed, "simulated source: seed of its errors")
       ->capture_default_str();
+  cmd->add_option("--sim-preset", args->sim_preset,
+                  "simulated source: error model preset (mild, vggt-like, hard)")
+      ->capture_default_str();
+  cmd->add_option("--sim", args->sim_sets,
+                  "simulated source: set one error-model field, KEY=VALUE (repeatable; e.g. "
+                  "--sim depth_sigma=0.02 --sim drift_frames=300)");
   cmd->add_option("--weights", o.source.vggt.weights,
                   "vggt source: the network's weights (safetensors converted from model.pt)");
   cmd->add_option("--vggt-config", o.source.vggt.config,
@@ -91,6 +100,18 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_flag("--quiet", args->quiet, "No progress bar");
   cmd->callback([args] {
     RunOptions& opt = args->options;
+    {
+      // The preset first, then --width, --seed and every --sim on top.
+      SimulatedSourceOptions sim = SimulatedSourceOptions::Preset(args->sim_preset, "--sim-preset");
+      sim.width = opt.source.simulated.width;
+      sim.seed = opt.source.simulated.seed;
+      for (const std::string& kv : args->sim_sets) {
+        const std::size_t eq = kv.find('=');
+        MAGIST3R_REQUIRE(eq != std::string::npos && eq > 0, "--sim: expected KEY=VALUE, got '", kv, "'");
+        sim.Set(Trim(kv.substr(0, eq)), kv.substr(eq + 1), "--sim " + kv);
+      }
+      opt.source.simulated = sim;
+    }
     opt.pipeline.progress = !args->quiet;
     opt.server.optimize = !args->no_pgo;
     opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
@@ -116,6 +137,8 @@ void AddRunCommand(CLI::App& app) {
         {"submap_points", opt.pipeline.submap.max_points},
         {"width", opt.source.simulated.width},
         {"seed", opt.source.simulated.seed},
+        {"sim_preset", args->sim_preset},
+        {"sim", args->sim_sets},
         {"fusion", opt.fusion},
         {"pgo", opt.server.optimize},
         {"merge", opt.server.merge},
@@ -136,14 +159,15 @@ void AddRunCommand(CLI::App& app) {
     for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();
     if (has_gt && !args->no_eval) {
       EvalOptions eval;
-      for (const AgentResult& a : result.agents) {
-        const bool in_world = result.server ? result.server->InWorld(a.agent) : a.in_world;
-        if (in_world && dataset->Agent(a.agent).HasGroundTruth()) eval.agents.push_back(a.agent);
-      }
+      // Every agent of the run is scored; one outside the world frame counts
+      // as uncovered.
+      for (const AgentResult& a : result.agents)
+        if (dataset->Agent(a.agent).HasGroundTruth()) eval.agents.push_back(a.agent);
       if (!eval.agents.empty()) {
         const EvalResult metrics = EvaluateRun(*dataset, args->out, eval);
         WriteEvalReports(metrics, args->out);
-        std::printf("%s  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(), args->out.c_str());
+        std::printf("%s%s\n  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(),
+                    CoverageSummaryLine(metrics).c_str(), args->out.c_str());
       }
     }
   });

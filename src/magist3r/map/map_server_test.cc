@@ -175,6 +175,47 @@ TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
   EXPECT_TRUE(reported);
 }
 
+// The simulated source knows a joint window's relative pose only as far as
+// its frames see the same place. A "network" asked about frames of the
+// candidate agent that see least of the query's keyframe answers with a
+// (confidently) wrong relative pose; the server must refuse every such loop.
+TEST(MapServer, JointMergeRefusesAJointWindowWithoutCommonView) {
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = "joint";
+  int requests = 0;
+  JointPredictor inner = SimulatedJoint(seqs, &requests);
+  const auto& seqs_ref = seqs;
+  JointPredictor elsewhere = [inner, &seqs_ref](const JointWindowRequest& r) {
+    JointWindowRequest moved = r;
+    const AgentSequence& a = *seqs_ref[0];
+    const AgentSequence& b = *seqs_ref[1];
+    const std::string& query_agent = r.frames.front().agent;
+    const AgentSequence& q = query_agent == a.name() ? a : b;
+    const AgentSequence& c = query_agent == a.name() ? b : a;
+    const DepthImage dq = q.ReadDepth(r.frames.front().frame);
+    const Rigid3d pq = *q.GroundTruthWorldFromCam(r.frames.front().frame);
+    // The candidate agent's frame that sees least of the query's keyframe.
+    int best = 0;
+    double best_overlap = 2;
+    for (int f = 0; f < c.NumFrames(); ++f) {
+      const double ov = GroundTruthViewOverlap(dq, q.Camera(), pq, c.ReadDepth(f), c.Camera(),
+                                               *c.GroundTruthWorldFromCam(f));
+      if (ov < best_overlap) best_overlap = ov, best = f;
+    }
+    EXPECT_LT(best_overlap, 0.3);
+    for (auto& f : moved.frames)
+      if (f.agent == c.name()) f.frame = best;
+    return inner(moved);
+  };
+  MapServer server(o, nullptr, elsewhere);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  ASSERT_GT(requests, 0);
+  EXPECT_EQ(r.accepted_inter, 0) << r.Summary();
+  EXPECT_GT(r.components.size(), 1u) << r.Summary();
+}
+
 TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
   // agent_b starts elsewhere on the circle and walks over a's path.
   auto seqs = TwoBoxRoomAgents();

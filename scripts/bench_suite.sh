@@ -1,0 +1,164 @@
+#!/usr/bin/env bash
+# The benchmark suite: the MAGiSt3R paper's configurations on many generated
+# scenes and several noise seeds of the simulated source, every ground-truth
+# agent scored (coverage next to the joint ATE), mean +- standard deviation.
+#
+#   bash scripts/bench_suite.sh [--tier quick|full] [--split tuning|evaluation] [--work DIR]
+#                               [--preset vggt-like|mild|hard]
+#
+# Scene seeds are split once and for all (docs/benchmarks.md, "Seeds"):
+#   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
+#   evaluation scene seeds 101-105, source seeds 11-13 (the tables, nothing else)
+# Tiers:
+#   quick  2 scenes x 2 source seeds per scene type, 300 frames, 320x180
+#          (aria-like 256x256), configurations without `ricp`: under an hour on
+#          2 cores
+#   full   5 scenes x 3 source seeds, 600 frames, the presets' resolutions
+#          (replica-like at half size), every configuration
+# Scene types: replica-like (1 room, 2 agents), aria-like (3 rooms, 3 agents),
+# apartment4 (4 rooms, 4 agents), office8 (office, 4 zones, 8 agents).
+# Configurations: points, joint, ricp (full tier), points without the pose
+# graph, each agent alone then RICP (the paper's baseline), single agent
+# (--no-fusion: every agent in its own frame, scored with its own alignment).
+#
+# Writes WORK/results.jsonl (one line per run), WORK/suite.md (the tables) and
+# WORK/spread.svg (joint ATE of every run, per configuration and scene type).
+# A run that fails or passes its time limit is a row with coverage 0.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
+TIER=quick SPLIT=evaluation W="" PRESET=vggt-like
+while (($#)); do
+  case "$1" in
+    --tier) TIER=$2; shift 2 ;;
+    --split) SPLIT=$2; shift 2 ;;
+    --work) W=$2; shift 2 ;;
+    --preset) PRESET=$2; shift 2 ;;
+    *) echo "bench_suite.sh: unknown argument '$1' (see the header of $0)" >&2; exit 2 ;;
+  esac
+done
+case "$TIER" in quick|full) ;; *) echo "bench_suite.sh: --tier must be quick or full, got '$TIER'" >&2; exit 2 ;; esac
+case "$SPLIT" in
+  tuning) SCENE_SEEDS=(1 2 3 4 5); SOURCE_SEEDS=(1 2 3) ;;
+  evaluation) SCENE_SEEDS=(101 102 103 104 105); SOURCE_SEEDS=(11 12 13) ;;
+  *) echo "bench_suite.sh: --split must be tuning or evaluation, got '$SPLIT'" >&2; exit 2 ;;
+esac
+W=${W:-/tmp/magist3r_suite_${TIER}_${SPLIT}}
+mkdir -p "$W"
+if [ "$TIER" = quick ]; then
+  SCENE_SEEDS=("${SCENE_SEEDS[@]:0:2}"); SOURCE_SEEDS=("${SOURCE_SEEDS[@]:0:2}")
+  FRAMES=300; LIMIT=900
+  CONFIGS=(points joint nopgo final_ricp single)
+else
+  FRAMES=600; LIMIT=3600
+  CONFIGS=(points joint ricp nopgo final_ricp single)
+fi
+TYPES=(replica aria apartment4 office8)
+
+simulate() {  # type seed dir
+  local t=$1 seed=$2 dir=$3 size=()
+  [ -f "$dir/gt_points.ply" ] && return 0
+  case "$t" in
+    replica)
+      if [ "$TIER" = quick ]; then size=(--width 320 --height 180 --focal 160); else size=(--width 600 --height 340 --focal 300); fi
+      "$BIN" simulate --preset replica-like "${size[@]}" --frames $FRAMES --overlap 0.6 --seed "$seed" --quiet --out "$dir" ;;
+    aria)
+      if [ "$TIER" = quick ]; then size=(--width 256 --height 256 --focal 140); fi
+      "$BIN" simulate --preset aria-like "${size[@]}" --frames $FRAMES --overlap 0.6 --seed "$seed" --quiet --out "$dir" ;;
+    apartment4)
+      if [ "$TIER" = quick ]; then size=(--width 320 --height 180); else size=(--width 512 --height 288); fi
+      "$BIN" simulate --scene apartment --rooms 4 --agents 4 "${size[@]}" --frames $FRAMES --overlap 0.6 \
+        --seed "$seed" --quiet --out "$dir" ;;
+    office8)
+      if [ "$TIER" = quick ]; then size=(--width 320 --height 180); else size=(--width 512 --height 288); fi
+      "$BIN" simulate --scene office --rooms 4 --agents 8 "${size[@]}" --frames $FRAMES --overlap 0.6 \
+        --seed "$seed" --quiet --out "$dir" ;;
+  esac >"$dir.sim.log" 2>&1
+}
+
+flags() {  # config
+  case "$1" in
+    points) echo "--merge points" ;;
+    joint) echo "--merge joint" ;;
+    ricp) echo "--merge ricp" ;;
+    nopgo) echo "--merge points --no-pgo" ;;
+    final_ricp) echo "--final-ricp" ;;
+    single) echo "--no-fusion" ;;
+  esac
+}
+
+one_run() {  # type scene_seed source_seed config
+  local t=$1 ss=$2 src=$3 c=$4
+  local scene="$W/scenes/${t}_$ss" out="$W/runs/${t}_${ss}_${src}_$c"
+  [ -f "$out/done.json" ] && return 0
+  rm -rf "$out"
+  mkdir -p "$W/runs"
+  local rc=0 start end
+  start=$(date +%s.%N)
+  # shellcheck disable=SC2046
+  timeout "$LIMIT" "$BIN" run --dataset "$scene" --out "$out" --quiet --seed "$src" --sim-preset "$PRESET" \
+    $(flags "$c") >"$out.log" 2>&1 || rc=$?
+  end=$(date +%s.%N)
+  python3 - "$out" "$t" "$ss" "$src" "$c" "$rc" "$start" "$end" <<'PY'
+import json, os, sys
+out, t, ss, src, c, rc, start, end = sys.argv[1:]
+row = {"type": t, "scene_seed": int(ss), "source_seed": int(src), "config": c, "rc": int(rc),
+       "wall_s": float(end) - float(start)}
+try:
+    m = json.load(open(os.path.join(out, "metrics.json")))
+    r = json.load(open(os.path.join(out, "run.json")))
+    row["coverage"] = m["coverage"]["team"]
+    row["agents"] = len(m["coverage"]["agents"])
+    row["agents_in_world"] = sum(1 for a in m["coverage"]["agents"] if a["in_world"])
+    row["joint_ate_cm"] = m["joint"]["ate_rmse_cm"] if m.get("joint") else None
+    row["per_agent_ate_cm"] = [a["ate_rmse_cm"] for a in m["agents"]]
+    # Parts outside the world frame, each with its own alignment (for the
+    # single-agent configuration: every agent but the first).
+    row["parts_ate_cm"] = [p["ate_rmse_cm"] for p in m.get("parts", [])]
+    rec = m.get("reconstruction") or {}
+    row["accuracy_cm"] = rec.get("accuracy_cm")
+    row["completeness_cm"] = rec.get("completeness_cm")
+    row["fscore"] = rec.get("fscore")
+    row["fps"] = r.get("frames_per_second")
+    loops = (m.get("loops") or {}).get("inter_agent")
+    if loops:
+        row["loop_precision"] = loops["precision"]
+        row["loop_recall"] = loops["recall"]
+except Exception as e:  # a failed or timed-out run: nothing in the world frame
+    row["coverage"] = 0.0
+    row["error"] = str(e)[:200]
+json.dump(row, open(os.path.join(out, "done.json") if os.path.isdir(out) else out + ".done.json", "w"))
+print(json.dumps(row))
+PY
+}
+
+echo "bench_suite: tier $TIER, split $SPLIT, preset $PRESET, work $W" >&2
+mkdir -p "$W/scenes"
+for t in "${TYPES[@]}"; do
+  for ss in "${SCENE_SEEDS[@]}"; do simulate "$t" "$ss" "$W/scenes/${t}_$ss" || echo "simulate $t $ss failed" >&2; done
+done
+jobs_file="$W/jobs.txt"
+: >"$jobs_file"
+for t in "${TYPES[@]}"; do
+  for ss in "${SCENE_SEEDS[@]}"; do
+    for src in "${SOURCE_SEEDS[@]}"; do
+      for c in "${CONFIGS[@]}"; do echo "$t $ss $src $c" >>"$jobs_file"; done
+    done
+  done
+done
+total=$(wc -l <"$jobs_file")
+n=0
+t0=$(date +%s)
+while read -r t ss src c; do
+  n=$((n + 1))
+  one_run "$t" "$ss" "$src" "$c" >/dev/null
+  printf '\rbench_suite: %d/%d runs, %d s' "$n" "$total" $(($(date +%s) - t0)) >&2
+done <"$jobs_file"
+echo >&2
+cat "$W"/runs/*/done.json "$W"/runs/*.done.json 2>/dev/null | python3 -c '
+import sys
+for line in sys.stdin.read().replace("}{", "}\n{").splitlines():
+    if line.strip(): print(line)' >"$W/results.jsonl"
+python3 scripts/bench_suite_report.py "$W/results.jsonl" "$W/suite.md" "$W/spread.svg" \
+  "tier $TIER, split $SPLIT, preset $PRESET, $(nproc) cores"
+echo "bench_suite: wrote $W/results.jsonl, $W/suite.md, $W/spread.svg ($(($(date +%s) - t0)) s)" >&2
