@@ -55,18 +55,21 @@ Outcome RunAndEvaluate(const std::string& scene, const std::string& source, cons
 
 // 300 frames (10 s of video) are a walk of about 6 m through two rooms
 // (the walker slows down to turn and look around): 7 windows of 10 frames
-// taken every 5th frame. The simulated source errs per window by
-// ~0.3 deg and 1 % of the window's extent in pose and ~1-3 % in depth; chained
-// over the windows, drift of about 1 % of the path is what such errors give
-// (VGGT-Long-style chaining reports the same order), so 2 % of the path (about
-// 13 cm here; measured: 2.6 cm) is a bound with margin. Accuracy: depth errors of ~3 % at ~2 m
-// depth are ~6 cm at worst; the mean must stay under 10 cm.
+// taken every 5th frame. The simulated source (default `vggt-like` model)
+// errs per frame by ~0.6 deg and 2 % of the window's extent in pose, with
+// drifting rotation-rate and scale biases, and by a few per cent in depth
+// (more on plain walls, grazing floors and edges); chained over the windows,
+// drift of 1-2 % of the path is what such errors give (VGGT-Long-style
+// chaining reports the same order), so 2 % of the path (about 13 cm here;
+// measured: 5.3 cm) is a bound with margin. Accuracy: depth errors of 3-8 %
+// at ~2 m plus the drift; measured 18.9 cm, the mean must stay under 30 cm
+// (it was 9.5 cm under the old error model, which knew its own errors).
 TEST(SingleAgent, SimulatedOverlapStaysWithinBounds) {
   const std::string scene = e2e::GeneratedScene("two_rooms", 2, 1, 300);
   const Outcome o = RunAndEvaluate(scene, "simulated", "overlap", "sim_overlap");
   EXPECT_EQ(o.segments, 1);
   EXPECT_LT(o.ate_cm, 2.0 * o.path_m);  // 2 % of the path, in cm
-  EXPECT_LT(o.accuracy_cm, 10.0);
+  EXPECT_LT(o.accuracy_cm, 30.0);
   EXPECT_LT(o.completeness_cm, 20.0);
 }
 

@@ -12,6 +12,9 @@
 #include "magist3r/frontend/window.h"
 #include "magist3r/geometry/lie.h"
 
+// These tests check the mechanics under the `mild` error model of the simulated
+// source (no drifting biases), against bounds derived for it; the default
+// `vggt-like` model is exercised end to end in tests/e2e.
 namespace magist3r {
 namespace {
 
@@ -74,7 +77,7 @@ double RelativeTranslationError(const Sim3d& est, const Sim3d& truth, double ref
 
 TEST(OverlapAligner, RecoversTheSim3BetweenWindows) {
   const auto seq = testing::MakeBoxRoomSequence();
-  SimulatedSourceOptions so;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
   so.width = 64;
   so.seed = 11;
   const Pair p = MakePair(*seq, 1, so);
@@ -92,7 +95,7 @@ TEST(OverlapAligner, RecoversTheSim3BetweenWindows) {
 
 TEST(OverlapAligner, FailsWithoutSharedFrames) {
   const auto seq = testing::MakeBoxRoomSequence();
-  SimulatedSourceOptions so;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
   so.width = 32;
   Pair p = MakePair(*seq, 1, so);
   p.b.dense.clear();
@@ -104,7 +107,7 @@ TEST(OverlapAligner, FailsWithoutSharedFrames) {
 
 TEST(OverlapAligner, TooFewCorrespondencesIsAFailure) {
   const auto seq = testing::MakeBoxRoomSequence();
-  SimulatedSourceOptions so;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
   so.width = 32;
   Pair p = MakePair(*seq, 1, so);
   AlignerOptions ao;
@@ -117,7 +120,7 @@ TEST(OverlapAligner, TooFewCorrespondencesIsAFailure) {
 
 TEST(RicpAligner, AlignsOverlappingSubmapsButLessAccuratelyThanOverlap) {
   const auto seq = testing::MakeBoxRoomSequence();
-  SimulatedSourceOptions so;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
   so.width = 96;
   so.seed = 5;
   const Pair p = MakePair(*seq, 3, so);

@@ -12,6 +12,9 @@
 #include "magist3r/loop/testing_rooms.h"
 #include "magist3r/util/check.h"
 
+// These tests check the mechanics under the `mild` error model of the simulated
+// source (no drifting biases), against bounds derived for it; the default
+// `vggt-like` model is exercised end to end in tests/e2e.
 namespace magist3r {
 namespace {
 
@@ -26,7 +29,7 @@ WindowOptions Windows() {
 }
 
 SimulatedSourceOptions Source(std::uint64_t seed) {
-  SimulatedSourceOptions so;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
   so.width = 0;  // native 320 x 240
   so.seed = seed;
   return so;

@@ -11,6 +11,9 @@
 #include "magist3r/map/map_server.h"
 #include "magist3r/util/check.h"
 
+// These tests check the mechanics under the `mild` error model of the simulated
+// source (no drifting biases), against bounds derived for it; the default
+// `vggt-like` model is exercised end to end in tests/e2e.
 namespace magist3r {
 namespace {
 
@@ -28,7 +31,7 @@ void RunAgents(MapServer& server, std::vector<std::unique_ptr<AgentSequence>>& s
   // (the server may ask for joint windows while the agents run)
   for (const auto& s : seqs) server.RegisterAgent(s->name());
   for (const auto& s : seqs) {
-    SimulatedSourceOptions so;
+    SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
     so.width = 0;
     SimulatedSource source(so);
     AgentPipeline pipeline(*s, source, Options());
@@ -76,7 +79,7 @@ double JointAte(const MapServer& server, const std::vector<std::unique_ptr<Agent
 // A joint predictor over `seqs` with a simulated source, counting requests.
 JointPredictor SimulatedJoint(const std::vector<std::unique_ptr<AgentSequence>>& seqs,
                               int* requests, std::vector<JointWindowRequest>* log = nullptr) {
-  SimulatedSourceOptions so;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
   so.width = 0;
   auto source = std::make_shared<SimulatedSource>(so);
   return [source, &seqs, requests, log](const JointWindowRequest& r) {
