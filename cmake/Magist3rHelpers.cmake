@@ -18,8 +18,7 @@ function(magist3r_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
-    MAGIST3R_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    MAGIST3R_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+    MAGIST3R_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
     WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}"
     PROPERTIES ENVIRONMENT "MAGIST3R_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

@@ -1,5 +1,5 @@
 // `magist3r vggt`: the VGGT network on the images of a safetensors file, the
-// outputs written in the layout of shared/vggt_parity/dev.safetensors (so that
+// outputs written in the layout of data/vggt/parity/dev.safetensors (so that
 // parity can be checked on any new vectors without a rebuild).
 // `magist3r vggt-bench`: time and peak memory of one window.
 #include <cstdio>

@@ -20,7 +20,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+// The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
+const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 
 void RunCli(std::vector<std::string> args) {
   CLI::App app{"test"};
@@ -75,7 +76,7 @@ TEST(VggtCli, MissingAndWrongWeightsAreClearErrors) {
     FAIL();
   } catch (const Error& e) {
     EXPECT_THAT(e.what(), HasSubstr("do not match the model configuration"));
-    EXPECT_THAT(e.what(), HasSubstr("aggregator.camera_token: file [1, 2, 1, 64], model [1, 2, 1, 1024]"));
+    EXPECT_THAT(e.what(), HasSubstr("aggregator.camera_token: file [1, 2, 1, 32], model [1, 2, 1, 1024]"));
   }
   EXPECT_FALSE(std::filesystem::exists(out));
 }

@@ -1,7 +1,6 @@
-// The vggt source on the small dev weights of shared/vggt_parity (the real
+// The vggt source on the small dev weights of data/vggt/parity (the real
 // checkpoint format and structure with small sizes).
 #include <cmath>
-#include <filesystem>
 
 #include <gtest/gtest.h>
 
@@ -12,10 +11,10 @@
 namespace magist3r {
 namespace {
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+// The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
+const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 
 TEST(VggtSource, PredictsAWindowWithTheDevWeights) {
-  if (!std::filesystem::exists(kParity + "dev.safetensors")) GTEST_SKIP() << "no parity vectors";
   PointMapSourceOptions o;
   o.name = "vggt";
   o.vggt.weights = kParity + "dev.safetensors";
@@ -67,7 +66,6 @@ TEST(VggtSource, MissingWeightsSayWhereToGetThem) {
 }
 
 TEST(VggtSource, WrongCheckpointListsTheMismatch) {
-  if (!std::filesystem::exists(kParity + "dev.safetensors")) GTEST_SKIP() << "no parity vectors";
   PointMapSourceOptions o;
   o.name = "vggt";
   o.vggt.weights = kParity + "dev.safetensors";  // dev weights with the released 1B config

@@ -162,10 +162,10 @@ TEST(Safetensors, ErrorsNameTheFile) {
 }
 
 TEST(Safetensors, ReadsTheParityVectors) {
-  const std::string path = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/dev.safetensors";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " not present";
+  // Made by scripts/make_vggt_vectors.py (data/vggt/README.md).
+  const std::string path = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/dev.safetensors";
   auto file = SafetensorsFile::Open(path);
-  const TensorView& images = file->Get("in.case0.images", {3, 3, 140, 182});
+  const TensorView& images = file->Get("in.case0.images", {3, 3, 42, 70});
   const auto values = images.ToFloat();
   float lo = 1e9f, hi = -1e9f;
   for (float v : values) {

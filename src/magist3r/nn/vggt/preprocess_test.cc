@@ -3,18 +3,19 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "magist3r/io/safetensors.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
 namespace {
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+// The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
+const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 
 RgbImage ReadPng(const std::string& path) {
   cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
@@ -26,12 +27,28 @@ RgbImage ReadPng(const std::string& path) {
   return out;
 }
 
+// The reference output of frames 0 and 1 in `mode` ("crop", "pad"): preprocess/<mode>_<i>.png hold
+// load_and_preprocess_images(...)[i] * 255 (the reference values are exactly k / 255); as the
+// batch layout [frame][channel][y][x] in [0, 1].
+std::vector<float> ReadReference(const std::string& mode, int want_h, int want_w) {
+  std::vector<float> out;
+  for (int i = 0; i < 2; ++i) {
+    const RgbImage ref = ReadPng(kParity + "preprocess/" + mode + "_" + std::to_string(i) + ".png");
+    EXPECT_EQ(ref.width, want_w);
+    EXPECT_EQ(ref.height, want_h);
+    for (int c = 0; c < 3; ++c)
+      for (int y = 0; y < ref.height; ++y)
+        for (int x = 0; x < ref.width; ++x) out.push_back(ref.at(x, y, c) / 255.0f);
+  }
+  return out;
+}
+
 void CheckAgainstReference(VggtPreprocessMode mode, const std::string& key, int want_h, int want_w) {
-  auto file = SafetensorsFile::Open(kParity + "dev.safetensors");
-  const TensorView& ref = file->Get(key, {2, 3, want_h, want_w});
-  const std::vector<float> want = ref.ToFloat();
-  std::vector<RgbImage> frames = {ReadPng(kParity + "images/1341847980.722988.png"),
-                                  ReadPng(kParity + "images/1341847984.743352.png")};
+  const std::vector<float> want = ReadReference(key, want_h, want_w);
+  // Two synthetic frames of different sizes (640x480, 800x600) with edges, fine checkers and noise.
+  std::vector<RgbImage> frames = {ReadPng(kParity + "images/frame0.png"), ReadPng(kParity + "images/frame1.png")};
+  ASSERT_EQ(frames[0].width, 640);
+  ASSERT_EQ(frames[1].width, 800);
   const VggtInputBatch batch = PreprocessBatchForVggt(frames, mode);
   ASSERT_EQ(batch.frames, 2);
   ASSERT_EQ(batch.height, want_h);
@@ -50,11 +67,11 @@ void CheckAgainstReference(VggtPreprocessMode mode, const std::string& key, int 
 }
 
 TEST(VggtPreprocess, CropMatchesTheReference) {
-  CheckAgainstReference(VggtPreprocessMode::kCrop, "out.preprocess_crop", 392, 518);
+  CheckAgainstReference(VggtPreprocessMode::kCrop, "crop", 392, 518);
 }
 
 TEST(VggtPreprocess, PadMatchesTheReference) {
-  CheckAgainstReference(VggtPreprocessMode::kPad, "out.preprocess_pad", 518, 518);
+  CheckAgainstReference(VggtPreprocessMode::kPad, "pad", 518, 518);
 }
 
 TEST(VggtPreprocess, TargetSizes) {

@@ -1,7 +1,7 @@
 // The VGGT network configuration (sizes, depths, heads, intermediate layers).
 // Torch-free. The defaults are the released VGGT-1B model; a JSON file (either a
-// bare object or one with a "config" object, like shared/vggt_parity/dev.json
-// and vggt_1b.json) overrides any field. Unknown keys are errors.
+// bare object or one with a "config" object, like data/vggt/parity/dev.json
+// and data/vggt/vggt_1b.json) overrides any field. Unknown keys are errors.
 #pragma once
 
 #include <string>

@@ -12,7 +12,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+const std::string kVggtData = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/";
+const std::string kParity = kVggtData + "parity/";
 
 std::string ErrorOf(const std::string& json) {
   try {
@@ -29,19 +30,22 @@ TEST(VggtConfig, DefaultIsTheReleasedModel) {
   EXPECT_EQ(c.embed_dim, 1024);
   EXPECT_EQ(c.depth, 24);
   EXPECT_EQ(c.UsedLayers(), (std::vector<int>{4, 11, 17, 23}));
-  const VggtConfig released = VggtConfig::FromFile(kParity + "vggt_1b.json");
+  const VggtConfig released = VggtConfig::FromFile(kVggtData + "vggt_1b.json");
   EXPECT_EQ(released.ToJson(), c.ToJson());
 }
 
 TEST(VggtConfig, ReadsDevJsonAsIs) {
   const VggtConfig c = VggtConfig::FromFile(kParity + "dev.json");
-  EXPECT_EQ(c.embed_dim, 64);
+  EXPECT_EQ(c.img_size, 56);
+  EXPECT_EQ(c.embed_dim, 32);
   EXPECT_EQ(c.depth, 4);
+  EXPECT_EQ(c.num_heads, 2);
   EXPECT_EQ(c.patch_embed_depth, 2);
+  EXPECT_EQ(c.patch_embed_num_heads, 2);
   EXPECT_EQ(c.camera_trunk_depth, 2);
   EXPECT_EQ(c.camera_num_heads, 4);
-  EXPECT_EQ(c.dpt_features, 32);
-  EXPECT_EQ(c.dpt_out_channels, (std::vector<int>{16, 32, 64, 64}));
+  EXPECT_EQ(c.dpt_features, 16);
+  EXPECT_EQ(c.dpt_out_channels, (std::vector<int>{8, 16, 32, 32}));
   EXPECT_EQ(c.dpt_intermediate_layer_idx, (std::vector<int>{0, 1, 2, 3}));
   EXPECT_EQ(c.UsedLayers(), (std::vector<int>{0, 1, 2, 3}));
   // Round trip.

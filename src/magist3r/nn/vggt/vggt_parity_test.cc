@@ -1,4 +1,4 @@
-// The port against the reference Python outputs in shared/vggt_parity/dev.safetensors:
+// The port against the reference Python outputs in data/vggt/parity/dev.safetensors:
 // every output to 1e-4 relative error (max abs error / max abs value).
 #include <cstdio>
 #include <string>
@@ -18,7 +18,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+// The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
+const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 constexpr double kTolerance = 1e-4;
 
 torch::Tensor ToTensor(const TensorView& view) {
@@ -106,7 +107,7 @@ TEST(VggtWeights, MismatchesAreListed) {
     EXPECT_THAT(msg, HasSubstr("do not match the model configuration"));
     EXPECT_THAT(msg, HasSubstr("missing ("));
     EXPECT_THAT(msg, HasSubstr("wrong shape ("));
-    EXPECT_THAT(msg, HasSubstr("aggregator.camera_token: file [1, 2, 1, 64], model [1, 2, 1, 1024]"));
+    EXPECT_THAT(msg, HasSubstr("aggregator.camera_token: file [1, 2, 1, 32], model [1, 2, 1, 1024]"));
     EXPECT_THAT(msg, HasSubstr("aggregator.patch_embed.blocks.2.attn.qkv.weight [3072, 1024]"));
     EXPECT_THAT(msg, HasSubstr("more"));
   }

@@ -14,7 +14,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+// The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
+const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 
 VggtRunnerOptions DevOptions() {
   VggtRunnerOptions o;
@@ -38,7 +39,7 @@ TEST(VggtRunner, RawOutputsMatchTheReference) {
   EXPECT_GT(runner->num_parameters(), 0);
   auto file = SafetensorsFile::Open(kParity + "dev.safetensors");
   const TensorView& images = file->Get("in.case0.images");
-  const auto outputs = runner->RunRaw(images.ToFloat(), 3, 140, 182);
+  const auto outputs = runner->RunRaw(images.ToFloat(), 3, 42, 70);
   ASSERT_EQ(outputs.size(), 7u);
   for (const auto& t : outputs) {
     const TensorView& want = file->Get("out.case0." + t.name);
@@ -75,9 +76,9 @@ TEST(VggtRunner, PredictGivesConsistentFrames) {
   EXPECT_LT((f.cam_from_world.translation - f.extrinsic.col(3)).norm(), 1e-6);
   ASSERT_EQ(p.tokens.size(), 2u);
   EXPECT_EQ(p.tokens[0].name, "camera_tokens");
-  EXPECT_EQ(p.tokens[0].shape, (std::vector<std::int64_t>{1, 128}));
-  EXPECT_EQ(p.tokens[1].shape, (std::vector<std::int64_t>{1, 28 * 37, 128}));
-  EXPECT_EQ(p.tokens[1].data.size(), 28u * 37u * 128u);
+  EXPECT_EQ(p.tokens[0].shape, (std::vector<std::int64_t>{1, 64}));  // 2 x embed_dim
+  EXPECT_EQ(p.tokens[1].shape, (std::vector<std::int64_t>{1, 28 * 37, 64}));
+  EXPECT_EQ(p.tokens[1].data.size(), 28u * 37u * 64u);
 }
 
 TEST(VggtRunner, MissingWeightsSayWhereToGetThem) {

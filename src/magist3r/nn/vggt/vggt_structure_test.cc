@@ -1,5 +1,6 @@
 // The model's parameter names and shapes against the released checkpoint's
-// state_dict (shared/vggt_parity/vggt_1b_state_dict.tsv) and the dev weights.
+// state_dict (data/vggt/vggt_1b_state_dict.tsv) and the dev weights of the
+// parity vectors (data/vggt/parity/).
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -15,7 +16,8 @@
 namespace magist3r::vggt {
 namespace {
 
-const std::string kParity = std::string(MAGIST3R_SHARED_DIR) + "/vggt_parity/";
+const std::string kVggtData = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/";
+const std::string kParity = kVggtData + "parity/";
 
 // "name<TAB>(1, 2, 3)" lines; '#' comments.
 std::map<std::string, std::vector<int64_t>> ReadStateDictTsv(const std::string& path) {
@@ -51,7 +53,7 @@ torch::TensorOptions ShapeOnlyOptions() {
 }
 
 TEST(VggtStructure, ReleasedModelMatchesTheStateDict) {
-  const auto expected = ReadStateDictTsv(kParity + "vggt_1b_state_dict.tsv");
+  const auto expected = ReadStateDictTsv(kVggtData + "vggt_1b_state_dict.tsv");
   ASSERT_EQ(expected.size(), 1797u);
   VggtModel model(VggtConfig{}, ShapeOnlyOptions());
   const auto params = ParameterShapes(*model);
