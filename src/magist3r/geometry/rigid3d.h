@@ -1,4 +1,4 @@
-// Rigid transforms in 3D. Named `tgt_from_src` (shared/DESIGN.md): for
+// Rigid transforms in 3D. Named `tgt_from_src` (docs/design.md): for
 // `world_from_cam`, `world_from_cam * p_cam` is the point in the world frame.
 #pragma once
 

@@ -1,4 +1,4 @@
-// The per-agent reconstruction loop (stage 1 of shared/DESIGN.md): windows of
+// The per-agent reconstruction loop (stage 1 of docs/design.md): windows of
 // the agent's video -> point-map source -> submap -> merge with the previous
 // submap -> agent map. Bad input does not end the run:
 //  - a frame that cannot be read is skipped (counted, warned) and its window

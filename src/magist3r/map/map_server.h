@@ -1,4 +1,4 @@
-// The map server (stages 2 and 3 of shared/DESIGN.md). Agents submit submaps
+// The map server (stages 2 and 3 of docs/design.md). Agents submit submaps
 // as messages (Submit is thread-safe and returns at once); one server thread
 // owns the global pose graph and map and, per submap:
 //  1. adds a node (world_from_submap, Sim(3); SE(3) for metric submaps) and

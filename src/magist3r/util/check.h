@@ -1,6 +1,6 @@
 // Errors and checks.
 //
-// Two kinds of failure, kept apart on purpose (see shared/DESIGN.md):
+// Two kinds of failure, kept apart on purpose (see docs/design.md):
 //  - user errors (a bad path, a corrupt file, a bad option): throw magist3r::Error
 //    with a message that names the file or option and what is wrong. The CLI
 //    prints it and exits non-zero. Use MAGIST3R_REQUIRE / ThrowError.
