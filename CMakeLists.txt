@@ -50,3 +50,8 @@ endforeach()
 if(MAGIST3R_BUILD_TESTS AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tests/e2e/CMakeLists.txt")
   add_subdirectory(tests/e2e)
 endif()
+
+# The project stands alone: no file refers to folders beside the checkout (scripts/check_standalone.sh).
+if(MAGIST3R_BUILD_TESTS)
+  add_test(NAME standalone_check COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_standalone.sh")
+endif()
