@@ -37,6 +37,17 @@ endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Install layout (`cmake --install build --prefix P`): P/bin/magist3r and its data in
+# P/share/magist3r. The binary finds its data relative to its own folder first
+# (MAGIST3R_DATA_FROM_BINDIR, so an installed tree can move), then in this source tree.
+include(GNUInstallDirs)
+set(MAGIST3R_INSTALL_DATADIR "${CMAKE_INSTALL_DATADIR}/magist3r")
+if(IS_ABSOLUTE "${MAGIST3R_INSTALL_DATADIR}")
+  set(MAGIST3R_DATA_FROM_BINDIR "${MAGIST3R_INSTALL_DATADIR}")
+else()
+  file(RELATIVE_PATH MAGIST3R_DATA_FROM_BINDIR "/prefix/${CMAKE_INSTALL_BINDIR}" "/prefix/${MAGIST3R_INSTALL_DATADIR}")
+endif()
+
 # One library per folder; lower layers never include higher ones. A folder is
 # added once it has a CMakeLists.txt, in dependency order.
 set(MAGIST3R_LAYERS util geometry io synthetic nn frontend alignment loop backend map eval exe)

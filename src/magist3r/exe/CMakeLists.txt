@@ -10,3 +10,12 @@ file(GLOB _magist3r_cmd_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/c
 add_executable(magist3r main.cc ${_magist3r_cmd_sources})
 target_link_libraries(magist3r PRIVATE ${_magist3r_exe_deps} CLI11::CLI11 ${OpenCV_LIBS})
 set_target_properties(magist3r PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+
+# `cmake --install build --prefix P`: the binary and the data it loads by default.
+install(TARGETS magist3r RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
+install(FILES "${PROJECT_SOURCE_DIR}/data/orb_vocabulary.bin" DESTINATION "${MAGIST3R_INSTALL_DATADIR}")
+if(MAGIST3R_BUILD_TESTS)
+  # Installs to a temporary prefix, moves it, and checks that the moved binary loads its data there.
+  add_test(NAME install_test
+    COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/install_test.sh" "${PROJECT_BINARY_DIR}")
+endif()

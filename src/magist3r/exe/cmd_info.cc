@@ -1,5 +1,7 @@
-// `magist3r info`: what this build contains (library versions, threads).
+// `magist3r info`: what this build contains (library versions, threads) and
+// the data it loads by default (the ORB vocabulary, loaded to check it).
 #include <cstdio>
+#include <string>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -7,6 +9,9 @@
 #include <opencv2/core/version.hpp>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/loop/global_descriptor.h"
+#include "magist3r/loop/orb_vocabulary.h"
+#include "magist3r/util/check.h"
 
 namespace magist3r::cli {
 
@@ -18,6 +23,13 @@ void AddInfoCommand(CLI::App& app) {
                 EIGEN_MINOR_VERSION);
     std::printf("  OpenCV  %s\n", CV_VERSION);
     std::printf("  threads %u\n", std::thread::hardware_concurrency());
+    const std::string vocabulary = DefaultVocabularyPath();
+    try {
+      const OrbVocabulary voc = OrbVocabulary::Load(vocabulary);
+      std::printf("  vocabulary %s (%d words)\n", vocabulary.c_str(), voc.NumWords());
+    } catch (const Error& e) {
+      std::printf("  vocabulary %s: %s\n", vocabulary.c_str(), e.what());
+    }
   });
 }
 

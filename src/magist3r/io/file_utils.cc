@@ -12,6 +12,13 @@ namespace fs = std::filesystem;
 
 namespace magist3r {
 
+std::filesystem::path ExecutableDirectory() {
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec || exe.empty()) return {};
+  return exe.parent_path();
+}
+
 std::vector<std::uint8_t> ReadFileBytes(const std::string& path) {
   RequireFile(path, "file");
   std::ifstream in(path, std::ios::binary);

@@ -21,6 +21,10 @@ void RequireDirectory(const std::filesystem::path& path, const std::string& what
 std::vector<std::filesystem::path> ListFiles(const std::filesystem::path& dir);
 std::vector<std::filesystem::path> ListSubdirectories(const std::filesystem::path& dir);
 
+// The folder of the running executable (/proc/self/exe), or "" where that
+// cannot be read. Installed data is found relative to it.
+std::filesystem::path ExecutableDirectory();
+
 // Lowercase extension with the dot (".jpg"), or "".
 std::string LowerExtension(const std::filesystem::path& path);
 

@@ -4,7 +4,8 @@ magist3r_library(loop
           loop_benchmark.cc
   DEPS magist3r_frontend magist3r_alignment magist3r_geometry ${OpenCV_LIBS})
 target_compile_definitions(magist3r_loop PRIVATE
-  MAGIST3R_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/data/orb_vocabulary.bin")
+  MAGIST3R_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/data/orb_vocabulary.bin"
+  MAGIST3R_DATA_FROM_BINDIR="${MAGIST3R_DATA_FROM_BINDIR}")
 add_executable(loop_benchmark loop_benchmark_main.cc)
 target_link_libraries(loop_benchmark PRIVATE magist3r_loop)
 if(MAGIST3R_BUILD_TESTS)

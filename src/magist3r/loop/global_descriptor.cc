@@ -2,7 +2,9 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 
+#include "magist3r/io/file_utils.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -55,9 +57,25 @@ double BowOrbDescriptor::Score(const DescriptorVector& a, const DescriptorVector
   return std::clamp(s, 0.0, 1.0);
 }
 
+std::vector<std::string> DefaultVocabularyCandidates() {
+  std::vector<std::string> out;
+  const std::filesystem::path exe_dir = ExecutableDirectory();
+  // Installed: <prefix>/bin/magist3r and <prefix>/share/magist3r/orb_vocabulary.bin (the
+  // relative path comes from the install layout, so an installed tree can be moved).
+  if (!exe_dir.empty())
+    out.push_back((exe_dir / MAGIST3R_DATA_FROM_BINDIR / "orb_vocabulary.bin").lexically_normal().string());
+  out.push_back(MAGIST3R_DEFAULT_VOCABULARY);  // the source tree this binary was built from
+  return out;
+}
+
 std::string DefaultVocabularyPath() {
   if (const char* env = std::getenv("MAGIST3R_VOCABULARY"); env != nullptr && *env != '\0') return env;
-  return MAGIST3R_DEFAULT_VOCABULARY;
+  const std::vector<std::string> candidates = DefaultVocabularyCandidates();
+  for (const std::string& path : candidates) {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(path, ec)) return path;
+  }
+  return candidates.back();  // missing everywhere: the load error names the source-tree path
 }
 
 void GlobalDescriptorOptions::Check() const {

@@ -77,9 +77,14 @@ class BowOrbDescriptor : public GlobalDescriptor {
   OrbOptions orb_;
 };
 
-// The vocabulary shipped with the sources (data/orb_vocabulary.bin); the
-// environment variable MAGIST3R_VOCABULARY overrides it.
+// The vocabulary shipped with the sources (data/orb_vocabulary.bin): the
+// environment variable MAGIST3R_VOCABULARY if set, else the first candidate
+// that exists, else the last candidate.
 std::string DefaultVocabularyPath();
+// Where the vocabulary is looked for, in order: beside an installed binary
+// (<bin>/../share/magist3r/orb_vocabulary.bin, the install layout of
+// `cmake --install`), then the source tree the binary was built from.
+std::vector<std::string> DefaultVocabularyCandidates();
 
 struct GlobalDescriptorOptions {
   // Descriptor name (--descriptor): "bow-orb".
