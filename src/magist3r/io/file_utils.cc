@@ -38,6 +38,13 @@ void RequireFile(const fs::path& path, const std::string& what) {
   const fs::file_status st = fs::status(path, ec);
   MAGIST3R_REQUIRE(fs::exists(st), what, " not found: ", path.string());
   MAGIST3R_REQUIRE(!fs::is_directory(st), what, " is a folder, expected a file: ", path.string());
+  // A FIFO, socket or device (/dev/zero) would block or never end: only
+  // regular files are read.
+  MAGIST3R_REQUIRE(fs::is_regular_file(st), what, " is not a regular file (",
+                   fs::is_fifo(st) ? "a FIFO" : fs::is_character_file(st) ? "a character device"
+                   : fs::is_block_file(st) ? "a block device" : fs::is_socket(st) ? "a socket"
+                                                                           : "a special file",
+                   "), expected a file: ", path.string());
 }
 
 void RequireDirectory(const fs::path& path, const std::string& what) {

@@ -13,6 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magist3r/io/file_utils.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -109,7 +110,7 @@ float BFloat16ToFloat(std::uint16_t b) {
 
 std::int64_t TensorView::numel() const {
   std::int64_t n = 1;
-  for (auto d : shape) n *= d;
+  for (auto d : shape) MAGIST3R_CHECK(!__builtin_mul_overflow(n, d, &n), "tensor '", name, "': numel overflows");
   return n;
 }
 
@@ -172,7 +173,9 @@ std::vector<std::int64_t> TensorView::ToInt64() const {
 std::unique_ptr<SafetensorsFile> SafetensorsFile::Open(const std::string& path) {
   std::unique_ptr<SafetensorsFile> file(new SafetensorsFile());
   file->path_ = path;
-  const int fd = ::open(path.c_str(), O_RDONLY);
+  RequireFile(path, "safetensors file");
+  // O_NONBLOCK: a FIFO swapped in after the check must not block the open.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK);
   MAGIST3R_REQUIRE(fd >= 0, "cannot open safetensors file ", path, ": ", std::strerror(errno));
   struct stat st {};
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
@@ -230,11 +233,22 @@ std::unique_ptr<SafetensorsFile> SafetensorsFile::Open(const std::string& path) 
     MAGIST3R_REQUIRE(ParseDtype(dtype, &view.dtype), where, ": unsupported dtype '", dtype,
                      "' (supported: F32 F16 BF16 F64 I64 I32 U8)");
     MAGIST3R_REQUIRE(entry["shape"].is_array(), where, ": shape is not an array");
+    // Checked arithmetic: the element count and byte size come from the file
+    // and must not wrap (a wrapped product could pass the size check below).
+    std::uint64_t expected = SafetensorsDtypeSize(view.dtype);
+    bool overflow = false;
     for (const auto& d : entry["shape"]) {
-      MAGIST3R_REQUIRE(d.is_number_integer() && d.get<std::int64_t>() >= 0, where,
-                       ": shape has a bad dimension ", d.dump());
-      view.shape.push_back(d.get<std::int64_t>());
+      MAGIST3R_REQUIRE(d.is_number_integer() && (d.is_number_unsigned() || d.get<std::int64_t>() >= 0) &&
+                           d.get<std::uint64_t>() <= static_cast<std::uint64_t>(
+                                                         std::numeric_limits<std::int64_t>::max()),
+                       where, ": shape has a bad dimension ", d.dump());
+      const std::uint64_t dim = d.get<std::uint64_t>();
+      overflow = overflow || __builtin_mul_overflow(expected, dim, &expected);
+      view.shape.push_back(static_cast<std::int64_t>(dim));
     }
+    MAGIST3R_REQUIRE(!overflow && expected <= static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()),
+                     where, ": shape ", ShapeToString(view.shape), " of ", dtype,
+                     " has more bytes than any file can hold (corrupt header)");
     const auto& offsets = entry["data_offsets"];
     MAGIST3R_REQUIRE(offsets.is_array() && offsets.size() == 2 && offsets[0].is_number_unsigned() &&
                          offsets[1].is_number_unsigned(),
@@ -244,7 +258,6 @@ std::unique_ptr<SafetensorsFile> SafetensorsFile::Open(const std::string& path) 
     MAGIST3R_REQUIRE(begin <= end, where, ": data_offsets [", begin, ", ", end, "] are reversed");
     MAGIST3R_REQUIRE(end <= data_size, where, ": data [", begin, ", ", end,
                      ") runs past the end of the file (", data_size, " data bytes; truncated file?)");
-    const std::uint64_t expected = static_cast<std::uint64_t>(view.numel()) * SafetensorsDtypeSize(view.dtype);
     MAGIST3R_REQUIRE(end - begin == expected, where, ": ", end - begin, " bytes for shape ",
                      ShapeToString(view.shape), " of ", dtype, ", expected ", expected);
     view.data = data_start + begin;

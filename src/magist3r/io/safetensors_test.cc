@@ -11,6 +11,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include "magist3r/util/check.h"
 
@@ -159,6 +160,40 @@ TEST(Safetensors, ErrorsNameTheFile) {
   EXPECT_THROW(writer.AddF32("z", {2}, std::vector<float>{1}), Error);
   for (const auto& p : {tiny, text, badlen, magic, json, dtype, truncated, size, ok})
     std::filesystem::remove(p);
+}
+
+// Sizes from the file are checked without wrapping: every shape whose byte
+// count overflows 64 bits is refused, whatever the data offsets say.
+TEST(Safetensors, ShapesWhoseSizeOverflowsAreRefused) {
+  struct Case {
+    const char* shape;
+    const char* dtype;
+  };
+  // 2^62 * 4 * 4 bytes = 2^66 wraps to 0 = the data size of [0, 0].
+  const Case cases[] = {{"[4611686018427387904,4]", "F32"},
+                        {"[4294967296,4294967296]", "U8"},
+                        {"[9223372036854775807,2]", "F16"},
+                        {"[3074457345618258603,3]", "F64"},
+                        {"[18446744073709551615]", "U8"}};
+  const std::string path = TempPath("overflow.safetensors");
+  for (const Case& c : cases) {
+    WriteRaw(path, std::string(R"({"x":{"dtype":")") + c.dtype + R"(","shape":)" + c.shape +
+                       R"(,"data_offsets":[0,0]}})",
+             "");
+    const std::string e = ErrorOf(path);
+    EXPECT_THAT(e, HasSubstr(path)) << c.shape;
+    EXPECT_THAT(e, HasSubstr("tensor 'x'")) << c.shape;
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(Safetensors, RefusesAFifo) {
+  const std::string fifo = TempPath("fifo.safetensors");
+  std::filesystem::remove(fifo);
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_THAT(ErrorOf(fifo), HasSubstr("not a regular file"));  // returns: does not block
+  EXPECT_THAT(ErrorOf("/dev/zero"), HasSubstr("not a regular file"));
+  std::filesystem::remove(fifo);
 }
 
 TEST(Safetensors, ReadsTheParityVectors) {
