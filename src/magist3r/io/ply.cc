@@ -153,6 +153,11 @@ PointCloud ReadPly(const std::string& path) {
       MAGIST3R_REQUIRE(f.size() == 3, where, ": bad element line '", line, "'");
       const long long n = ParseInt(f[2], where);
       MAGIST3R_REQUIRE(n >= 0, where, ": negative element count");
+      // Every entry takes at least one byte, so a count above the file size
+      // is a corrupt header (checked before anything is allocated for it).
+      MAGIST3R_REQUIRE(static_cast<unsigned long long>(n) <= bytes.size(), where, ": element '", f[1],
+                       "' declares ", n, " entries but the whole file has only ", bytes.size(),
+                       " bytes");
       elements.push_back({f[1], static_cast<std::size_t>(n), {}});
     } else if (f[0] == "property") {
       MAGIST3R_REQUIRE(!elements.empty(), where, ": property before any element");
@@ -195,8 +200,19 @@ PointCloud ReadPly(const std::string& path) {
     *v = ParseDouble(token, path + " (PLY data)");
     return true;
   };
+  bool have_vertices = false;
   for (const PlyElement& el : elements) {
-    const bool is_vertex = el.name == "vertex";
+    const bool is_vertex = el.name == "vertex" && !have_vertices;
+    if (binary) {
+      // The smallest size of one entry: a list holds at least its count.
+      std::size_t min_entry = 0;
+      for (const PlyProperty& p : el.properties) min_entry += TypeSize(p.is_list ? p.count_type : p.type);
+      std::size_t need = 0;
+      MAGIST3R_REQUIRE(!__builtin_mul_overflow(min_entry, el.count, &need) && need <= bytes.size() - pos,
+                       path, ": truncated PLY file: element '", el.name, "' declares ", el.count,
+                       " entries of at least ", min_entry, " bytes, but only ", bytes.size() - pos,
+                       " bytes of data remain");
+    }
     VertexLayout lay;
     std::vector<double> values(el.properties.size());
     if (is_vertex) {
@@ -245,9 +261,27 @@ PointCloud ReadPly(const std::string& path) {
       }
       if (lay.confidence >= 0) cloud.confidence.push_back(static_cast<float>(values[lay.confidence]));
     }
-    if (is_vertex) return cloud;
+    have_vertices = have_vertices || is_vertex;
   }
-  ThrowError(path, ": PLY file has no vertex element");
+  MAGIST3R_REQUIRE(have_vertices, path, ": PLY file has no vertex element");
+  // Data beyond what the header declares: the header's counts are wrong, and
+  // reading only what it promises would silently drop points.
+  std::size_t extra = 0;
+  if (binary) {
+    extra = bytes.size() - pos;
+  } else {
+    std::string token;
+    while (ascii >> token) ++extra;
+  }
+  if (extra > 0) {
+    std::size_t vertices = 0;
+    for (const PlyElement& el : elements)
+      if (el.name == "vertex") vertices = el.count;
+    ThrowError(path, ": the PLY header declares ", vertices, " vertices, but ", extra,
+               binary ? " bytes" : " values", " follow the data it describes (wrong vertex count "
+               "in the header, or a damaged file)");
+  }
+  return cloud;
 }
 
 }  // namespace magist3r

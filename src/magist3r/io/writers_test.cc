@@ -173,6 +173,48 @@ TEST(Ply, BadFilesAreRejected) {
   EXPECT_ERROR_CONTAINS(ReadPly(tmp / "missing.ply"), "missing.ply", "not found");
 }
 
+// The header's counts must describe the data exactly: fewer declared
+// vertices than the file holds is an error (not a short read), and a count
+// larger than the file is refused before anything is allocated.
+TEST(Ply, VertexCountMustMatchTheData) {
+  TempDir tmp;
+  WritePly(tmp / "ok.ply", SomeCloud(true, false));
+  std::string text;
+  {
+    std::ifstream in(tmp / "ok.ply", std::ios::binary);
+    text.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  struct Case {
+    std::string from, to, name;
+    std::vector<std::string> expect;
+  };
+  const std::vector<Case> cases = {
+      {"element vertex 50", "element vertex 49", "fewer.ply", {"fewer.ply", "declares 49", "15 bytes"}},
+      {"element vertex 50", "element vertex 1", "one.ply", {"one.ply", "declares 1 vertices"}},
+      {"element vertex 50", "element vertex 51", "more.ply", {"more.ply", "truncated"}},
+      {"element vertex 50", "element vertex 999999999999", "huge.ply", {"huge.ply", "999999999999"}},
+      {"element vertex 50", "element vertex 9223372036854775807", "max.ply", {"max.ply"}},
+  };
+  for (const Case& c : cases) {
+    std::string t = text;
+    const std::size_t at = t.find(c.from);
+    ASSERT_NE(at, std::string::npos);
+    t.replace(at, c.from.size(), c.to);
+    WriteFileBytes(tmp / c.name, t.data(), t.size());
+    try {
+      ReadPly(tmp / c.name);
+      ADD_FAILURE() << c.name << " was read";
+    } catch (const Error& e) {
+      for (const std::string& want : c.expect)
+        EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what() << " lacks " << want;
+    }
+  }
+  WriteText(tmp / "a.ply",
+            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n1 2 3\n4 5 6\n");
+  EXPECT_ERROR_CONTAINS(ReadPly(tmp / "a.ply"), "a.ply", "declares 1 vertices", "3 values");
+}
+
 TEST(Colmap, RoundTripAndConventions) {
   TempDir tmp;
   ColmapModel m;
