@@ -16,7 +16,7 @@ void DatasetOptions::Check() const {
   static const char* kFormats[] = {"auto", "replica", "aria", "tum", "images", "video"};
   bool known = false;
   for (const char* f : kFormats) known = known || format == f;
-  MAGIST3R_REQUIRE(known, "DatasetOptions.format: unknown format '", format,
+  MAGIST3R_REQUIRE(known, "--format: unknown format '", format,
                    "' (auto, replica, aria, tum, images, video)");
   MAGIST3R_REQUIRE(stride >= 1, "DatasetOptions.stride must be >= 1, got ", stride);
   MAGIST3R_REQUIRE(std::isfinite(fps) && fps > 0, "DatasetOptions.fps must be positive, got ",
@@ -59,8 +59,13 @@ std::string DetectFolderFormat(const fs::path& dir) {
   std::error_code ec;
   if (fs::is_regular_file(dir / "rgb.txt", ec)) return "tum";
   if (fs::is_directory(dir / "results", ec)) return "auto-replica";
-  for (const fs::path& sub : ListSubdirectories(dir))
-    if (fs::is_directory(sub / "results", ec)) return "auto-replica";
+  // A subfolder with any results entry (even a broken one) makes a
+  // Replica-layout scene, so that the reader names what is wrong with it.
+  for (const fs::path& sub : ListSubdirectories(dir)) {
+    std::error_code sec;
+    const fs::file_status st = fs::status(sub / "results", sec);
+    if (fs::exists(st) || (sec && sec != std::errc::no_such_file_or_directory)) return "auto-replica";
+  }
   bool images = false, videos = false;
   for (const fs::path& f : ListFiles(dir)) {
     images = images || HasImageExtension(f.string());

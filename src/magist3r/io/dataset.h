@@ -48,6 +48,10 @@ struct DatasetOptions {
   double default_hfov_deg = 60.0;
   // For "tum": maximum |t_rgb - t_depth| (and to ground truth) in seconds.
   double tum_max_time_difference = 0.02;
+  // Replica/Aria: an agent folder that cannot be read (results/ a file, an
+  // unreadable folder, bad frames or poses) is an error naming it; with this
+  // set it is left out with a warning and listed in Dataset::skipped_agents.
+  bool skip_bad_agents = false;
 
   void Check() const;
 };
@@ -56,6 +60,8 @@ struct Dataset {
   std::string root;
   std::string format;
   std::vector<std::unique_ptr<AgentSequence>> agents;
+  // Agents left out by DatasetOptions::skip_bad_agents, each with the reason.
+  std::vector<std::string> skipped_agents;
 
   // The agent with this name; throws naming the known agents otherwise.
   const AgentSequence& Agent(const std::string& name) const;

@@ -1,8 +1,12 @@
 // Dataset readers on hand-made fixtures written into a temporary folder.
 #include "magist3r/io/dataset.h"
 
+#include <sys/stat.h>
+
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <numbers>
 
 #include <gtest/gtest.h>
@@ -77,6 +81,11 @@ void MakeReplicaScene(const fs::path& scene, const ReplicaSpec& spec) {
   if (spec.camera_json)
     WriteCameraJson((scene / "camera.json").string(),
                     PinholeCamera(20, 21, 7.5, 5.5, spec.width, spec.height));
+}
+
+std::string ReadFileText(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
 void ExpectPoseNear(const Rigid3d& a, const Rigid3d& b) {
@@ -224,6 +233,96 @@ TEST(ReplicaDatasetErrors, TruncatedJpegAndEightBitDepthNameTheFile) {
   EXPECT_ERROR_CONTAINS(ds->Agent("agent_7"), "agent_7", "agent_0, agent_1");
 }
 
+// Frames are matched to poses and timestamps by the number in their file
+// name: a gap (missing frames) must not shift later frames onto other poses.
+TEST(ReplicaDataset, GapsInTheFrameNumbersKeepEachFramesOwnPose) {
+  for (const int missing : {0, 2, 4}) {
+    TempDir tmp;
+    ReplicaSpec spec;
+    spec.frames = 6;
+    spec.poses = 6;
+    MakeReplicaScene(tmp.path(), spec);
+    std::string times;
+    for (int i = 0; i < 6; ++i) times += FormatDouble(100.0 + i) + "\n";
+    WriteText(tmp / "agent_1/timestamps.txt", times);
+    for (const char* kind : {"frame%06d.jpg", "depth%06d.png"}) {
+      char name[64];
+      std::snprintf(name, sizeof(name), kind, missing);
+      fs::remove(tmp.path() / "agent_1/results" / name);
+    }
+    const auto ds = OpenDataset(tmp.path().string());
+    const AgentSequence& a = ds->Agent("agent_1");
+    ASSERT_EQ(a.NumFrames(), 5);
+    int k = 0;
+    for (int number = 0; number < 6; ++number) {
+      if (number == missing) continue;
+      char name[64];
+      std::snprintf(name, sizeof(name), "frame%06d.jpg", number);
+      EXPECT_TRUE(EndsWith(a.FrameSource(k), name)) << a.FrameSource(k);
+      ExpectPoseNear(*a.GroundTruthWorldFromCam(k), AgentPose(1, number));
+      EXPECT_DOUBLE_EQ(a.Timestamp(k), 100.0 + number);
+      ++k;
+    }
+    // Without timestamps.txt: the frame number over the rate.
+    EXPECT_DOUBLE_EQ(ds->Agent("agent_0").Timestamp(5), 5.0 / 30.0);
+  }
+}
+
+TEST(ReplicaDatasetErrors, FrameNumberBeyondThePoses) {
+  TempDir tmp;
+  ReplicaSpec spec;
+  spec.frames = 3;
+  spec.poses = 3;
+  MakeReplicaScene(tmp.path(), spec);
+  fs::rename(tmp.path() / "agent_0/results/frame000002.jpg", tmp.path() / "agent_0/results/frame000007.jpg");
+  fs::rename(tmp.path() / "agent_0/results/depth000002.png", tmp.path() / "agent_0/results/depth000007.png");
+  EXPECT_ERROR_CONTAINS(OpenDataset(tmp.path().string()), "agent_0/traj.txt", "3 poses",
+                        "numbered up to 7");
+}
+
+// An agent folder whose results/ cannot be read fails the dataset, naming the
+// agent; with skip_bad_agents it is left out, and listed.
+TEST(ReplicaDatasetErrors, BadAgentFolderIsNamedOrSkippedLoudly) {
+  struct Case {
+    std::string name;
+    std::function<void(const fs::path&)> damage;
+    std::string expect;
+  };
+  const std::vector<Case> cases = {
+      {"results is a file",
+       [](const fs::path& agent) {
+         fs::remove_all(agent / "results");
+         WriteText((agent / "results").string(), "not a folder\n");
+       },
+       "results is not a folder"},
+      {"results is empty", [](const fs::path& agent) {
+         fs::remove_all(agent / "results");
+         fs::create_directories(agent / "results");
+       }, "no RGB frames"},
+      {"traj.txt is a FIFO", [](const fs::path& agent) {
+         fs::remove(agent / "traj.txt");
+         ASSERT_EQ(::mkfifo((agent / "traj.txt").c_str(), 0600), 0);
+       }, "not a regular file"},
+  };
+  for (const Case& c : cases) {
+    TempDir tmp;
+    ReplicaSpec spec;
+    spec.agents = {"agent_0", "agent_1", "agent_2"};
+    MakeReplicaScene(tmp.path(), spec);
+    c.damage(tmp.path() / "agent_1");
+    EXPECT_ERROR_CONTAINS(OpenDataset(tmp.path().string()), "agent_1", c.expect, "--skip-bad-agents");
+    DatasetOptions opt;
+    opt.skip_bad_agents = true;
+    const auto ds = OpenDataset(tmp.path().string(), opt);
+    ASSERT_EQ(ds->agents.size(), 2u) << c.name;
+    EXPECT_EQ(ds->agents[0]->name(), "agent_0");
+    EXPECT_EQ(ds->agents[1]->name(), "agent_2");
+    ASSERT_EQ(ds->skipped_agents.size(), 1u);
+    EXPECT_NE(ds->skipped_agents[0].find("agent_1"), std::string::npos);
+    EXPECT_NE(ds->skipped_agents[0].find(c.expect), std::string::npos) << ds->skipped_agents[0];
+  }
+}
+
 // --- TUM RGB-D ---------------------------------------------------------------
 
 void MakeTumFolder(const fs::path& dir, bool groundtruth) {
@@ -303,6 +402,25 @@ TEST(TumDatasetErrors, MissingListedFileAndMalformedLine) {
   EXPECT_ERROR_CONTAINS(OpenDataset(tmp / "seq"), "depth.txt:3", "not found");
   WriteText(tmp / "seq/depth.txt", "1305031102.17 depth/a.png extra\n");
   EXPECT_ERROR_CONTAINS(OpenDataset(tmp / "seq"), "depth.txt:1", "timestamp filename");
+}
+
+// Equal timestamps would give several frames one pose and one depth map.
+TEST(TumDatasetErrors, RepeatedTimestampsAreAnError) {
+  TempDir tmp;
+  MakeTumFolder(tmp.path() / "seq", true);
+  std::string rgb;
+  for (int i = 0; i < 4; ++i) {
+    const std::string name = FormatDouble(1305031102.175304 + i / 30.0);
+    rgb += "1305031102.2 rgb/" + name + ".png\n";
+  }
+  WriteText(tmp / "seq/rgb.txt", rgb);
+  EXPECT_ERROR_CONTAINS(OpenDataset(tmp / "seq"), "rgb.txt", "3 of its 4 lines", "lines 1 and 2");
+  MakeTumFolder(tmp.path() / "seq2", true);
+  std::string depth = ReadFileText(tmp / "seq2/depth.txt");
+  const std::string td = FormatDouble(1305031102.175304 + 0.005);
+  depth += td + " depth/" + td + ".png\n";
+  WriteText(tmp / "seq2/depth.txt", depth);
+  EXPECT_ERROR_CONTAINS(OpenDataset(tmp / "seq2"), "depth.txt", "1 of its 5 lines");
 }
 
 // --- Image folder --------------------------------------------------------------

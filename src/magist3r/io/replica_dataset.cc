@@ -98,9 +98,10 @@ std::unique_ptr<AgentSequence> OpenAgent(const fs::path& agent_dir, const fs::pa
   std::error_code ec;
   if (fs::exists(traj, ec)) {
     poses = ReadReplicaPoses(traj.string());
-    MAGIST3R_REQUIRE(poses.size() >= rgb.size(), traj.string(), ": has ", poses.size(),
-                     " poses but ", results.string(), " has ", rgb.size(),
-                     " frames; need a pose per frame");
+    MAGIST3R_REQUIRE(poses.size() > static_cast<std::size_t>(rgb.back().index), traj.string(),
+                     ": has ", poses.size(), " poses but ", results.string(), " has ", rgb.size(),
+                     " frames numbered up to ", rgb.back().index,
+                     "; need a pose per frame number (line k+1 is frame k)");
   } else {
     MAGIST3R_LOG(WARNING) << traj.string() << " not found: agent has no ground truth";
   }
@@ -109,8 +110,23 @@ std::unique_ptr<AgentSequence> OpenAgent(const fs::path& agent_dir, const fs::pa
   const fs::path times_path = agent_dir / "timestamps.txt";
   if (fs::exists(times_path, ec)) {
     times = ReadTimestamps(times_path.string());
-    MAGIST3R_REQUIRE(times.size() >= rgb.size(), times_path.string(), ": has ", times.size(),
-                     " timestamps but ", results.string(), " has ", rgb.size(), " frames");
+    MAGIST3R_REQUIRE(times.size() > static_cast<std::size_t>(rgb.back().index), times_path.string(),
+                     ": has ", times.size(), " timestamps but ", results.string(), " has ",
+                     rgb.size(), " frames numbered up to ", rgb.back().index,
+                     "; need a timestamp per frame number (line k+1 is frame k)");
+  }
+  // Poses and timestamps belong to frame numbers, not list positions: a gap
+  // in the numbering must not shift every later frame onto another's pose.
+  const long long span = rgb.back().index - rgb.front().index + 1;
+  if (span != static_cast<long long>(rgb.size())) {
+    long long first_gap = rgb.front().index;
+    for (std::size_t i = 0; i < rgb.size() && rgb[i].index == rgb.front().index + static_cast<long long>(i); ++i)
+      first_gap = rgb[i].index + 1;
+    MAGIST3R_LOG(WARNING) << results.string() << ": " << span - static_cast<long long>(rgb.size())
+                          << " of the frame numbers " << rgb.front().index << ".." << rgb.back().index
+                          << " have no image (first missing: frame " << first_gap << "); "
+                          << rgb.size() << " frames are read, each with the pose and timestamp of "
+                          << "its own number";
   }
 
   // Camera: camera.json (agent folder, then scene folder), else by format.
@@ -138,10 +154,11 @@ std::unique_ptr<AgentSequence> OpenAgent(const fs::path& agent_dir, const fs::pa
   std::vector<FileFrame> frames;
   for (std::size_t i = 0; i < rgb.size(); i += options.stride) {
     FileFrame f;
-    f.timestamp = times.empty() ? static_cast<double>(i) / options.fps : times[i];
+    const std::size_t number = static_cast<std::size_t>(rgb[i].index);
+    f.timestamp = times.empty() ? static_cast<double>(number) / options.fps : times[number];
     f.rgb_path = rgb[i].path;
     if (!depth.empty()) f.depth_path = depth[i].path;
-    if (!poses.empty()) f.world_from_cam = poses[i];
+    if (!poses.empty()) f.world_from_cam = poses[number];
     frames.push_back(std::move(f));
   }
   return std::make_unique<FileSequence>(agent_dir.filename().string(), camera, depth_scale,
@@ -164,17 +181,43 @@ std::unique_ptr<Dataset> OpenReplicaDataset(const std::string& scene, const std:
   if (fs::is_directory(scene_dir / "results", ec)) {
     agent_dirs.push_back(scene_dir);  // a single agent folder
     camera_dir = scene_dir.parent_path();
-  } else {
-    for (const fs::path& sub : ListSubdirectories(scene_dir))
-      if (fs::is_directory(sub / "results", ec)) agent_dirs.push_back(sub);
   }
-  MAGIST3R_REQUIRE(!agent_dirs.empty(), scene,
-                   ": no agent folders (subfolders containing results/) in the scene");
   auto dataset = std::make_unique<Dataset>();
   dataset->root = scene;
+  // An agent that cannot be read fails the whole dataset (naming it), or with
+  // skip_bad_agents is left out with a warning; never silently.
+  auto bad_agent = [&](const fs::path& dir, const std::string& why) {
+    const std::string msg = StrCat("agent folder ", dir.string(), ": ", why);
+    MAGIST3R_REQUIRE(options.skip_bad_agents, msg,
+                     " (fix or remove it, or pass --skip-bad-agents to reconstruct the others)");
+    MAGIST3R_LOG(WARNING) << msg << "; skipped (--skip-bad-agents)";
+    dataset->skipped_agents.push_back(msg);
+  };
+  if (agent_dirs.empty()) {
+    for (const fs::path& sub : ListSubdirectories(scene_dir)) {
+      std::error_code sec;
+      const fs::file_status st = fs::status(sub / "results", sec);
+      if (fs::is_directory(st)) {
+        agent_dirs.push_back(sub);
+      } else if (fs::exists(st)) {
+        bad_agent(sub, "results is not a folder");
+      } else if (sec && sec != std::errc::no_such_file_or_directory) {
+        bad_agent(sub, StrCat("cannot look into it (", sec.message(), ")"));
+      }
+    }
+  }
+  MAGIST3R_REQUIRE(!agent_dirs.empty() || !dataset->skipped_agents.empty(), scene,
+                   ": no agent folders (subfolders containing results/) in the scene");
   std::string resolved = format;
-  for (const fs::path& dir : agent_dirs)
-    dataset->agents.push_back(OpenAgent(dir, camera_dir, &resolved, options));
+  for (const fs::path& dir : agent_dirs) {
+    try {
+      dataset->agents.push_back(OpenAgent(dir, camera_dir, &resolved, options));
+    } catch (const Error& e) {
+      bad_agent(dir, e.what());
+    }
+  }
+  MAGIST3R_REQUIRE(!dataset->agents.empty(), scene, ": every agent folder is bad (",
+                   Join(dataset->skipped_agents, "; "), ")");
   dataset->format = resolved;
   return dataset;
 }

@@ -23,6 +23,7 @@ constexpr double kTumDepthScale = 5000.0;
 struct TimedFile {
   double timestamp;
   std::string path;
+  int line = 0;
 };
 
 // rgb.txt / depth.txt: "timestamp filename" per line, paths relative to `dir`.
@@ -35,10 +36,28 @@ std::vector<TimedFile> ReadFileList(const fs::path& list, const fs::path& dir) {
                      " fields");
     const fs::path file = dir / f[1];
     RequireFile(file, "file listed at " + where);
-    out.push_back({ParseDouble(f[0], where), file.string()});
+    const double t = ParseDouble(f[0], where);
+    MAGIST3R_REQUIRE(std::isfinite(t), where, ": timestamp '", f[0], "' is not a finite number");
+    out.push_back({t, file.string(), line.number});
   }
   std::stable_sort(out.begin(), out.end(),
                    [](const TimedFile& a, const TimedFile& b) { return a.timestamp < b.timestamp; });
+  // Frames are matched to depth and poses by time: two frames with one
+  // timestamp would get the same pose, so equal timestamps are an error.
+  int repeated = 0;
+  const TimedFile* first = nullptr;
+  for (std::size_t i = 1; i < out.size(); ++i) {
+    if (out[i].timestamp != out[i - 1].timestamp) continue;
+    if (repeated++ == 0) first = &out[i];
+  }
+  if (repeated > 0) {
+    const TimedFile* other = first - 1;
+    ThrowError(list.string(), ": ", repeated, " of its ", out.size(),
+               " lines repeat the timestamp of another line (first: lines ", other->line, " and ",
+               first->line, ", both ", FormatDouble(first->timestamp),
+               "); every frame needs its own timestamp, or frames are matched to the wrong depth "
+               "and poses");
+  }
   return out;
 }
 

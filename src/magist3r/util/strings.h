@@ -16,6 +16,8 @@ std::vector<std::string> Split(std::string_view s, char sep);
 bool StartsWith(std::string_view s, std::string_view prefix);
 bool EndsWith(std::string_view s, std::string_view suffix);
 std::string ToLower(std::string_view s);
+// The parts with `sep` between them.
+std::string Join(const std::vector<std::string>& parts, std::string_view sep);
 
 // Parses the whole of `s` as a number; on failure throws magist3r::Error
 // "<where>: expected a number, got '<s>'". `where` is e.g. "traj.txt:12".
