@@ -22,7 +22,20 @@ WindowPrediction VggtSource::Predict(const WindowInput& input) {
   VggtPrediction p;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    p = runner_->Predict(input.rgb);
+    try {
+      p = runner_->Predict(input.rgb);
+    } catch (const Error& e) {
+      // Name the window's frames: the cause may be the images.
+      const bool named = !input.frames.empty() &&
+                         (input.frame_sequences.size() == input.frames.size() ||
+                          (input.frame_sequences.empty() && input.sequence != nullptr));
+      const std::size_t last = input.frames.size() - 1;
+      const std::string where =
+          named ? StrCat(" (", input.SequenceOf(0).FrameSource(input.frames.front()), " .. ",
+                         input.SequenceOf(last).FrameSource(input.frames.back()), ")")
+                : std::string();
+      ThrowError("window ", input.window_index, where, ": ", e.what());
+    }
   }
   MAGIST3R_CHECK(p.frames.size() == input.frames.size());
   WindowPrediction out;

@@ -1,5 +1,6 @@
 #include "magist3r/nn/vggt/vggt_runner.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include <torch/torch.h>
@@ -21,12 +22,12 @@ std::string VggtWeightsHelp() {
 }
 
 void VggtRunnerOptions::Check() const {
-  MAGIST3R_REQUIRE(random_weights || !weights.empty(), "VggtRunnerOptions.weights is empty. ",
+  MAGIST3R_REQUIRE(random_weights || !weights.empty(), "no VGGT weights given (option --weights FILE). ",
                    VggtWeightsHelp());
-  MAGIST3R_REQUIRE(!device.empty(), "VggtRunnerOptions.device is empty (use \"cpu\" or \"cuda\")");
-  MAGIST3R_REQUIRE(frames_chunk_size >= 0, "VggtRunnerOptions.frames_chunk_size must be >= 0");
-  MAGIST3R_REQUIRE(attention_chunk_mib > 0, "VggtRunnerOptions.attention_chunk_mib must be positive");
-  MAGIST3R_REQUIRE(num_threads >= 0, "VggtRunnerOptions.num_threads must be >= 0");
+  MAGIST3R_REQUIRE(!device.empty(), "--device is empty (use \"cpu\" or \"cuda\")");
+  MAGIST3R_REQUIRE(frames_chunk_size >= 0, "--frames-chunk must be >= 0, got ", frames_chunk_size);
+  MAGIST3R_REQUIRE(attention_chunk_mib > 0 && attention_chunk_mib <= (1 << 20), "--attention-mib must be in [1, 1048576], got ", attention_chunk_mib);
+  MAGIST3R_REQUIRE(num_threads >= 0 && num_threads <= 1024, "--threads must be in [0, 1024], got ", num_threads);
 }
 
 struct VggtRunner::Impl {
@@ -56,10 +57,10 @@ std::unique_ptr<VggtRunner> VggtRunner::Create(const VggtRunnerOptions& options)
   try {
     impl.device = torch::Device(options.device);
   } catch (const std::exception&) {
-    ThrowError("VggtRunnerOptions.device: unknown torch device \"", options.device,
+    ThrowError("--device: unknown torch device \"", options.device,
                "\" (use \"cpu\", \"cuda\" or \"cuda:N\")");
   }
-  MAGIST3R_REQUIRE(!impl.device.is_cuda() || torch::cuda::is_available(), "VggtRunnerOptions.device is \"",
+  MAGIST3R_REQUIRE(!impl.device.is_cuda() || torch::cuda::is_available(), "--device is \"",
                    options.device, "\" but this LibTorch build has no usable CUDA device");
   if (options.num_threads > 0) torch::set_num_threads(options.num_threads);
 
@@ -110,13 +111,49 @@ torch::Tensor ImagesTensor(const std::vector<float>& images, int s, int h, int w
   MAGIST3R_REQUIRE(s > 0 && h > 0 && w > 0 &&
                        images.size() == static_cast<std::size_t>(s) * 3 * h * w,
                    "VGGT input: ", images.size(), " values for ", s, " frames of 3x", h, "x", w);
+  // Images are in [0, 1]; NaN, infinite or huge values would make the
+  // network's output NaN, so they are refused here with the position.
+  constexpr float kLo = -0.01f, kHi = 1.01f;
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    const float v = images[i];
+    if (std::isfinite(v) && v >= kLo && v <= kHi) continue;
+    std::size_t bad = 0;
+    for (float x : images) bad += !(std::isfinite(x) && x >= kLo && x <= kHi);
+    const std::size_t plane = static_cast<std::size_t>(h) * w;
+    ThrowError("VGGT input images: ", bad, " of ", images.size(), " values are ",
+               std::isfinite(v) ? "outside [0, 1]" : "NaN or infinite", " (first: ", v, " in frame ",
+               i / (3 * plane), ", channel ", (i / plane) % 3, ", pixel (", i % plane % w, ", ",
+               i % plane / w, ")); images must be scaled to [0, 1]");
+  }
   return torch::from_blob(const_cast<float*>(images.data()), {s, 3, h, w}, torch::kFloat32).clone();
+}
+
+// Non-finite network output (bad weights, or values that overflow inside the
+// network) is stopped here, naming the output, instead of flowing into the map.
+void RequireFiniteOutput(const torch::Tensor& t, const char* name, const std::string& weights) {
+  const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat32);
+  const std::int64_t bad = c.numel() - torch::isfinite(c).sum().item<std::int64_t>();
+  MAGIST3R_REQUIRE(bad == 0, "VGGT produced ", bad, " NaN or infinite values of ", c.numel(), " in its '",
+                   name, "' output (weights ", weights.empty() ? std::string("random") : weights,
+                   "): the weights do not fit the --vggt-config/--config, are damaged, or the input "
+                   "images overflow the network");
+}
+
+void RequireFinite(const vggt::VggtOutput& out, const std::string& weights) {
+  RequireFiniteOutput(out.pose_enc, "pose_enc", weights);
+  RequireFiniteOutput(out.depth, "depth", weights);
+  RequireFiniteOutput(out.depth_conf, "depth_conf", weights);
+  RequireFiniteOutput(out.world_points, "world_points", weights);
+  RequireFiniteOutput(out.world_points_conf, "world_points_conf", weights);
+  RequireFiniteOutput(out.extrinsic, "extrinsic", weights);
+  RequireFiniteOutput(out.intrinsic, "intrinsic", weights);
 }
 
 }  // namespace
 
 std::vector<VggtTensor> VggtRunner::RunRaw(const std::vector<float>& images, int s, int h, int w) {
   vggt::VggtOutput out = impl_->Run(ImagesTensor(images, s, h, w));
+  RequireFinite(out, impl_->options.weights);
   return {ToVggtTensor("pose_enc", out.pose_enc),
           ToVggtTensor("depth", out.depth),
           ToVggtTensor("depth_conf", out.depth_conf),
@@ -134,6 +171,7 @@ VggtPrediction VggtRunner::Predict(const VggtInputBatch& batch) {
   const int s = batch.frames, h = batch.height, w = batch.width;
   Timer timer;
   vggt::VggtOutput out = impl_->Run(ImagesTensor(batch.data, s, h, w));
+  RequireFinite(out, impl_->options.weights);
   VggtPrediction pred;
   auto cpu = [](const torch::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat32).contiguous(); };
   const torch::Tensor depth = cpu(out.depth), depth_conf = cpu(out.depth_conf);

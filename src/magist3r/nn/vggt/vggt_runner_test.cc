@@ -1,5 +1,7 @@
 #include "magist3r/nn/vggt/vggt_runner.h"
 
+#include <algorithm>
+#include <vector>
 #include <cmath>
 #include <string>
 
@@ -108,6 +110,59 @@ TEST(VggtRunner, WrongCheckpointListsMismatches) {
   } catch (const Error& e) {
     EXPECT_THAT(e.what(), HasSubstr("do not match the model configuration"));
     EXPECT_THAT(e.what(), HasSubstr("wrong shape"));
+  }
+}
+
+// A copy of the dev weights with `name` set to `value` everywhere.
+std::string DamagedWeights(const std::string& name, float value) {
+  auto file = SafetensorsFile::Open(kParity + "dev.safetensors");
+  SafetensorsWriter writer;
+  for (const auto& [n, view] : file->tensors()) {
+    std::vector<float> v = view.ToFloat();
+    if (n == name) std::fill(v.begin(), v.end(), value);
+    writer.AddF32(n, view.shape, v);
+  }
+  const std::string path = ::testing::TempDir() + "/vggt_damaged_weights.safetensors";
+  writer.Write(path);
+  return path;
+}
+
+// Bad weights, or images that are not in [0, 1], stop with the cause instead
+// of NaN poses and depth.
+TEST(VggtRunner, NonFiniteWeightsInputsAndOutputsAreErrors) {
+  VggtRunnerOptions o = DevOptions();
+  o.weights = DamagedWeights("w.camera_head.pose_branch.fc2.bias", std::nanf(""));
+  try {
+    VggtRunner::Create(o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr(o.weights));
+    EXPECT_THAT(e.what(), HasSubstr("NaN or infinite"));
+    EXPECT_THAT(e.what(), HasSubstr("camera_head.pose_branch.fc2.bias"));
+  }
+  auto runner = VggtRunner::Create(DevOptions());
+  const int s = 2, h = 28, w = 28;
+  for (const float bad : {std::nanf(""), INFINITY, 1e30f, -5.0f}) {
+    std::vector<float> images(static_cast<std::size_t>(s) * 3 * h * w, 0.5f);
+    images[3 * h * w + 2 * h * w + 5 * w + 7] = bad;  // frame 1, channel 2, pixel (7, 5)
+    try {
+      runner->RunRaw(images, s, h, w);
+      FAIL() << bad;
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), HasSubstr("VGGT input images"));
+      EXPECT_THAT(e.what(), HasSubstr("frame 1, channel 2, pixel (7, 5)"));
+    }
+  }
+  // Finite but huge weights: the output overflows, and that is an error too.
+  o.weights = DamagedWeights("w.depth_head.scratch.output_conv2.2.bias", 1e30f);
+  auto huge = VggtRunner::Create(o);
+  const std::vector<float> images(static_cast<std::size_t>(s) * 3 * h * w, 0.5f);
+  try {
+    huge->RunRaw(images, s, h, w);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("NaN or infinite values"));
+    EXPECT_THAT(e.what(), HasSubstr(o.weights));
   }
 }
 

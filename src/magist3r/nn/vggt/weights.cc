@@ -74,12 +74,23 @@ void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const s
     os << "\n  (is the --config right for this checkpoint?)";
     throw Error(os.str());
   }
+  std::vector<std::string> non_finite;
   for (auto& item : params) {
     torch::Tensor& param = item.value();
     const TensorView& view = file.Get(prefix + item.key());
     torch::Tensor cpu = torch::empty(param.sizes(), torch::TensorOptions().dtype(torch::kFloat32));
     view.CopyToFloat(cpu.data_ptr<float>());
+    // NaN or infinite weights make every output NaN: refuse them here, naming
+    // the tensor, rather than producing NaN trajectories later.
+    const std::int64_t bad = cpu.numel() - torch::isfinite(cpu).sum().item<std::int64_t>();
+    if (bad > 0) non_finite.push_back(StrCat(prefix, item.key(), " (", bad, " of ", cpu.numel(), " values)"));
     param.copy_(cpu.to(param.options()));
+  }
+  if (!non_finite.empty()) {
+    std::ostringstream os;
+    os << "VGGT weights " << file.path() << " hold NaN or infinite values (a damaged or wrongly converted file):";
+    AppendList(os, "non-finite", non_finite);
+    throw Error(os.str());
   }
 }
 
