@@ -1,6 +1,9 @@
 #include "magist3r/nn/vggt/vggt_config.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <map>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -21,41 +24,87 @@ void Read(const nlohmann::json& j, const char* key, const std::string& source, T
   }
 }
 
+// Integers must be integers in the file: 4.5 is an error, not 4.
+constexpr long long kMaxConfigInt = 1 << 20;
+int ReadInt(const nlohmann::json& v, const char* key, const std::string& source) {
+  MAGIST3R_REQUIRE(v.is_number_integer(), source, ": config field '", key,
+                   "' has the wrong type: must be an integer, got ", v.dump());
+  const long long x = v.is_number_unsigned() ? static_cast<long long>(std::min<std::uint64_t>(
+                                                   v.get<std::uint64_t>(), kMaxConfigInt + 1))
+                                             : v.get<long long>();
+  MAGIST3R_REQUIRE(x >= -kMaxConfigInt && x <= kMaxConfigInt, source, ": config field '", key,
+                   "' is out of range, got ", v.dump());
+  return static_cast<int>(x);
+}
+template <>
+void Read<int>(const nlohmann::json& j, const char* key, const std::string& source, int* out) {
+  *out = ReadInt(j.at(key), key, source);
+}
+template <>
+void Read<std::vector<int>>(const nlohmann::json& j, const char* key, const std::string& source,
+                            std::vector<int>* out) {
+  const nlohmann::json& v = j.at(key);
+  MAGIST3R_REQUIRE(v.is_array() && v.size() <= 64, source, ": config field '", key,
+                   "' must be a list of integers, got ", v.dump());
+  out->clear();
+  for (const auto& e : v) out->push_back(ReadInt(e, key, source));
+}
+
 }  // namespace
 
 void VggtConfig::Check() const {
-  MAGIST3R_REQUIRE(patch_size > 0, "VggtConfig.patch_size must be positive, got ", patch_size);
+  // Sizes are bounded before anything is allocated (a config with a huge
+  // width must fail here, not in LibTorch).
+  const std::pair<const char*, int> kBounded[] = {
+      {"img_size", img_size}, {"patch_size", patch_size}, {"num_register_tokens", num_register_tokens},
+      {"embed_dim", embed_dim}, {"depth", depth}, {"num_heads", num_heads},
+      {"patch_embed_depth", patch_embed_depth}, {"patch_embed_num_heads", patch_embed_num_heads},
+      {"camera_trunk_depth", camera_trunk_depth}, {"camera_num_heads", camera_num_heads},
+      {"camera_iterations", camera_iterations}, {"dpt_features", dpt_features}};
+  const std::map<std::string, int> kMax = {
+      {"img_size", 4096}, {"patch_size", 64}, {"num_register_tokens", 64}, {"embed_dim", 4096},
+      {"depth", 128}, {"num_heads", 128}, {"patch_embed_depth", 128}, {"patch_embed_num_heads", 128},
+      {"camera_trunk_depth", 64}, {"camera_num_heads", 128}, {"camera_iterations", 64},
+      {"dpt_features", 2048}};
+  for (const auto& [name, value] : kBounded)
+    MAGIST3R_REQUIRE(value <= kMax.at(name), "field ", name, " must be at most ", kMax.at(name),
+                     ", got ", value);
+  for (int c : dpt_out_channels)
+    MAGIST3R_REQUIRE(c <= 4096, "field dpt_out_channels entries must be at most 4096, got ", c);
+  MAGIST3R_REQUIRE(std::isfinite(rope_freq) && std::abs(rope_freq) <= 1e9, "field rope_freq must be finite, got ", rope_freq);
+  MAGIST3R_REQUIRE(std::isfinite(mlp_ratio) && mlp_ratio <= 64, "field mlp_ratio must be in (0, 64], got ", mlp_ratio);
+  MAGIST3R_REQUIRE(patch_size > 0, "field patch_size must be positive, got ", patch_size);
   MAGIST3R_REQUIRE(img_size > 0 && img_size % patch_size == 0,
-                   "VggtConfig.img_size must be a positive multiple of patch_size, got ", img_size);
-  MAGIST3R_REQUIRE(num_register_tokens >= 0, "VggtConfig.num_register_tokens must be >= 0");
-  MAGIST3R_REQUIRE(embed_dim > 0, "VggtConfig.embed_dim must be positive");
-  MAGIST3R_REQUIRE(depth > 0, "VggtConfig.depth must be positive");
+                   "field img_size must be a positive multiple of patch_size, got ", img_size);
+  MAGIST3R_REQUIRE(num_register_tokens >= 0, "field num_register_tokens must be >= 0");
+  MAGIST3R_REQUIRE(embed_dim > 0, "field embed_dim must be positive");
+  MAGIST3R_REQUIRE(depth > 0, "field depth must be positive");
   MAGIST3R_REQUIRE(num_heads > 0 && embed_dim % num_heads == 0,
-                   "VggtConfig.num_heads must divide embed_dim (", embed_dim, "), got ", num_heads);
+                   "field num_heads must divide embed_dim (", embed_dim, "), got ", num_heads);
   MAGIST3R_REQUIRE(rope_freq <= 0 || (embed_dim / num_heads) % 4 == 0,
-                   "VggtConfig.num_heads: the head width must be a multiple of 4 for 2D RoPE");
-  MAGIST3R_REQUIRE(patch_embed == "dinov2_reg", "VggtConfig.patch_embed must be \"dinov2_reg\", got \"",
+                   "field num_heads: the head width must be a multiple of 4 for 2D RoPE");
+  MAGIST3R_REQUIRE(patch_embed == "dinov2_reg", "field patch_embed must be \"dinov2_reg\", got \"",
                    patch_embed, "\"");
-  MAGIST3R_REQUIRE(patch_embed_depth > 0, "VggtConfig.patch_embed_depth must be positive");
+  MAGIST3R_REQUIRE(patch_embed_depth > 0, "field patch_embed_depth must be positive");
   MAGIST3R_REQUIRE(patch_embed_num_heads > 0 && embed_dim % patch_embed_num_heads == 0,
-                   "VggtConfig.patch_embed_num_heads must divide embed_dim");
-  MAGIST3R_REQUIRE(camera_trunk_depth > 0, "VggtConfig.camera_trunk_depth must be positive");
+                   "field patch_embed_num_heads must divide embed_dim");
+  MAGIST3R_REQUIRE(camera_trunk_depth > 0, "field camera_trunk_depth must be positive");
   MAGIST3R_REQUIRE(camera_num_heads > 0 && (2 * embed_dim) % camera_num_heads == 0,
-                   "VggtConfig.camera_num_heads must divide 2 * embed_dim");
-  MAGIST3R_REQUIRE(camera_iterations > 0, "VggtConfig.camera_iterations must be positive");
+                   "field camera_num_heads must divide 2 * embed_dim");
+  MAGIST3R_REQUIRE(camera_iterations > 0, "field camera_iterations must be positive");
   MAGIST3R_REQUIRE(dpt_features > 0 && dpt_features % 4 == 0,
-                   "VggtConfig.dpt_features must be a positive multiple of 4");
-  MAGIST3R_REQUIRE(dpt_out_channels.size() == 4, "VggtConfig.dpt_out_channels needs 4 entries, got ",
+                   "field dpt_features must be a positive multiple of 4");
+  MAGIST3R_REQUIRE(dpt_out_channels.size() == 4, "field dpt_out_channels needs 4 entries, got ",
                    dpt_out_channels.size());
   for (int c : dpt_out_channels)
-    MAGIST3R_REQUIRE(c > 0 && c % 4 == 0, "VggtConfig.dpt_out_channels entries must be positive multiples of 4");
+    MAGIST3R_REQUIRE(c > 0 && c % 4 == 0, "field dpt_out_channels entries must be positive multiples of 4");
   MAGIST3R_REQUIRE(dpt_intermediate_layer_idx.size() == 4,
-                   "VggtConfig.dpt_intermediate_layer_idx needs 4 entries, got ",
+                   "field dpt_intermediate_layer_idx needs 4 entries, got ",
                    dpt_intermediate_layer_idx.size());
   for (int l : dpt_intermediate_layer_idx)
-    MAGIST3R_REQUIRE(l >= 0 && l < depth, "VggtConfig.dpt_intermediate_layer_idx entry ", l,
+    MAGIST3R_REQUIRE(l >= 0 && l < depth, "field dpt_intermediate_layer_idx entry ", l,
                      " is outside [0, depth=", depth, ")");
-  MAGIST3R_REQUIRE(mlp_ratio > 0, "VggtConfig.mlp_ratio must be positive");
+  MAGIST3R_REQUIRE(mlp_ratio > 0, "field mlp_ratio must be positive");
 }
 
 std::vector<int> VggtConfig::UsedLayers() const {

@@ -51,11 +51,17 @@ TEST(VggtConfig, ReadsDevJsonAsIs) {
 TEST(VggtConfig, ErrorsNameTheField) {
   EXPECT_THAT(ErrorOf("{\"embed_dim\": 64, \"bogus\": 1}"), HasSubstr("unknown VGGT config field 'bogus'"));
   EXPECT_THAT(ErrorOf("{\"depth\": \"four\"}"), HasSubstr("'depth' has the wrong type"));
-  EXPECT_THAT(ErrorOf("{\"num_heads\": 7}"), HasSubstr("VggtConfig.num_heads"));
+  EXPECT_THAT(ErrorOf("{\"num_heads\": 7}"), HasSubstr("field num_heads"));
   EXPECT_THAT(ErrorOf("{\"dpt_intermediate_layer_idx\": [1, 2, 3, 30]}"),
               HasSubstr("dpt_intermediate_layer_idx entry 30"));
-  EXPECT_THAT(ErrorOf("{\"patch_embed\": \"conv\"}"), HasSubstr("VggtConfig.patch_embed"));
+  EXPECT_THAT(ErrorOf("{\"patch_embed\": \"conv\"}"), HasSubstr("field patch_embed"));
   EXPECT_THAT(ErrorOf("[1]"), HasSubstr("test.json"));
+  // Integers are integers (not truncated), sizes are bounded before allocation.
+  EXPECT_THAT(ErrorOf("{\"depth\": 4.5}"), HasSubstr("'depth' has the wrong type: must be an integer, got 4.5"));
+  EXPECT_THAT(ErrorOf("{\"dpt_out_channels\": [16, 32.5, 64, 64]}"), HasSubstr("'dpt_out_channels' has the wrong type: must be an integer"));
+  EXPECT_THAT(ErrorOf("{\"embed_dim\": 1000000000000}"), HasSubstr("'embed_dim' is out of range"));
+  EXPECT_THAT(ErrorOf("{\"embed_dim\": 65536, \"num_heads\": 16}"), HasSubstr("field embed_dim must be at most 4096"));
+  EXPECT_THAT(ErrorOf("{\"img_size\": 518000}"), HasSubstr("field img_size must be at most"));
   EXPECT_THAT(ErrorOf("{"), HasSubstr("not valid JSON"));
   try {
     VggtConfig::FromFile("/nonexistent/c.json");
