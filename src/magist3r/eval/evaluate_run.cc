@@ -21,12 +21,12 @@ void EvalOptions::Check() const {
   trajectory.Check();
   MAGIST3R_REQUIRE(gt_cloud_source == "auto" || gt_cloud_source == "depth" ||
                        gt_cloud_source == "ply",
-                   "EvalOptions.gt_cloud_source: unknown source '", gt_cloud_source,
+                   "--gt-cloud: unknown source '", gt_cloud_source,
                    "' (expected auto, depth or ply)");
   gt_cloud.Check();
   reconstruction.Check();
   MAGIST3R_REQUIRE(std::isfinite(est_voxel_size) && est_voxel_size >= 0,
-                   "EvalOptions.est_voxel_size must be >= 0, got ", est_voxel_size);
+                   "--est-voxel must be >= 0, got ", est_voxel_size);
   loops.Check();
 }
 
@@ -128,7 +128,15 @@ void EvaluateRunLoops(const Dataset& gt, const std::string& run_dir, const EvalO
       k.submap_id = static_cast<int>(s);
       k.camera = camera;
       k.world_from_cam = *pose;
-      if (agent->HasDepth()) k.depth = agent->ReadDepth(f);
+      if (agent->HasDepth()) {
+        try {
+          k.depth = agent->ReadDepth(f);
+        } catch (const Error& e) {  // unreadable here as in the run: say so, do not stop
+          result.loops_note = StrCat("loops not scored: ", e.what());
+          MAGIST3R_LOG(WARNING) << result.loops_note;
+          return;
+        }
+      }
       keyframes.push_back(std::move(k));
     }
     listed.insert(name);

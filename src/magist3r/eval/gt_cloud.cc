@@ -11,14 +11,14 @@
 namespace magist3r {
 
 void GroundTruthCloudOptions::Check() const {
-  MAGIST3R_REQUIRE(frame_stride >= 1, "GroundTruthCloudOptions.frame_stride must be >= 1, got ",
+  MAGIST3R_REQUIRE(frame_stride >= 1, "--gt-frame-stride must be >= 1, got ",
                    frame_stride);
-  MAGIST3R_REQUIRE(pixel_stride >= 1, "GroundTruthCloudOptions.pixel_stride must be >= 1, got ",
+  MAGIST3R_REQUIRE(pixel_stride >= 1, "--gt-pixel-stride must be >= 1, got ",
                    pixel_stride);
   MAGIST3R_REQUIRE(std::isfinite(max_depth) && max_depth >= 0,
-                   "GroundTruthCloudOptions.max_depth must be >= 0, got ", max_depth);
+                   "--gt-max-depth must be >= 0, got ", max_depth);
   MAGIST3R_REQUIRE(std::isfinite(voxel_size) && voxel_size > 0,
-                   "GroundTruthCloudOptions.voxel_size must be positive, got ", voxel_size);
+                   "--gt-voxel must be positive, got ", voxel_size);
 }
 
 struct VoxelCentroids::Impl {
@@ -73,6 +73,8 @@ std::vector<Eigen::Vector3f> BuildGroundTruthCloud(const Dataset& dataset,
   VoxelCentroids voxels(options.voxel_size);
   int used_agents = 0;
   std::size_t raw_points = 0;
+  int skipped_frames = 0;
+  std::string first_skipped;
   for (const auto& agent : dataset.agents) {
     if (!options.agents.empty() &&
         std::find(options.agents.begin(), options.agents.end(), agent->name()) == options.agents.end())
@@ -87,10 +89,18 @@ std::vector<Eigen::Vector3f> BuildGroundTruthCloud(const Dataset& dataset,
     for (int f = 0; f < agent->NumFrames(); f += options.frame_stride) {
       const std::optional<Rigid3d> pose = agent->GroundTruthWorldFromCam(f);
       if (!pose) continue;
-      const DepthImage depth = agent->ReadDepth(f);
-      MAGIST3R_REQUIRE(depth.width == cam.width && depth.height == cam.height,
-                       agent->FrameSource(f), ": depth is ", depth.width, "x", depth.height,
-                       " but the camera is ", cam.width, "x", cam.height);
+      // A depth map that cannot be read is skipped and counted, as the run
+      // skips the frame: the same file is treated the same way everywhere.
+      DepthImage depth;
+      try {
+        depth = agent->ReadDepth(f);
+        MAGIST3R_REQUIRE(depth.width == cam.width && depth.height == cam.height,
+                         agent->FrameSource(f), ": depth is ", depth.width, "x", depth.height,
+                         " but the camera is ", cam.width, "x", cam.height);
+      } catch (const Error& e) {
+        if (skipped_frames++ == 0) first_skipped = e.what();
+        continue;
+      }
       const Eigen::Matrix3d R = pose->RotationMatrix();
       for (int y = 0; y < depth.height; y += options.pixel_stride) {
         for (int x = 0; x < depth.width; x += options.pixel_stride) {
@@ -104,11 +114,19 @@ std::vector<Eigen::Vector3f> BuildGroundTruthCloud(const Dataset& dataset,
       }
     }
   }
+  if (skipped_frames > 0) {
+    MAGIST3R_LOG(WARNING) << "ground-truth cloud: " << skipped_frames
+                          << " depth map(s) could not be read and were skipped (first: "
+                          << first_skipped << ")";
+  }
   MAGIST3R_REQUIRE(used_agents > 0, dataset.root,
                    ": no agent has both depth and ground-truth poses, so no ground-truth cloud "
                    "can be built");
   MAGIST3R_REQUIRE(voxels.size() > 0, dataset.root,
-                   ": the ground-truth depth maps hold no valid depth");
+                   ": the ground-truth depth maps hold no valid depth",
+                   skipped_frames > 0 ? StrCat(" (", skipped_frames, " could not be read; first: ",
+                                               first_skipped, ")")
+                                      : std::string());
   MAGIST3R_LOG(INFO) << "ground-truth cloud: " << raw_points << " points from " << used_agents
                      << " agent(s), " << voxels.size() << " after " << options.voxel_size
                      << " m voxels";

@@ -41,14 +41,14 @@ std::string ToString(AssociationMode mode) {
 
 void AssociationOptions::Check() const {
   MAGIST3R_REQUIRE(std::isfinite(max_time_difference) && max_time_difference > 0,
-                   "AssociationOptions.max_time_difference must be positive, got ",
+                   "--max-dt must be positive, got ",
                    max_time_difference);
   MAGIST3R_REQUIRE(min_associated >= 3, "AssociationOptions.min_associated must be >= 3, got ",
                    min_associated);
 }
 
 void TrajectoryEvalOptions::Check() const {
-  MAGIST3R_REQUIRE(rpe_delta >= 1, "TrajectoryEvalOptions.rpe_delta must be >= 1, got ",
+  MAGIST3R_REQUIRE(rpe_delta >= 1, "--rpe-delta must be >= 1, got ",
                    rpe_delta);
 }
 
@@ -245,6 +245,10 @@ TrajectoryMetrics EvaluateTrajectories(const std::vector<AssociatedTrajectory>& 
     a.ate_joint = ComputeStats(a.errors_joint);
     all.insert(all.end(), a.errors_joint.begin(), a.errors_joint.end());
     const RelativePoseErrors rpe = ComputeRelativePoseErrors(t, a.gt_from_est, options.rpe_delta);
+    // An RPE from no pairs would read as a perfect 0.
+    MAGIST3R_REQUIRE(!rpe.translation.empty(), "--rpe-delta ", options.rpe_delta, ": agent '", t.agent,
+                     "' has ", t.size(), " associated poses, so no pose pairs are ", options.rpe_delta,
+                     " apart (use --rpe-delta at most ", std::max(1, t.size() - 1), ")");
     a.rpe_translation = ComputeStats(rpe.translation);
     a.rpe_rotation_deg = ComputeStats(rpe.rotation_deg);
     m.agents.push_back(std::move(a));
