@@ -397,7 +397,8 @@ void WriteEvalReports(const EvalResult& result, const std::string& out_dir) {
     f.close();
     MAGIST3R_REQUIRE(!f.fail(), path, ": write failed");
   };
-  write("metrics.json", MetricsToJson(result).dump(2) + "\n");
+  // replace: an agent name or path that is not UTF-8 must not abort the write.
+  write("metrics.json", MetricsToJson(result).dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   write("metrics.md", MetricsMarkdown(result));
   write("report.html", ReportHtml(result));
 }

@@ -23,11 +23,12 @@
 namespace magist3r::cli {
 
 namespace {
+namespace fs = std::filesystem;
 struct EvalArgs {
   std::string gt, est, out, align = "sim3", assoc = "timestamp", format = "auto";
   std::string gt_cloud = "auto";
   std::string agents = "auto";
-  bool no_recon = false, no_loops = false;
+  bool no_recon = false, no_loops = false, skip_bad_agents = false;
   EvalOptions options;
 };
 // --agents: names, "all" (every ground-truth agent) or "auto" (the agents
@@ -126,7 +127,23 @@ void AddEvalCommand(CLI::App& app) {
   cmd->add_option("--loop-overlap", o.loops.min_overlap,
                   "Ground-truth view overlap that makes two keyframes a true loop, in (0, 1]")
       ->capture_default_str();
+  cmd->add_flag("--skip-bad-agents", args->skip_bad_agents,
+                "Leave out (with a warning) ground-truth agent folders that cannot be read");
   cmd->callback([args] {
+    // The inputs first, each named as the user wrote it.
+    {
+      std::error_code ec;
+      MAGIST3R_REQUIRE(fs::exists(args->gt, ec), "--gt ", args->gt, ": not found (expected the dataset)");
+      const fs::file_status st = fs::status(args->est, ec);
+      MAGIST3R_REQUIRE(fs::exists(st), "--est ", args->est, ": not found (expected the run folder)");
+      MAGIST3R_REQUIRE(fs::is_directory(st), "--est ", args->est,
+                       " is a file; expected the run folder that holds <agent>.tum and global.ply");
+    }
+    MAGIST3R_REQUIRE(args->options.reconstruction.num_threads >= 0 &&
+                         args->options.reconstruction.num_threads <= 1024,
+                     "--threads must be in [0, 1024], got ", args->options.reconstruction.num_threads);
+    MAGIST3R_REQUIRE(args->options.trajectory.rpe_delta >= 1 && args->options.trajectory.rpe_delta <= 1000000,
+                     "--rpe-delta must be in [1, 1000000], got ", args->options.trajectory.rpe_delta);
     EvalOptions options = args->options;
     options.trajectory.alignment = ParseAlignmentMode(args->align, "--align");
     options.association.mode = ParseAssociationMode(args->assoc, "--assoc");
@@ -142,7 +159,10 @@ void AddEvalCommand(CLI::App& app) {
     Timer timer;
     DatasetOptions dataset_options;
     dataset_options.format = args->format;
+    dataset_options.skip_bad_agents = args->skip_bad_agents;
     const std::unique_ptr<Dataset> dataset = OpenDataset(args->gt, dataset_options);
+    for (const std::string& skipped : dataset->skipped_agents)
+      std::fprintf(stderr, "magist3r eval: warning: %s; skipped (--skip-bad-agents)\n", skipped.c_str());
     const EvalResult result = EvaluateRun(*dataset, args->est, options);
     const std::string out = args->out.empty() ? args->est : args->out;
     WriteEvalReports(result, out);

@@ -1,5 +1,7 @@
 // `magist3r run`: reconstruct the agents of a dataset.
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -11,6 +13,7 @@
 #include "magist3r/exe/commands.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
+#include "magist3r/util/check.h"
 #include "magist3r/util/strings.h"
 
 namespace magist3r::cli {
@@ -26,7 +29,117 @@ struct RunArgs {
   bool no_pgo = false;
   bool no_fusion = false;
   bool no_eval = false;
+  bool overwrite = false;
+  bool skip_bad_agents = false;
 };
+
+// Options checked at the edge, with their ranges, before anything is opened.
+void CheckRunArgs(const RunArgs& a) {
+  const RunOptions& o = a.options;
+  const int width = o.source.simulated.width;
+  MAGIST3R_REQUIRE(width == 0 || (width >= 16 && width <= 4096),
+                   "--width must be 0 (native) or in [16, 4096], got ", width);
+  MAGIST3R_REQUIRE(o.threads >= 0 && o.threads <= 1024, "--threads must be in [0, 1024], got ", o.threads);
+  MAGIST3R_REQUIRE(o.pipeline.window.frame_stride >= 1 && o.pipeline.window.frame_stride <= 1000000,
+                   "--stride must be in [1, 1000000], got ", o.pipeline.window.frame_stride);
+  MAGIST3R_REQUIRE(o.pipeline.window.window_size >= 2 && o.pipeline.window.window_size <= 1024,
+                   "--window must be in [2, 1024], got ", o.pipeline.window.window_size);
+  MAGIST3R_REQUIRE(o.pipeline.submap.max_points >= 100 && o.pipeline.submap.max_points <= 100000000,
+                   "--submap-points must be in [100, 100000000], got ", o.pipeline.submap.max_points);
+  MAGIST3R_REQUIRE(o.server.joint_frames_per_side >= 1 && o.server.joint_frames_per_side <= 64,
+                   "--joint-frames must be in [1, 64], got ", o.server.joint_frames_per_side);
+  MAGIST3R_REQUIRE(std::isfinite(o.pipeline.submap.min_confidence) && o.pipeline.submap.min_confidence >= 0 &&
+                       o.pipeline.submap.min_confidence <= 1e6,
+                   "--min-conf must be in [0, 1e6], got ", o.pipeline.submap.min_confidence);
+  o.Check();  // the remaining ranges (--overlap, --tau-loop, --orb-features, ...)
+}
+
+// Everything after the output folder is checked: open, reconstruct, write,
+// evaluate.
+void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run) {
+  RunOptions& opt = args->options;
+  DatasetOptions dopt;
+  dopt.format = args->format;
+  dopt.skip_bad_agents = args->skip_bad_agents;
+  const auto dataset = OpenDataset(args->dataset, dopt);
+  for (const std::string& skipped : dataset->skipped_agents)
+    std::fprintf(stderr, "magist3r run: warning: %s; skipped (--skip-bad-agents)\n", skipped.c_str());
+  std::vector<std::string> agents;
+  for (const std::string& a : Split(args->agents, ','))
+    if (!Trim(a).empty()) agents.push_back(Trim(a));
+  const RunResult result = ReconstructAgents(*dataset, agents, opt);
+  const nlohmann::json options_json = {
+      {"dataset", args->dataset},
+      {"format", dataset->format},
+      {"agents", args->agents},
+      {"source", opt.source.name},
+      {"align", opt.pipeline.aligner_name},
+      {"stride", opt.pipeline.window.frame_stride},
+      {"window", opt.pipeline.window.window_size},
+      {"overlap", opt.pipeline.window.overlap},
+      {"conf_percentile", opt.pipeline.submap.confidence_percentile},
+      {"min_conf", opt.pipeline.submap.min_confidence},
+      {"submap_points", opt.pipeline.submap.max_points},
+      {"width", opt.source.simulated.width},
+      {"seed", opt.source.simulated.seed},
+      {"fusion", opt.fusion},
+      {"pgo", opt.server.optimize},
+      {"merge", opt.server.merge},
+      {"final_ricp", opt.final_ricp_baseline},
+      {"tau_loop", opt.server.loop.database.tau_loop},
+      {"loop_inliers", opt.server.loop.verification.min_inliers},
+      {"orb_features", opt.server.loop.orb.max_features},
+      {"skipped_agents", dataset->skipped_agents}};
+  RemoveRunFiles(args->out, previous_run);
+  WriteRunOutputs(args->out, result, opt, options_json);
+  const std::string merge = opt.fusion ? opt.server.merge
+                            : opt.final_ricp_baseline ? "final RICP baseline" : "none (--no-fusion)";
+  std::printf("magist3r run: %zu agent%s, source %s, align %s, merge %s%s\n%s  outputs in %s\n",
+              result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),
+              opt.pipeline.aligner_name.c_str(), merge.c_str(),
+              opt.fusion && !opt.server.optimize ? " (no pose graph)" : "",
+              RunSummary(result).c_str(), args->out.c_str());
+  // With ground truth, the metrics and the HTML report right away.
+  bool has_gt = false;
+  for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();
+  if (has_gt && !args->no_eval) {
+    EvalOptions eval;
+    for (const AgentResult& a : result.agents) {
+      const bool in_world = result.server ? result.server->InWorld(a.agent) : a.in_world;
+      if (in_world && dataset->Agent(a.agent).HasGroundTruth()) eval.agents.push_back(a.agent);
+    }
+    if (!eval.agents.empty()) {
+      const EvalResult metrics = EvaluateRun(*dataset, args->out, eval);
+      WriteEvalReports(metrics, args->out);
+      std::printf("%s  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(), args->out.c_str());
+    }
+  }
+}
+
+void RunCommand(RunArgs* args) {
+  RunOptions& opt = args->options;
+  opt.pipeline.progress = !args->quiet;
+  opt.server.optimize = !args->no_pgo;
+  opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
+  opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
+  CheckRunArgs(*args);
+  {
+    std::error_code ec;
+    MAGIST3R_REQUIRE(std::filesystem::exists(args->dataset, ec), "--dataset ", args->dataset, ": not found");
+  }
+  // The output folder before the work starts (a run may take hours).
+  bool created_out = false;
+  const std::vector<std::string> previous_run =
+      PrepareRunOutputFolder(args->out, args->dataset, args->overwrite, &created_out);
+  try {
+    RunAfterChecks(args, previous_run);
+  } catch (...) {
+    // A run that fails leaves no empty output folder of its own behind.
+    std::error_code ec;
+    if (created_out && std::filesystem::is_empty(args->out, ec)) std::filesystem::remove(args->out, ec);
+    throw;
+  }
+}
 
 }  // namespace
 
@@ -89,64 +202,11 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_flag("--no-eval", args->no_eval,
                 "Do not evaluate against the dataset's ground truth (when it has any)");
   cmd->add_flag("--quiet", args->quiet, "No progress bar");
-  cmd->callback([args] {
-    RunOptions& opt = args->options;
-    opt.pipeline.progress = !args->quiet;
-    opt.server.optimize = !args->no_pgo;
-    opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
-    opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
-    DatasetOptions dopt;
-    dopt.format = args->format;
-    const auto dataset = OpenDataset(args->dataset, dopt);
-    std::vector<std::string> agents;
-    for (const std::string& a : Split(args->agents, ','))
-      if (!Trim(a).empty()) agents.push_back(Trim(a));
-    const RunResult result = ReconstructAgents(*dataset, agents, opt);
-    const nlohmann::json options_json = {
-        {"dataset", args->dataset},
-        {"format", dataset->format},
-        {"agents", args->agents},
-        {"source", opt.source.name},
-        {"align", opt.pipeline.aligner_name},
-        {"stride", opt.pipeline.window.frame_stride},
-        {"window", opt.pipeline.window.window_size},
-        {"overlap", opt.pipeline.window.overlap},
-        {"conf_percentile", opt.pipeline.submap.confidence_percentile},
-        {"min_conf", opt.pipeline.submap.min_confidence},
-        {"submap_points", opt.pipeline.submap.max_points},
-        {"width", opt.source.simulated.width},
-        {"seed", opt.source.simulated.seed},
-        {"fusion", opt.fusion},
-        {"pgo", opt.server.optimize},
-        {"merge", opt.server.merge},
-        {"final_ricp", opt.final_ricp_baseline},
-        {"tau_loop", opt.server.loop.database.tau_loop},
-        {"loop_inliers", opt.server.loop.verification.min_inliers},
-        {"orb_features", opt.server.loop.orb.max_features}};
-    WriteRunOutputs(args->out, result, opt, options_json);
-    const std::string merge = opt.fusion ? opt.server.merge
-                              : opt.final_ricp_baseline ? "final RICP baseline" : "none (--no-fusion)";
-    std::printf("magist3r run: %zu agent%s, source %s, align %s, merge %s%s\n%s  outputs in %s\n",
-                result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),
-                opt.pipeline.aligner_name.c_str(), merge.c_str(),
-                opt.fusion && !opt.server.optimize ? " (no pose graph)" : "",
-                RunSummary(result).c_str(), args->out.c_str());
-    // With ground truth, the metrics and the HTML report right away.
-    bool has_gt = false;
-    for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();
-    if (has_gt && !args->no_eval) {
-      EvalOptions eval;
-      for (const AgentResult& a : result.agents) {
-        const bool in_world = result.server ? result.server->InWorld(a.agent) : a.in_world;
-        if (in_world && dataset->Agent(a.agent).HasGroundTruth()) eval.agents.push_back(a.agent);
-      }
-      if (!eval.agents.empty()) {
-        const EvalResult metrics = EvaluateRun(*dataset, args->out, eval);
-        WriteEvalReports(metrics, args->out);
-        std::printf("%s  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(), args->out.c_str());
-      }
-    }
-  });
+  cmd->add_flag("--overwrite", args->overwrite,
+                "Replace a previous run in --out (its own files only; other files are left alone)");
+  cmd->add_flag("--skip-bad-agents", args->skip_bad_agents,
+                "Leave out (with a warning) agent folders that cannot be read, instead of failing");
+  cmd->callback([args] { RunCommand(args.get()); });
 }
 
 }  // namespace magist3r::cli

@@ -3,7 +3,11 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <set>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -16,6 +20,7 @@
 #include "magist3r/util/check.h"
 #include "magist3r/util/logging.h"
 #include "magist3r/util/progress.h"
+#include "magist3r/util/strings.h"
 #include "magist3r/util/timer.h"
 
 namespace magist3r {
@@ -99,6 +104,17 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     for (const std::string& name : agents) seqs.push_back(&dataset.Agent(name));
   }
   MAGIST3R_REQUIRE(!seqs.empty(), "no agents to reconstruct (option --agents)");
+  // Every agent must give at least one window of two frames, or the run
+  // would end with no submaps and look like a success.
+  for (const AgentSequence* s : seqs) {
+    const int n = s->NumFrames();
+    const int stride = options.pipeline.window.frame_stride;
+    const int taken = n > 0 ? (n - 1) / stride + 1 : 0;
+    MAGIST3R_REQUIRE(taken >= 2, "agent '", s->name(), "' has ", n, " frame", n == 1 ? "" : "s",
+                     "; with --stride ", stride, " that leaves ", taken,
+                     " frame for its windows, and a window needs at least 2",
+                     n >= 2 ? StrCat(" (use --stride at most ", n - 1, ")") : std::string());
+  }
 
   Timer timer;
   RunResult result;
@@ -186,6 +202,24 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     a.in_world = i == 0;
     result.agents.push_back(std::move(a));
   }
+  // An agent without a single submap (every window unreadable) is named; a
+  // run where no agent has one is an error, not an empty map.
+  int with_submaps = 0;
+  std::string empty;
+  for (AgentResult& a : result.agents) {
+    if (a.stats.submaps > 0) {
+      ++with_submaps;
+      continue;
+    }
+    const std::string msg = StrCat("agent '", a.agent, "' gave no submap: ", a.stats.frames_skipped, " of ",
+                                   a.stats.frames_used, " frames could not be read, ", a.stats.windows,
+                                   " windows",
+                                   a.stats.warnings.empty() ? std::string() : " (" + a.stats.warnings.front() + ")");
+    MAGIST3R_LOG(WARNING) << msg;
+    a.stats.warnings.push_back(msg);
+    empty += (empty.empty() ? "" : "; ") + msg;
+  }
+  MAGIST3R_REQUIRE(with_submaps > 0, "the run produced no submap: ", empty);
   if (options.final_ricp_baseline) RunFinalRicpBaseline(options, result.agents);
   result.seconds = timer.Seconds();
   result.peak_rss_bytes = PeakRssBytes();
@@ -267,15 +301,143 @@ nlohmann::json ServerJson(const MapServer& server) {
 }
 
 void WriteJson(const std::string& path, const nlohmann::json& j) {
+  // Serialised before the file is opened, and text that is not UTF-8 (a path
+  // or agent name in another encoding) replaced, so run.json is never left
+  // empty by a JSON error.
+  const std::string text = j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::FILE* f = std::fopen(path.c_str(), "w");
   MAGIST3R_REQUIRE(f != nullptr, "cannot write '", path, "'");
-  const std::string text = j.dump(2) + "\n";
   const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
   std::fclose(f);
   MAGIST3R_REQUIRE(ok, "could not write all of '", path, "'");
 }
 
+// The files a run writes that do not depend on its agents.
+const char* const kRunFixedFiles[] = {"run.json", "global.ply", "map.ply", "metrics.json", "metrics.md",
+                                      "report.html"};
+
+bool IsPlainFileName(const std::string& name) {
+  return !name.empty() && name != "." && name != ".." && name.find('/') == std::string::npos;
+}
+
+// The files of the run that wrote `dir` (what its run.json lists, the fixed
+// names, and <agent>.* of its agents); empty when it has no readable run.json.
+std::set<std::string> PreviousRunFiles(const fs::path& dir) {
+  std::set<std::string> files;
+  std::ifstream in(dir / "run.json");
+  if (!in) return files;
+  nlohmann::json j;
+  try {
+    in >> j;
+  } catch (const std::exception&) {
+    return files;
+  }
+  if (!j.is_object() || !j.contains("agents") || !j["agents"].is_object()) return files;
+  for (const char* f : kRunFixedFiles) files.insert(f);
+  std::vector<std::string> agents;
+  for (const auto& [name, agent] : j["agents"].items()) {
+    agents.push_back(name);
+    if (!agent.is_object() || !agent.contains("files") || !agent["files"].is_array()) continue;
+    for (const auto& f : agent["files"])
+      if (f.is_string() && IsPlainFileName(f.get<std::string>())) files.insert(f.get<std::string>());
+  }
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    for (const std::string& a : agents) {
+      if (!StartsWith(name, a + ".")) continue;
+      const std::string rest = name.substr(a.size() + 1);
+      if (rest == "tum" || rest == "ply" ||
+          ((StartsWith(rest, "component") || StartsWith(rest, "segment")) && EndsWith(rest, ".tum")))
+        files.insert(name);
+    }
+  }
+  return files;
+}
+
+// True when `inner` is `outer` or inside it (after resolving what exists).
+bool IsSameOrInside(const fs::path& inner, const fs::path& outer) {
+  std::error_code ec;
+  const fs::path a = fs::weakly_canonical(fs::absolute(inner, ec), ec);
+  const fs::path b = fs::weakly_canonical(fs::absolute(outer, ec), ec);
+  if (ec) return false;
+  auto ai = a.begin();
+  for (auto bi = b.begin(); bi != b.end(); ++bi, ++ai) {
+    if (bi->empty()) continue;  // trailing '/'
+    if (ai == a.end() || *ai != *bi) return false;
+  }
+  return true;
+}
+
 }  // namespace
+
+std::vector<std::string> PrepareRunOutputFolder(const std::string& out_dir, const std::string& dataset_path,
+                                                bool overwrite, bool* created) {
+  if (created != nullptr) *created = false;
+  MAGIST3R_REQUIRE(!out_dir.empty(), "--out: no output folder given");
+  const fs::path out(out_dir);
+  if (!dataset_path.empty()) {
+    MAGIST3R_REQUIRE(!IsSameOrInside(out, dataset_path), "--out ", out_dir, " is the dataset folder ",
+                     dataset_path, " or inside it; a run never writes into its dataset: choose a "
+                     "folder outside it");
+  }
+  std::error_code ec;
+  const fs::file_status st = fs::status(out, ec);
+  MAGIST3R_REQUIRE(!fs::exists(st) || fs::is_directory(st), "--out ", out_dir,
+                   " exists and is not a folder");
+  std::vector<std::string> remove;
+  if (fs::exists(st)) {
+    std::vector<std::string> entries;
+    for (fs::directory_iterator it(out, ec), end; !ec && it != end; it.increment(ec))
+      entries.push_back(it->path().filename().string());
+    MAGIST3R_REQUIRE(!ec, "--out ", out_dir, ": cannot list the folder (", ec.message(), ")");
+    std::sort(entries.begin(), entries.end());
+    if (!entries.empty()) {
+      const std::set<std::string> previous = PreviousRunFiles(out);
+      auto list = [](const std::vector<std::string>& v) {
+        std::string s;
+        for (std::size_t i = 0; i < v.size() && i < 6; ++i) s += (i ? ", " : "") + v[i];
+        if (v.size() > 6) s += StrCat(", ... (", v.size(), " in all)");
+        return s;
+      };
+      MAGIST3R_REQUIRE(overwrite, "--out ", out_dir, " is not empty (",
+                       previous.empty() ? "it holds " : "it holds a previous run: ", list(entries),
+                       "); refusing to overwrite. Choose a new or empty folder, or pass --overwrite "
+                       "to replace the previous run's own files (other files are left alone)");
+      std::vector<std::string> kept;
+      for (const std::string& e : entries) (previous.count(e) ? remove : kept).push_back(e);
+      if (!kept.empty())
+        MAGIST3R_LOG(WARNING) << "--overwrite: " << out_dir << " also holds files that are not the previous "
+                              << "run's; they are left as they are: " << list(kept);
+    }
+  }
+  // Created and written now, so that a folder the run cannot write fails
+  // before hours of work, not after.
+  const bool existed = fs::exists(st);
+  fs::create_directories(out, ec);
+  if (created != nullptr) *created = !existed && !ec;
+  MAGIST3R_REQUIRE(!ec && fs::is_directory(out), "--out ", out_dir, ": cannot create the folder (",
+                   ec ? ec.message() : "not a folder", ")");
+  const fs::path probe = out / ".magist3r_write_test";
+  {
+    std::FILE* f = std::fopen(probe.c_str(), "w");
+    MAGIST3R_REQUIRE(f != nullptr, "--out ", out_dir, ": cannot write into the folder (",
+                     std::strerror(errno), ")");
+    std::fclose(f);
+  }
+  fs::remove(probe, ec);
+  return remove;
+}
+
+void RemoveRunFiles(const std::string& out_dir, const std::vector<std::string>& files) {
+  for (const std::string& name : files) {
+    std::error_code ec;
+    const fs::path p = fs::path(out_dir) / name;
+    if (!fs::is_regular_file(fs::symlink_status(p, ec))) continue;  // only plain files
+    fs::remove(p, ec);
+    MAGIST3R_REQUIRE(!ec, "--overwrite: cannot remove the previous run's ", p.string(), ": ", ec.message());
+  }
+}
 
 nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& result,
                                const RunOptions& options, const nlohmann::json& options_json) {
@@ -323,6 +485,18 @@ nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& resu
   }
   if (result.server) world = result.server->WorldCloud(voxel);
   else if (!world.empty()) world = VoxelDownsample(world, voxel);
+  // An empty map is named by its cause, not later by the empty file.
+  if (world.empty()) {
+    const SubmapOptions& so = options.pipeline.submap;
+    ThrowError("the reconstructed map has no points (global.ply would be empty): every pixel of every "
+               "window was dropped",
+               so.min_confidence > 0 ? StrCat(" - is --min-conf ", so.min_confidence,
+                                              " above every confidence the source gives?")
+                                     : std::string(),
+               " (confidence filter --min-conf ", so.min_confidence, ", --conf-percentile ",
+               so.confidence_percentile, "; or the source gave no finite depth: check the camera "
+               "intrinsics of the dataset's camera.json)");
+  }
   WritePly(path("global.ply"), world);
   if (result.agents.size() == 1) WritePly(path("map.ply"), world);
   const int frames = result.TotalFrames();

@@ -78,6 +78,19 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
 // The export voxel for an agent map (see map_voxel_fraction).
 double MapVoxelSize(const AgentMap& map, double map_voxel_fraction);
 
+// Checks a run's output folder before any work starts, and creates it.
+// Throws naming --out when the folder is the dataset folder or inside it
+// (`dataset_path`), is a file, cannot be created or written, or is not empty
+// and `overwrite` is false. With `overwrite`, returns the previous run's own
+// files (those its run.json lists, its fixed files, <agent>.* of its agents)
+// for RemoveRunFiles; other files in the folder are never touched.
+// `created` (optional) tells whether the folder was made by this call (so a
+// command that fails later can remove it again while it is empty).
+std::vector<std::string> PrepareRunOutputFolder(const std::string& out_dir, const std::string& dataset_path,
+                                                bool overwrite, bool* created = nullptr);
+// Removes those files (plain files only) from `out_dir`.
+void RemoveRunFiles(const std::string& out_dir, const std::vector<std::string>& files);
+
 // Writes the files listed above into `out_dir` (created if needed) and
 // returns run.json's content. `options_json` is stored as given.
 nlohmann::json WriteRunOutputs(const std::string& out_dir, const RunResult& result,

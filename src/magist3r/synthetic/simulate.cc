@@ -453,7 +453,7 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   scene_json["format_version"] = 1;
   scene_json["parameters"] = parameters;
   scene_json["description"] = DescribeScene(scene, trajs);
-  WriteText(dir / "scene.json", scene_json.dump(2) + "\n");
+  WriteText(dir / "scene.json", scene_json.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
   WriteCameraJson((dir / "camera.json").string(), cam, kDepthScale);
 
   const int num_agents = static_cast<int>(trajs.size());
