@@ -63,9 +63,17 @@ void RunVggt(const VggtArgs& args) {
     const TensorView& images = input->Get("in." + c + ".images");
     MAGIST3R_REQUIRE(images.shape.size() == 4 && images.shape[1] == 3, args.input, ": 'in.", c,
                      ".images' must be [S, 3, H, W], got ", ShapeToString(images.shape));
+    MAGIST3R_REQUIRE(images.shape[0] <= 1024 && images.shape[2] <= 8192 && images.shape[3] <= 8192,
+                     args.input, ": 'in.", c, ".images' has shape ", ShapeToString(images.shape),
+                     "; at most [1024, 3, 8192, 8192]");
     Timer timer;
-    const auto outputs = runner->RunRaw(images.ToFloat(), static_cast<int>(images.shape[0]),
-                                        static_cast<int>(images.shape[2]), static_cast<int>(images.shape[3]));
+    std::vector<VggtTensor> outputs;
+    try {
+      outputs = runner->RunRaw(images.ToFloat(), static_cast<int>(images.shape[0]),
+                               static_cast<int>(images.shape[2]), static_cast<int>(images.shape[3]));
+    } catch (const Error& e) {
+      ThrowError(args.input, ", 'in.", c, ".images': ", e.what());
+    }
     std::printf("%s: %lld frames %lldx%lld in %.2f s\n", c.c_str(), static_cast<long long>(images.shape[0]),
                 static_cast<long long>(images.shape[3]), static_cast<long long>(images.shape[2]),
                 timer.Seconds());
@@ -76,8 +84,10 @@ void RunVggt(const VggtArgs& args) {
 }
 
 void RunBench(const BenchArgs& args) {
-  MAGIST3R_REQUIRE(args.frames > 0 && args.height > 0 && args.width > 0 && args.repeat > 0,
-                   "vggt-bench: --frames, --height, --width and --repeat must be positive");
+  MAGIST3R_REQUIRE(args.frames > 0 && args.frames <= 1024, "--frames must be in [1, 1024], got ", args.frames);
+  MAGIST3R_REQUIRE(args.height > 0 && args.height <= 8192, "--height must be in [1, 8192], got ", args.height);
+  MAGIST3R_REQUIRE(args.width > 0 && args.width <= 8192, "--width must be in [1, 8192], got ", args.width);
+  MAGIST3R_REQUIRE(args.repeat > 0 && args.repeat <= 10000, "--repeat must be in [1, 10000], got ", args.repeat);
   VggtRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
