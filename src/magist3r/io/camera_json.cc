@@ -1,6 +1,8 @@
 #include "magist3r/io/camera_json.h"
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -20,8 +22,8 @@ double Number(const nlohmann::json& j, const char* key, const std::string& path)
 
 int Integer(const nlohmann::json& j, const char* key, const std::string& path) {
   const double v = Number(j, key, path);
-  MAGIST3R_REQUIRE(v == std::floor(v) && v > 0 && v < 1e6, path, ": field \"", key,
-                   "\" must be a positive integer, got ", j[key].dump());
+  MAGIST3R_REQUIRE(v == std::floor(v) && v > 0 && v <= 65536, path, ": field \"", key,
+                   "\" must be an integer in [1, 65536], got ", j[key].dump());
   return static_cast<int>(v);
 }
 
@@ -43,6 +45,19 @@ CameraFile ReadCameraJson(const std::string& path) {
                              Number(j, "cy", path), Integer(j, "width", path),
                              Integer(j, "height", path));
   out.camera.Check(path);
+  // Absurd intrinsics would only show up much later as an empty map: bound
+  // them here (a horizontal field of view between about 0.06 and 179.9
+  // degrees, the principal point within a frame of the image).
+  const PinholeCamera& c = out.camera;
+  const double size = std::max(c.width, c.height);
+  for (const auto& [key, f] : {std::pair<const char*, double>{"fx", c.fx}, {"fy", c.fy}})
+    MAGIST3R_REQUIRE(f >= 1e-3 * size && f <= 1e3 * size, path, ": field \"", key, "\" must be in [",
+                     1e-3 * size, ", ", 1e3 * size, "] pixels for a ", c.width, "x", c.height,
+                     " image, got ", f);
+  MAGIST3R_REQUIRE(c.cx >= -c.width && c.cx <= 2.0 * c.width, path, ": field \"cx\" must be in [",
+                   -c.width, ", ", 2 * c.width, "] for a ", c.width, "-pixel-wide image, got ", c.cx);
+  MAGIST3R_REQUIRE(c.cy >= -c.height && c.cy <= 2.0 * c.height, path, ": field \"cy\" must be in [",
+                   -c.height, ", ", 2 * c.height, "] for a ", c.height, "-pixel-high image, got ", c.cy);
   if (j.contains("depth_scale")) {
     const double s = Number(j, "depth_scale", path);
     MAGIST3R_REQUIRE(std::isfinite(s) && s > 0, path,
