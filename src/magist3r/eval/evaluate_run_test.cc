@@ -259,7 +259,7 @@ TEST(EvaluateRun, BadInputNamesTheFile) {
   EXPECT_NE(m.find("gt_points.ply"), std::string::npos) << m;
   opt.gt_cloud_source = "mesh";
   m = Message([&] { EvaluateRun(*dataset, run, opt); });
-  EXPECT_NE(m.find("gt_cloud_source"), std::string::npos) << m;
+  EXPECT_NE(m.find("--gt-cloud"), std::string::npos) << m;
   // Missing run folder.
   m = Message([&] { EvaluateRun(*dataset, (fx.root / "nope").string(), FastOptions()); });
   EXPECT_NE(m.find("nope"), std::string::npos) << m;

@@ -98,10 +98,10 @@ std::vector<double> PointKdTree::NearestDistances(const std::vector<Eigen::Vecto
 
 void ReconstructionOptions::Check() const {
   MAGIST3R_REQUIRE(std::isfinite(completion_threshold) && completion_threshold > 0,
-                   "ReconstructionOptions.completion_threshold must be positive, got ",
+                   "--completion-threshold must be positive, got ",
                    completion_threshold);
   MAGIST3R_REQUIRE(std::isfinite(fscore_threshold) && fscore_threshold > 0,
-                   "ReconstructionOptions.fscore_threshold must be positive, got ",
+                   "--fscore-threshold must be positive, got ",
                    fscore_threshold);
 }
 

@@ -10,13 +10,13 @@ namespace magist3r {
 
 void SubmapOptions::Check() const {
   MAGIST3R_REQUIRE(confidence_percentile >= 0 && confidence_percentile < 100,
-                   "option confidence_percentile (--conf-percentile) must be in [0, 100), got ",
+                   "--conf-percentile must be in [0, 100), got ",
                    confidence_percentile);
   MAGIST3R_REQUIRE(std::isfinite(min_confidence) && min_confidence >= 0,
-                   "option min_confidence (--min-conf) must be >= 0, got ", min_confidence);
+                   "--min-conf must be >= 0, got ", min_confidence);
   MAGIST3R_REQUIRE(voxel_fraction > 0 && voxel_fraction < 1,
                    "option voxel_fraction must be in (0, 1), got ", voxel_fraction);
-  MAGIST3R_REQUIRE(max_points >= 100, "option max_points (--submap-points) must be >= 100, got ",
+  MAGIST3R_REQUIRE(max_points >= 100, "--submap-points must be >= 100, got ",
                    max_points);
 }
 

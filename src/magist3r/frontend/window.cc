@@ -5,12 +5,12 @@
 namespace magist3r {
 
 void WindowOptions::Check() const {
-  MAGIST3R_REQUIRE(frame_stride >= 1, "option frame_stride (--stride) must be >= 1, got ",
+  MAGIST3R_REQUIRE(frame_stride >= 1, "--stride must be >= 1, got ",
                    frame_stride);
-  MAGIST3R_REQUIRE(window_size >= 2, "option window_size (--window) must be >= 2, got ",
+  MAGIST3R_REQUIRE(window_size >= 2, "--window must be >= 2, got ",
                    window_size);
   MAGIST3R_REQUIRE(overlap >= 1 && overlap < window_size,
-                   "option overlap (--overlap) must be in [1, window_size-1] = [1, ",
+                   "--overlap must be in [1, --window - 1] = [1, ",
                    window_size - 1, "], got ", overlap);
 }
 

@@ -9,7 +9,7 @@ namespace magist3r {
 
 void KeyframeDatabaseOptions::Check() const {
   MAGIST3R_REQUIRE(top_k >= 1, "KeyframeDatabaseOptions.top_k must be >= 1, got ", top_k);
-  MAGIST3R_REQUIRE(tau_loop >= 0 && tau_loop <= 1, "KeyframeDatabaseOptions.tau_loop (--tau-loop) must be in [0, 1], got ",
+  MAGIST3R_REQUIRE(tau_loop >= 0 && tau_loop <= 1, "--tau-loop must be in [0, 1], got ",
                    tau_loop);
   MAGIST3R_REQUIRE(temporal_exclusion >= 0, "KeyframeDatabaseOptions.temporal_exclusion must be >= 0, got ",
                    temporal_exclusion);

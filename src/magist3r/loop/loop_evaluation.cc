@@ -10,7 +10,7 @@
 namespace magist3r {
 
 void LoopEvaluationOptions::Check() const {
-  MAGIST3R_REQUIRE(min_overlap > 0 && min_overlap <= 1, "LoopEvaluationOptions.min_overlap must be in (0, 1], got ",
+  MAGIST3R_REQUIRE(min_overlap > 0 && min_overlap <= 1, "--loop-overlap must be in (0, 1], got ",
                    min_overlap);
   MAGIST3R_REQUIRE(max_depth > 0, "LoopEvaluationOptions.max_depth must be > 0, got ", max_depth);
   MAGIST3R_REQUIRE(sample_stride >= 1, "LoopEvaluationOptions.sample_stride must be >= 1, got ", sample_stride);

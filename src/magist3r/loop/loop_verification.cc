@@ -23,7 +23,7 @@ void LoopVerificationOptions::Check() const {
                    ransac_max_iterations);
   MAGIST3R_REQUIRE(ransac_confidence > 0 && ransac_confidence < 1,
                    "LoopVerificationOptions.ransac_confidence must be in (0, 1), got ", ransac_confidence);
-  MAGIST3R_REQUIRE(min_inliers >= 3, "LoopVerificationOptions.min_inliers must be >= 3, got ", min_inliers);
+  MAGIST3R_REQUIRE(min_inliers >= 3, "--loop-inliers must be >= 3, got ", min_inliers);
   MAGIST3R_REQUIRE(min_inlier_ratio >= 0 && min_inlier_ratio <= 1,
                    "LoopVerificationOptions.min_inlier_ratio must be in [0, 1], got ", min_inlier_ratio);
   MAGIST3R_REQUIRE(huber_relative > 0, "LoopVerificationOptions.huber_relative must be > 0, got ", huber_relative);

@@ -14,7 +14,7 @@
 namespace magist3r {
 
 void OrbOptions::Check() const {
-  MAGIST3R_REQUIRE(max_features >= 1, "OrbOptions.max_features must be >= 1, got ", max_features);
+  MAGIST3R_REQUIRE(max_features >= 1 && max_features <= 100000, "--orb-features must be in [1, 100000], got ", max_features);
   MAGIST3R_REQUIRE(scale_factor > 1.0 && scale_factor <= 4.0,
                    "OrbOptions.scale_factor must be in (1, 4], got ", scale_factor);
   MAGIST3R_REQUIRE(num_levels >= 1 && num_levels <= 16,

@@ -143,13 +143,13 @@ struct Trainer {
 
 void VocabularyOptions::Check() const {
   MAGIST3R_REQUIRE(branching >= 2 && branching <= 256,
-                   "VocabularyOptions.branching (--k) must be in [2, 256], got ", branching);
-  MAGIST3R_REQUIRE(levels >= 1 && levels <= 8, "VocabularyOptions.levels (--levels) must be in [1, 8], got ",
+                   "--k must be in [2, 256], got ", branching);
+  MAGIST3R_REQUIRE(levels >= 1 && levels <= 8, "--levels must be in [1, 8], got ",
                    levels);
   MAGIST3R_REQUIRE(std::pow(static_cast<double>(branching), levels) <= 1e7,
                    "VocabularyOptions: branching^levels = ", branching, "^", levels,
                    " exceeds 10^7 words");
-  MAGIST3R_REQUIRE(max_iterations >= 1, "VocabularyOptions.max_iterations must be >= 1, got ",
+  MAGIST3R_REQUIRE(max_iterations >= 1, "--iterations must be >= 1, got ",
                    max_iterations);
 }
 

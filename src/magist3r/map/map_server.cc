@@ -43,7 +43,7 @@ void MapServerOptions::Check() const {
   MAGIST3R_REQUIRE(merge == "points" || merge == "ricp" || merge == "joint",
                    "unknown inter-agent merge '", merge,
                    "' (option --merge): expected points, ricp or joint");
-  MAGIST3R_REQUIRE(joint_frames_per_side >= 1, "option joint_frames_per_side must be >= 1, got ",
+  MAGIST3R_REQUIRE(joint_frames_per_side >= 1, "--joint-frames must be >= 1, got ",
                    joint_frames_per_side);
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
   MAGIST3R_REQUIRE(min_link_loops >= 1, "option min_link_loops must be >= 1, got ", min_link_loops);
