@@ -10,3 +10,15 @@ file(GLOB _magist3r_cmd_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/c
 add_executable(magist3r main.cc ${_magist3r_cmd_sources})
 target_link_libraries(magist3r PRIVATE ${_magist3r_exe_deps} CLI11::CLI11 ${OpenCV_LIBS})
 set_target_properties(magist3r PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+
+# Table-driven bad-input tests: the real binary on corrupted tiny scenes.
+if(MAGIST3R_BUILD_TESTS)
+  add_library(magist3r_cli_test_util STATIC cli_test_util.cc)
+  target_include_directories(magist3r_cli_test_util PUBLIC "${PROJECT_SOURCE_DIR}/src")
+  target_link_libraries(magist3r_cli_test_util PUBLIC GTest::gtest)
+  target_compile_definitions(magist3r_cli_test_util PRIVATE MAGIST3R_BINARY="$<TARGET_FILE:magist3r>")
+  foreach(t run_bad_input_test eval_bad_input_test cli_bad_input_test)
+    magist3r_test(${t} SOURCES ${t}.cc DEPS magist3r_cli_test_util nlohmann_json::nlohmann_json)
+    add_dependencies(${t} magist3r)
+  endforeach()
+endif()

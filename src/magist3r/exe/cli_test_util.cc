@@ -1,0 +1,174 @@
+#include "magist3r/exe/cli_test_util.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <functional>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+namespace fs = std::filesystem;
+
+namespace magist3r::clitest {
+
+CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s) {
+  int pipefd[2];
+  CliResult r;
+  if (::pipe(pipefd) != 0) return r;
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::dup2(pipefd[1], 1);
+    ::dup2(pipefd[1], 2);
+    ::close(pipefd[0]);
+    ::close(pipefd[1]);
+    std::vector<std::string> all = {"timeout", "-s", "KILL", std::to_string(timeout_s), MAGIST3R_BINARY};
+    all.insert(all.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execvp("timeout", argv.data());
+    ::_exit(127);
+  }
+  ::close(pipefd[1]);
+  char buf[4096];
+  ssize_t n;
+  while ((n = ::read(pipefd[0], buf, sizeof(buf))) > 0) r.output.append(buf, static_cast<std::size_t>(n));
+  ::close(pipefd[0]);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  if (r.code == 137) r.code = 124;  // killed by the timeout
+  return r;
+}
+
+namespace {
+std::string Hash(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::uint64_t h = 1469598103934665603ull, size = 0;
+  char buf[8192];
+  while (in.read(buf, sizeof(buf)) || in.gcount() > 0) {
+    for (std::streamsize i = 0; i < in.gcount(); ++i) h = (h ^ static_cast<unsigned char>(buf[i])) * 1099511628211ull;
+    size += static_cast<std::uint64_t>(in.gcount());
+  }
+  return std::to_string(size) + ":" + std::to_string(h);
+}
+}  // namespace
+
+Snapshot TakeSnapshot(const fs::path& root) {
+  Snapshot s;
+  std::error_code ec;
+  if (!fs::exists(root, ec)) return s;
+  for (auto it = fs::recursive_directory_iterator(root, fs::directory_options::skip_permission_denied, ec);
+       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    const std::string rel = fs::relative(it->path(), root, ec).string();
+    const fs::file_status st = it->symlink_status(ec);
+    if (fs::is_directory(st)) s[rel] = "DIR";
+    else if (fs::is_regular_file(st)) s[rel] = Hash(it->path());
+    else s[rel] = "SPECIAL";
+  }
+  return s;
+}
+
+std::vector<std::string> Changed(const Snapshot& before, const Snapshot& after) {
+  std::vector<std::string> out;
+  for (const auto& [k, v] : before) {
+    auto it = after.find(k);
+    if (it == after.end()) out.push_back("removed " + k);
+    else if (it->second != v) out.push_back("changed " + k);
+  }
+  for (const auto& [k, v] : after)
+    if (!before.count(k)) out.push_back("added " + k);
+  return out;
+}
+
+Scratch::Scratch(const std::string& name) {
+  path_ = fs::path(::testing::TempDir()) / ("magist3r_cli_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(path_);
+  fs::create_directories(path_);
+}
+Scratch::~Scratch() {
+  std::error_code ec;
+  fs::remove_all(path_, ec);
+}
+
+namespace {
+// A folder shared by the test processes of this build (CTest runs each case
+// in its own process): made once, under a name that changes with the binary,
+// by writing to a private name and renaming it into place.
+fs::path SharedOnce(const std::string& name, const std::function<void(const fs::path&)>& make) {
+  std::error_code ec;
+  const auto stamp = fs::last_write_time(MAGIST3R_BINARY, ec).time_since_epoch().count();
+  const fs::path dir = fs::path(::testing::TempDir()) / (name + "_" + std::to_string(stamp));
+  if (fs::exists(dir / ".complete", ec)) return dir;
+  const fs::path tmp = dir.string() + ".tmp" + std::to_string(::getpid());
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp);
+  make(tmp);
+  WriteFile((tmp / ".complete").string(), "");
+  fs::rename(tmp, dir, ec);  // fails when another process was first: use theirs
+  fs::remove_all(tmp, ec);
+  return dir;
+}
+
+fs::path TinySceneSource() {
+  return SharedOnce("magist3r_cli_scene", [](const fs::path& dir) {
+    const CliResult r = RunMagist3r({"simulate", "--scene", "apartment", "--rooms", "1", "--agents", "2",
+                                     "--frames", "24", "--width", "64", "--height", "48", "--seed", "3",
+                                     "--gt-stride", "4", "--quiet", "--out", (dir / "scene").string()});
+    if (r.code != 0) ADD_FAILURE() << "simulate failed: " << r.output;
+  }) / "scene";
+}
+}  // namespace
+
+fs::path SharedRunOfTinyScene() {
+  return SharedOnce("magist3r_cli_run", [](const fs::path& dir) {
+    CopyTinyScene(dir / "scene");
+    std::vector<std::string> a = FastRunArgs();
+    for (const std::string& s : std::vector<std::string>{"--no-eval", "--dataset", (dir / "scene").string(), "--out", (dir / "run").string()})
+      a.push_back(s);
+    const CliResult r = RunMagist3r(a);
+    if (r.code != 0) ADD_FAILURE() << "run failed: " << r.output;
+  });
+}
+
+void CopyTinyScene(const fs::path& dest) {
+  fs::copy(TinySceneSource(), dest, fs::copy_options::recursive);
+}
+
+std::vector<std::string> FastRunArgs() {
+  return {"run", "--quiet", "--stride", "1", "--window", "6", "--overlap", "2", "--width", "64"};
+}
+
+void WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::vector<std::string> WithArgs(std::vector<std::string> base, const std::vector<std::string>& extra) {
+  // Options of `extra` replace the same options of `base` (CLI11 refuses an
+  // option given twice); base options are all "--name value" pairs.
+  for (const std::string& e : extra) {
+    if (e.rfind("--", 0) != 0) continue;
+    for (std::size_t i = 1; i + 1 < base.size(); ++i) {
+      if (base[i] == e && base[i + 1].rfind("--", 0) != 0) {
+        base.erase(base.begin() + static_cast<std::ptrdiff_t>(i), base.begin() + static_cast<std::ptrdiff_t>(i) + 2);
+        break;
+      }
+    }
+  }
+  base.insert(base.end(), extra.begin(), extra.end());
+  return base;
+}
+
+}  // namespace magist3r::clitest

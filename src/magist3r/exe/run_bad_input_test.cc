@@ -1,0 +1,186 @@
+// `magist3r run` on malformed inputs: a tiny generated scene, corrupted in
+// code, one row per input class. Each row checks the exit code, that the
+// message names what the user gave, and that nothing outside the run's own
+// files changed.
+#include <sys/stat.h>
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "magist3r/exe/cli_test_util.h"
+
+namespace fs = std::filesystem;
+
+namespace magist3r::clitest {
+namespace {
+
+struct Row {
+  std::string name;
+  // Damages the case's folder (scene in ROOT/scene, output ROOT/out).
+  std::function<void(const fs::path& root)> setup;
+  // Extra arguments; "SCENE" and "OUT" are replaced by the paths.
+  std::vector<std::string> args;
+  int code;                         // expected exit status
+  std::vector<std::string> expect;  // in the output
+  // Paths (relative to ROOT) the command may change; "*" any under out/.
+  std::vector<std::string> may_change = {};
+};
+
+std::vector<std::string> Expand(const std::vector<std::string>& args, const fs::path& root) {
+  std::vector<std::string> out;
+  for (std::string a : args) {
+    for (const auto& [key, value] : {std::pair<std::string, std::string>{"SCENE", (root / "scene").string()},
+                                     {"OUT", (root / "out").string()}}) {
+      const std::size_t at = a.find(key);
+      if (at != std::string::npos) a.replace(at, key.size(), value);
+    }
+    out.push_back(a);
+  }
+  return out;
+}
+
+// A previous run of the scene in ROOT/out.
+void PreviousRun(const fs::path& root) {
+  fs::copy(SharedRunOfTinyScene() / "run", root / "out", fs::copy_options::recursive);
+}
+
+const std::vector<Row>& Rows() {
+  static const std::vector<Row> rows = {
+      // --- the output folder: never silently overwritten ---
+      {"out holds a previous run", PreviousRun, {"--out", "OUT"}, 1,
+       {"--out", "is not empty", "previous run", "--overwrite"}},
+      {"out holds the user's files", [](const fs::path& root) {
+         fs::create_directories(root / "out");
+         WriteFile((root / "out/thesis.tex").string(), "mine\n");
+       }, {"--out", "OUT"}, 1, {"--out", "not empty", "thesis.tex", "--overwrite"}},
+      {"out is the dataset", nullptr, {"--out", "SCENE"}, 1, {"--out", "dataset folder"}},
+      {"out inside the dataset", nullptr, {"--out", "SCENE/agent_0/run"}, 1, {"--out", "inside it"}},
+      {"out is a file", [](const fs::path& root) { WriteFile((root / "out").string(), "x"); },
+       {"--out", "OUT"}, 1, {"--out", "not a folder"}},
+      {"out under /proc", nullptr, {"--out", "/proc/magist3r_cli_test/run"}, 1, {"--out", "/proc/magist3r_cli_test"}},
+      // --- options validated at the edge, with their range ---
+      {"stride longer than the video", nullptr, {"--stride", "1000", "--out", "OUT"}, 1,
+       {"--stride 1000", "agent_0", "at most 23"}},
+      {"width 1", nullptr, {"--width", "1", "--out", "OUT"}, 1, {"--width", "[16, 4096]"}},
+      {"width 2", nullptr, {"--width", "2", "--out", "OUT"}, 1, {"--width", "got 2"}},
+      {"width 100000", nullptr, {"--width", "100000", "--out", "OUT"}, 1, {"--width", "got 100000"}},
+      {"threads 100000", nullptr, {"--threads", "100000", "--out", "OUT"}, 1, {"--threads", "[0, 1024]"}},
+      {"orb features 10^9", nullptr, {"--orb-features", "1000000000", "--out", "OUT"}, 1, {"--orb-features"}},
+      {"min-conf 1e308", nullptr, {"--min-conf", "1e308", "--out", "OUT"}, 1, {"--min-conf"}},
+      {"overlap as large as the window", nullptr, {"--overlap", "6", "--out", "OUT"}, 1, {"--overlap", "--window"}},
+      {"unknown source", nullptr, {"--source", "magic", "--out", "OUT"}, 1, {"--source", "magic"}},
+      // --- the dataset ---
+      {"agent results is a file", [](const fs::path& root) {
+         fs::remove_all(root / "scene/agent_1/results");
+         WriteFile((root / "scene/agent_1/results").string(), "x");
+       }, {"--out", "OUT"}, 1, {"agent_1", "results is not a folder", "--skip-bad-agents"}},
+      {"agent results is a file, skipped", [](const fs::path& root) {
+         fs::remove_all(root / "scene/agent_1/results");
+         WriteFile((root / "scene/agent_1/results").string(), "x");
+       }, {"--skip-bad-agents", "--no-eval", "--out", "OUT"}, 0, {"warning", "agent_1", "skipped"}, {"*"}},
+      {"camera cx 1e308", [](const fs::path& root) {
+         WriteFile((root / "scene/camera.json").string(),
+                   R"({"width": 64, "height": 48, "fx": 32, "fy": 32, "cx": 1e308, "cy": 23.5})");
+       }, {"--out", "OUT"}, 1, {"camera.json", "\"cx\""}},
+      {"camera fx 1e-300", [](const fs::path& root) {
+         WriteFile((root / "scene/camera.json").string(),
+                   R"({"width": 64, "height": 48, "fx": 1e-300, "fy": 32, "cx": 31.5, "cy": 23.5})");
+       }, {"--out", "OUT"}, 1, {"camera.json", "\"fx\""}},
+      {"traj.txt is a FIFO", [](const fs::path& root) {
+         fs::remove(root / "scene/agent_0/traj.txt");
+         ASSERT_EQ(::mkfifo((root / "scene/agent_0/traj.txt").c_str(), 0600), 0);
+       }, {"--out", "OUT"}, 1, {"traj.txt", "not a regular file"}},
+      {"dataset is /dev/zero", nullptr, {"--dataset", "/dev/zero", "--out", "OUT"}, 1, {"/dev/zero"}},
+      {"missing frame numbers", [](const fs::path& root) {
+         fs::remove(root / "scene/agent_0/results/frame000005.jpg");
+         fs::remove(root / "scene/agent_0/results/depth000005.png");
+       }, {"--no-eval", "--out", "OUT"}, 0, {"1 of the frame numbers 0..23 have no image", "frame 5"}, {"*"}},
+      {"corrupt depth: skipped by the run and by its evaluation", [](const fs::path& root) {
+         const fs::path d = root / "scene/agent_0/results/depth000000.png";
+         fs::resize_file(d, fs::file_size(d) / 2);
+         fs::remove(root / "scene/gt_points.ply");  // the GT cloud from the depth maps
+       }, {"--out", "OUT"}, 0, {"skipped frame 0", "depth000000.png", "depth map(s) could not be read", "report"}, {"*"}},
+  };
+  return rows;
+}
+
+class RunBadInput : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(RunBadInput, ExitCodeMessageAndNothingElseTouched) {
+  const Row& row = Rows()[GetParam()];
+  Scratch root("run_" + std::to_string(GetParam()));
+  CopyTinyScene(root.path() / "scene");
+  if (row.setup) row.setup(root.path());
+  const Snapshot before = TakeSnapshot(root.path());
+  std::vector<std::string> base = FastRunArgs();
+  base.push_back("--dataset");
+  base.push_back((root.path() / "scene").string());
+  const std::vector<std::string> args = WithArgs(base, Expand(row.args, root.path()));
+  const CliResult r = RunMagist3r(args, 90);
+  EXPECT_EQ(r.code, row.code) << row.name << "\n" << r.output;
+  for (const std::string& want : row.expect)
+    EXPECT_NE(r.output.find(want), std::string::npos) << row.name << ": no '" << want << "' in\n" << r.output;
+  if (row.code != 0) EXPECT_EQ(r.output.find("terminate"), std::string::npos) << r.output;
+  for (const std::string& c : Changed(before, TakeSnapshot(root.path()))) {
+    const std::string path = c.substr(c.find(' ') + 1);
+    bool allowed = false;
+    for (const std::string& m : row.may_change)
+      allowed = allowed || (m == "*" && (path == "out" || path.rfind("out/", 0) == 0)) || m == path;
+    EXPECT_TRUE(allowed) << row.name << ": " << c;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Rows, RunBadInput, ::testing::Range<std::size_t>(0, Rows().size()));
+
+// --overwrite replaces the previous run's own files, including trajectories
+// of agents this run does not have, and leaves the user's files alone.
+TEST(RunOverwrite, ClearsThePreviousRunsFilesOnly) {
+  Scratch root("overwrite");
+  CopyTinyScene(root.path() / "scene");
+  PreviousRun(root.path());
+  auto agent_1_files = [&] {
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(root.path() / "out"))
+      if (e.path().filename().string().rfind("agent_1.", 0) == 0) files.push_back(e.path().filename().string());
+    return files;
+  };
+  ASSERT_FALSE(agent_1_files().empty());  // agent_1.tum or agent_1.componentK.tum
+  WriteFile((root.path() / "out/notes.txt").string(), "mine\n");
+  std::vector<std::string> args = FastRunArgs();
+  for (const std::string& a : std::vector<std::string>{"--no-eval", "--agents", "agent_0", "--dataset", (root.path() / "scene").string(),
+                               "--out", (root.path() / "out").string()})
+    args.push_back(a);
+  CliResult r = RunMagist3r(args);
+  EXPECT_EQ(r.code, 1) << r.output;
+  args.push_back("--overwrite");
+  r = RunMagist3r(args);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(agent_1_files().empty()) << "stale trajectory of the previous run: " << agent_1_files()[0];
+  EXPECT_TRUE(fs::exists(root.path() / "out/agent_0.tum"));
+  EXPECT_EQ(ReadFile((root.path() / "out/notes.txt").string()), "mine\n");
+  EXPECT_NE(r.output.find("notes.txt"), std::string::npos) << r.output;  // named as left alone
+}
+
+// A path that is not UTF-8 is written to run.json (replaced characters),
+// never an empty run.json and a JSON library error.
+TEST(RunOutput, NonUtf8PathStillWritesRunJson) {
+  Scratch root("utf8");
+  const fs::path scene = root.path() / "sc\xff\xfe" "ene";
+  CopyTinyScene(scene);
+  std::vector<std::string> args = FastRunArgs();
+  for (const std::string& a : std::vector<std::string>{"--no-eval", "--dataset", scene.string(), "--out", (root.path() / "o\xffut").string()})
+    args.push_back(a);
+  const CliResult r = RunMagist3r(args);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const std::string text = ReadFile((root.path() / "o\xffut/run.json").string());
+  ASSERT_FALSE(text.empty());
+  EXPECT_NO_THROW(nlohmann::json::parse(text));
+}
+
+}  // namespace
+}  // namespace magist3r::clitest
