@@ -50,3 +50,44 @@ endforeach()
 if(MAGIST3R_BUILD_TESTS AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tests/e2e/CMakeLists.txt")
   add_subdirectory(tests/e2e)
 endif()
+
+# libFuzzer targets for the file readers (fuzz/), built with clang as a
+# separate project when clang's -fsanitize=fuzzer works here; each runs for a
+# bounded time over its committed corpus as part of CTest.
+option(MAGIST3R_FUZZ "Build the clang libFuzzer targets of fuzz/ when clang can" ON)
+if(MAGIST3R_FUZZ AND MAGIST3R_BUILD_TESTS)
+  find_program(MAGIST3R_CLANGXX NAMES clang++ clang++-16 clang++-15 clang++-14)
+  set(_fuzz_ok FALSE)
+  if(MAGIST3R_CLANGXX)
+    set(_probe "${CMAKE_BINARY_DIR}/fuzz_probe")
+    file(WRITE "${_probe}/probe.cc"
+         "#include <cstddef>\n#include <cstdint>\nextern \"C\" int LLVMFuzzerTestOneInput(const uint8_t*, size_t) { return 0; }\n")
+    execute_process(COMMAND "${MAGIST3R_CLANGXX}" -fsanitize=fuzzer,address,undefined "${_probe}/probe.cc"
+                            -o "${_probe}/probe"
+                    RESULT_VARIABLE _fuzz_rc OUTPUT_QUIET ERROR_QUIET)
+    if(_fuzz_rc EQUAL 0)
+      set(_fuzz_ok TRUE)
+    endif()
+  endif()
+  if(_fuzz_ok)
+    message(STATUS "libFuzzer targets: ${MAGIST3R_CLANGXX}")
+    include(ExternalProject)
+    ExternalProject_Add(magist3r_fuzzers
+      SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fuzz"
+      BINARY_DIR "${CMAKE_BINARY_DIR}/fuzz"
+      CMAKE_ARGS -DCMAKE_CXX_COMPILER=${MAGIST3R_CLANGXX} -DCMAKE_BUILD_TYPE=RelWithDebInfo
+                 -DCMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}
+      BUILD_ALWAYS ON
+      INSTALL_COMMAND "")
+    foreach(name ply tum_trajectory safetensors camera_json)
+      # New inputs go to a scratch folder (the first one), never into the
+      # committed corpus; 4 s each.
+      add_test(NAME fuzz_${name}
+               COMMAND sh -c "rm -rf new_${name} && mkdir -p new_${name} && exec ./fuzz_${name} -max_total_time=4 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 new_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}"
+               WORKING_DIRECTORY "${CMAKE_BINARY_DIR}/fuzz")
+      set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT 120)
+    endforeach()
+  else()
+    message(STATUS "libFuzzer targets: off (no clang++ with -fsanitize=fuzzer)")
+  endif()
+endif()
