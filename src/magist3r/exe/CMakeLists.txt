@@ -19,3 +19,15 @@ if(MAGIST3R_BUILD_TESTS)
   add_test(NAME install_test
     COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/install_test.sh" "${PROJECT_BINARY_DIR}")
 endif()
+
+# Table-driven bad-input tests: the real binary on corrupted tiny scenes.
+if(MAGIST3R_BUILD_TESTS)
+  add_library(magist3r_cli_test_util STATIC cli_test_util.cc)
+  target_include_directories(magist3r_cli_test_util PUBLIC "${PROJECT_SOURCE_DIR}/src")
+  target_link_libraries(magist3r_cli_test_util PUBLIC GTest::gtest)
+  target_compile_definitions(magist3r_cli_test_util PRIVATE MAGIST3R_BINARY="$<TARGET_FILE:magist3r>")
+  foreach(t run_bad_input_test eval_bad_input_test cli_bad_input_test)
+    magist3r_test(${t} SOURCES ${t}.cc DEPS magist3r_cli_test_util nlohmann_json::nlohmann_json)
+    add_dependencies(${t} magist3r)
+  endforeach()
+endif()
