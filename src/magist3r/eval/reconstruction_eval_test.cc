@@ -133,7 +133,7 @@ TEST(ReconstructionEval, BadInput) {
     opt.Check();
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("fscore_threshold"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("--fscore-threshold"), std::string::npos);
   }
   // NaN points are ignored, not counted.
   std::vector<Eigen::Vector3f> with_nan = gt;

@@ -68,7 +68,7 @@ TEST(SubmapOptions, CheckNamesTheField) {
     o.Check();
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("confidence_percentile"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("--conf-percentile"), std::string::npos);
   }
 }
 

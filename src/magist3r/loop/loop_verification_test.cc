@@ -204,7 +204,7 @@ TEST(LoopVerificationOptions, BadFieldsAreNamed) {
     o.Check();
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("min_inliers"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("--loop-inliers"), std::string::npos);
   }
   o = LoopVerificationOptions();
   o.match_ratio = 0;
