@@ -38,6 +38,10 @@ std::vector<std::string> ResolveAgents(const std::string& value, const std::stri
   if (value == "all") return names;
   if (value == "auto") {
     const std::filesystem::path run_json = std::filesystem::path(run_dir) / "run.json";
+    std::error_code ec;
+    if (!std::filesystem::exists(run_json, ec)) return names;
+    MAGIST3R_REQUIRE(std::filesystem::is_regular_file(run_json, ec), run_json.string(),
+                     ": not a regular file");  // a FIFO would block
     std::ifstream in(run_json);
     if (!in) return names;
     nlohmann::json j;

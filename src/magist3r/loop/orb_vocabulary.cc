@@ -4,11 +4,13 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
 #include <random>
 
+#include "magist3r/io/file_utils.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -333,6 +335,11 @@ void OrbVocabulary::Save(const std::string& path) const {
 }
 
 OrbVocabulary OrbVocabulary::Load(const std::string& path) {
+  {
+    std::error_code ec;  // a FIFO or device would block: only regular files
+    MAGIST3R_REQUIRE(!std::filesystem::exists(path, ec) || std::filesystem::is_regular_file(path, ec),
+                     "ORB vocabulary file ", path, " is not a regular file");
+  }
   std::ifstream in(path, std::ios::binary);
   MAGIST3R_REQUIRE(in.good(), "ORB vocabulary file ", path,
                    " cannot be opened (missing? train one with `magist3r vocabulary`)");

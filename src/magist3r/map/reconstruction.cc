@@ -324,6 +324,8 @@ bool IsPlainFileName(const std::string& name) {
 // names, and <agent>.* of its agents); empty when it has no readable run.json.
 std::set<std::string> PreviousRunFiles(const fs::path& dir) {
   std::set<std::string> files;
+  std::error_code rec;
+  if (!fs::is_regular_file(dir / "run.json", rec)) return files;  // a FIFO would block
   std::ifstream in(dir / "run.json");
   if (!in) return files;
   nlohmann::json j;

@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magist3r/io/file_utils.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -162,6 +163,7 @@ VggtConfig VggtConfig::FromJsonText(const std::string& text, const std::string& 
 }
 
 VggtConfig VggtConfig::FromFile(const std::string& path) {
+  RequireFile(path, "VGGT config file");  // a FIFO would block
   std::ifstream in(path);
   MAGIST3R_REQUIRE(in.good(), "VGGT config file not found or unreadable: ", path);
   std::stringstream ss;
