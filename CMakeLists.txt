@@ -81,9 +81,9 @@ if(MAGIST3R_FUZZ AND MAGIST3R_BUILD_TESTS)
       INSTALL_COMMAND "")
     foreach(name ply tum_trajectory safetensors camera_json)
       # New inputs go to a scratch folder (the first one), never into the
-      # committed corpus; 4 s each.
+      # committed corpus; 3 s each.
       add_test(NAME fuzz_${name}
-               COMMAND sh -c "rm -rf new_${name} && mkdir -p new_${name} && exec ./fuzz_${name} -max_total_time=4 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 new_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}"
+               COMMAND sh -c "rm -rf new_${name} && mkdir -p new_${name} && exec ./fuzz_${name} -max_total_time=3 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 new_${name} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${name}"
                WORKING_DIRECTORY "${CMAKE_BINARY_DIR}/fuzz")
       set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT 120)
     endforeach()

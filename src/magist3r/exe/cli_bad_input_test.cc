@@ -46,8 +46,11 @@ const std::vector<Row>& Rows() {
 }
 
 bool HasVggt() {
-  static const bool has = RunMagist3r({"vggt-bench", "--help"}).code == 0;
-  return has;
+#ifdef MAGIST3R_HAVE_VGGT
+  return true;
+#else
+  return false;
+#endif
 }
 
 class CliBadInput : public ::testing::TestWithParam<std::size_t> {};

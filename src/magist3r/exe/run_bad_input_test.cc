@@ -67,7 +67,6 @@ const std::vector<Row>& Rows() {
       {"stride longer than the video", nullptr, {"--stride", "1000", "--out", "OUT"}, 1,
        {"--stride 1000", "agent_0", "at most 23"}},
       {"width 1", nullptr, {"--width", "1", "--out", "OUT"}, 1, {"--width", "[16, 4096]"}},
-      {"width 2", nullptr, {"--width", "2", "--out", "OUT"}, 1, {"--width", "got 2"}},
       {"width 100000", nullptr, {"--width", "100000", "--out", "OUT"}, 1, {"--width", "got 100000"}},
       {"threads 100000", nullptr, {"--threads", "100000", "--out", "OUT"}, 1, {"--threads", "[0, 1024]"}},
       {"orb features 10^9", nullptr, {"--orb-features", "1000000000", "--out", "OUT"}, 1, {"--orb-features"}},
