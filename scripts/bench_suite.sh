@@ -4,7 +4,7 @@
 # agent scored (coverage next to the joint ATE), mean +- standard deviation.
 #
 #   bash scripts/bench_suite.sh [--tier quick|full] [--split tuning|evaluation] [--work DIR]
-#                               [--preset vggt-like|mild|hard]
+#                               [--preset vggt-like|mild|hard] [--types replica,aria,apartment4,office8]
 #
 # Scene seeds are split once and for all (docs/benchmarks.md, "Seeds"):
 #   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
@@ -27,13 +27,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
-TIER=quick SPLIT=evaluation W="" PRESET=vggt-like
+TIER=quick SPLIT=evaluation W="" PRESET=vggt-like TYPE_LIST=replica,aria,apartment4,office8
 while (($#)); do
   case "$1" in
     --tier) TIER=$2; shift 2 ;;
     --split) SPLIT=$2; shift 2 ;;
     --work) W=$2; shift 2 ;;
     --preset) PRESET=$2; shift 2 ;;
+    --types) TYPE_LIST=$2; shift 2 ;;
     *) echo "bench_suite.sh: unknown argument '$1' (see the header of $0)" >&2; exit 2 ;;
   esac
 done
@@ -53,7 +54,10 @@ else
   FRAMES=600; LIMIT=3600
   CONFIGS=(points joint ricp nopgo final_ricp single)
 fi
-TYPES=(replica aria apartment4 office8)
+IFS=, read -r -a TYPES <<<"$TYPE_LIST"
+for t in "${TYPES[@]}"; do
+  case "$t" in replica|aria|apartment4|office8) ;; *) echo "bench_suite.sh: --types: unknown scene type '$t' (expected replica, aria, apartment4, office8)" >&2; exit 2 ;; esac
+done
 
 simulate() {  # type seed dir
   local t=$1 seed=$2 dir=$3 size=()

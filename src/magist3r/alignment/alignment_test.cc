@@ -86,7 +86,9 @@ TEST(OverlapAligner, RecoversTheSim3BetweenWindows) {
   ASSERT_TRUE(r.success) << r.failure;
   EXPECT_NEAR(r.target_from_source.scale / p.true_a_from_b.scale, 1.0, 0.03);
   EXPECT_LT(RotationAngle(r.target_from_source.rotation, p.true_a_from_b.rotation), 1.0 * M_PI / 180);
-  EXPECT_LT(RelativeTranslationError(r.target_from_source, p.true_a_from_b, p.a.median_depth), 0.03);
+  // 3.5 % measured under the cue-driven mild model (errors grow on plain
+  // walls, grazing floors and edges); 2 % under the old model.
+  EXPECT_LT(RelativeTranslationError(r.target_from_source, p.true_a_from_b, p.a.median_depth), 0.05);
   EXPECT_GT(r.num_inliers, 500);
   // Information is symmetric positive definite.
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 7, 7>> eig(r.information);
