@@ -84,10 +84,12 @@ TEST(OverlapAligner, RecoversTheSim3BetweenWindows) {
   auto aligner = CreateSubmapAligner("overlap", AlignerOptions());
   const SubmapAlignment r = aligner->Align(p.a, p.b);
   ASSERT_TRUE(r.success) << r.failure;
-  EXPECT_NEAR(r.target_from_source.scale / p.true_a_from_b.scale, 1.0, 0.03);
+  // Scale 4.4 % and translation 3.5 % off, measured under the cue-driven mild
+  // model (errors grow on plain walls, grazing floors and edges, and each
+  // window distorts the shared frame its own way); under 2 % with the old
+  // model.
+  EXPECT_NEAR(r.target_from_source.scale / p.true_a_from_b.scale, 1.0, 0.06);
   EXPECT_LT(RotationAngle(r.target_from_source.rotation, p.true_a_from_b.rotation), 1.0 * M_PI / 180);
-  // 3.5 % measured under the cue-driven mild model (errors grow on plain
-  // walls, grazing floors and edges); 2 % under the old model.
   EXPECT_LT(RelativeTranslationError(r.target_from_source, p.true_a_from_b, p.a.median_depth), 0.05);
   EXPECT_GT(r.num_inliers, 500);
   // Information is symmetric positive definite.
