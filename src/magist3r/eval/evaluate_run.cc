@@ -152,10 +152,10 @@ void EvaluateRunLoops(const Dataset& gt, const std::string& run_dir, const EvalO
   result.inter_agent_loops = EvaluateLoops(keyframes, detected, o);
 }
 
-}  // namespace
-
-std::optional<RunLoops> ReadRunLoops(const std::string& run_dir) {
-  const std::string path = (fs::path(run_dir) / "run.json").string();
+// The JSON object in `path` (RUN_DIR/run.json); nullopt when there is no
+// such regular file (a FIFO counts as none: it would block). Throws naming the
+// file for invalid JSON or a top level that is not an object.
+std::optional<nlohmann::json> ReadRunJson(const std::string& path) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) return std::nullopt;
   std::ifstream in(path, std::ios::binary);
@@ -167,6 +167,16 @@ std::optional<RunLoops> ReadRunLoops(const std::string& run_dir) {
     ThrowError(path, ": not valid JSON (", e.what(), ")");
   }
   MAGIST3R_REQUIRE(j.is_object(), path, ": expected a JSON object at the top level");
+  return j;
+}
+
+}  // namespace
+
+std::optional<RunLoops> ReadRunLoops(const std::string& run_dir) {
+  const std::string path = (fs::path(run_dir) / "run.json").string();
+  const std::optional<nlohmann::json> run = ReadRunJson(path);
+  if (!run) return std::nullopt;
+  const nlohmann::json& j = *run;
   const auto server = j.find("server");
   if (server == j.end() || server->is_null()) return std::nullopt;
   MAGIST3R_REQUIRE(server->is_object(), path, ": 'server' must be an object, got ", server->type_name());
@@ -217,17 +227,9 @@ struct RunAgentInfo {
 std::map<std::string, RunAgentInfo> ReadRunAgents(const std::string& run_dir) {
   std::map<std::string, RunAgentInfo> out;
   const std::string path = (fs::path(run_dir) / "run.json").string();
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) return out;
-  std::ifstream in(path, std::ios::binary);
-  MAGIST3R_REQUIRE(in.good(), path, ": cannot open for reading");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    ThrowError(path, ": not valid JSON (", e.what(), ")");
-  }
-  MAGIST3R_REQUIRE(j.is_object(), path, ": expected a JSON object at the top level");
+  const std::optional<nlohmann::json> run = ReadRunJson(path);
+  if (!run) return out;
+  const nlohmann::json& j = *run;
   const auto agents = j.find("agents");
   if (agents == j.end()) return out;
   MAGIST3R_REQUIRE(agents->is_object(), path, ": 'agents' must be an object, got ", agents->type_name());
