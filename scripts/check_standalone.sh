@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 # The patterns are split so that this file does not match itself.
 SHARED='shared'
 PATTERNS=(
-  "\.\./${SHARED}([/\"' )]|$)"        # ../shared, ../shared/...
+  "\.\./${SHARED}([/\"' )]|$)"        # the folder beside the checkout, and paths in it
   "/work/${SHARED}"                   # the development machine's absolute path
   "${SHARED}/vggt_parity"             # the former parity vectors
   "${SHARED}/DESIGN"                  # the former design notes (now docs/design.md)

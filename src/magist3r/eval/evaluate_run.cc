@@ -284,10 +284,13 @@ std::vector<PartFile> AgentPartFiles(const std::string& run_dir, const std::stri
   return out;
 }
 
-// Reads and associates one trajectory file; nullopt (and the reason in
-// *why) when it is missing, unreadable, empty or matches too few poses.
-std::optional<AssociatedTrajectory> TryAssociate(const AgentSequence& agent, const std::string& path,
-                                                 const EvalOptions& options, std::string* why) {
+// Reads and associates one trajectory file of an agent against its
+// ground-truth trajectory `gt_traj`; nullopt (and the reason in *why) when
+// it is missing, unreadable, empty or matches too few poses. The timestamps
+// (us) of every pose it reads go into *timestamps.
+std::optional<AssociatedTrajectory> TryAssociate(const std::string& agent, const Trajectory& gt_traj,
+                                                 const std::string& path, const EvalOptions& options,
+                                                 std::string* why, std::set<long long>* timestamps) {
   std::error_code ec;
   if (!fs::exists(path, ec)) {
     *why = StrCat("missing trajectory ", path);
@@ -296,8 +299,8 @@ std::optional<AssociatedTrajectory> TryAssociate(const AgentSequence& agent, con
   try {
     MAGIST3R_REQUIRE(fs::is_regular_file(path, ec), path, ": not a regular file");
     const Trajectory est = ReadTumTrajectory(path);
-    const Trajectory gt_traj = GroundTruthTrajectory(agent, options.association.mode);
-    return AssociateTrajectories(agent.name(), est, gt_traj, options.association, path);
+    for (const TimedPose& tp : est) timestamps->insert(std::llround(tp.timestamp * 1e6));
+    return AssociateTrajectories(agent, est, gt_traj, options.association, path);
   } catch (const Error& e) {
     *why = e.what();
     return std::nullopt;
@@ -366,17 +369,10 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
     const bool in_world = info == run_agents.end() || info->second.in_world;
     AgentCoverage cov;
     cov.agent = name;
-    std::string why;
-    std::optional<AssociatedTrajectory> world = TryAssociate(*agent, path, options, &why);
+    const Trajectory gt_traj = GroundTruthTrajectory(*agent, options.association.mode);
     std::set<long long> seen;  // timestamps (us) of every pose of the agent's files
-    auto count_poses = [&](const std::string& p) {
-      if (!fs::is_regular_file(p, ec)) return;
-      try {
-        for (const TimedPose& tp : ReadTumTrajectory(p)) seen.insert(std::llround(tp.timestamp * 1e6));
-      } catch (const Error&) {
-      }
-    };
-    count_poses(path);
+    std::string why;
+    std::optional<AssociatedTrajectory> world = TryAssociate(name, gt_traj, path, options, &why, &seen);
     if (world && in_world) {
       cov.covered_frames = world->size();
       associated.push_back(std::move(*world));
@@ -389,11 +385,10 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
     }
     for (const PartFile& f : AgentPartFiles(run_dir, name)) {
       expected.insert(fs::path(f.path).filename().string());
-      count_poses(f.path);
       const std::string label =
           f.kind == "component" ? StrCat("component ", f.index) : StrCat(name, " segment ", f.index);
       std::string part_why;
-      std::optional<AssociatedTrajectory> t = TryAssociate(*agent, f.path, options, &part_why);
+      std::optional<AssociatedTrajectory> t = TryAssociate(name, gt_traj, f.path, options, &part_why, &seen);
       if (!t) {
         MAGIST3R_LOG(WARNING) << part_why << "; this part is not scored";
         continue;
@@ -408,14 +403,15 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
       cov.evaluated_frames = static_cast<int>(seen.size());
       cov.frames_origin = "the agent's trajectory files";
     } else {
-      cov.evaluated_frames = static_cast<int>(GroundTruthTrajectory(*agent, options.association.mode).size());
+      cov.evaluated_frames = static_cast<int>(gt_traj.size());
       cov.frames_origin = "ground-truth frames";
     }
     cov.covered_frames = std::min(cov.covered_frames, cov.evaluated_frames);
     cov.coverage = cov.evaluated_frames > 0 ? static_cast<double>(cov.covered_frames) / cov.evaluated_frames : 0;
-    if (!cov.note.empty())
+    if (!cov.note.empty()) {
       MAGIST3R_LOG(WARNING) << "agent '" << name << "' is not in the world frame (" << cov.note
                             << "): coverage 0 of its " << cov.evaluated_frames << " frames";
+    }
     result.team_evaluated_frames += cov.evaluated_frames;
     result.team_covered_frames += cov.covered_frames;
     result.coverage.push_back(std::move(cov));
