@@ -49,7 +49,7 @@ MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& na
   const auto dataset = OpenDataset(scene);
   RunOptions opt = MildRunOptions();
   opt.server.optimize = pgo;
-  opt.server.merge = merge;
+  opt.server.merge = ParseMergeStrategy(merge);
   const RunResult r = ReconstructAgents(*dataset, {"all"}, opt);
   const std::string out = e2e::TempFolder(name);
   WriteRunOutputs(out, r, opt, nlohmann::json::object());
@@ -119,7 +119,7 @@ TEST(MultiAgent, JointMergeRunsAndNeedsASourceThatSupportsIt) {
   const auto dataset = OpenDataset(scene);
   RunOptions opt = MildRunOptions();
   opt.source.name = "rgbd";
-  opt.server.merge = "joint";
+  opt.server.merge = MergeStrategy::kJoint;
   try {
     ReconstructAgents(*dataset, {"all"}, opt);
     ADD_FAILURE() << "rgbd with --merge joint ran";

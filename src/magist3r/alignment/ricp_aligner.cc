@@ -1,6 +1,7 @@
 #include "magist3r/alignment/ricp_aligner.h"
 
 #include <cmath>
+#include <mutex>
 
 #include <open3d/geometry/KDTreeSearchParam.h>
 #include <open3d/geometry/PointCloud.h>
@@ -56,13 +57,21 @@ SubmapAlignment RicpAligner::Align(const Submap& target, const Submap& source) {
 
   const bool metric = target.metric_scale && source.metric_scale;
   const double distance = 1.5 * voxel;
-  open3d::utility::random::Seed(static_cast<int>(options_.seed));
   reg::CorrespondenceCheckerBasedOnEdgeLength edge_check(0.9);
   reg::CorrespondenceCheckerBasedOnDistance dist_check(distance);
-  const reg::RegistrationResult global = reg::RegistrationRANSACBasedOnFeatureMatching(
-      *src, *tgt, *src_f, *tgt_f, /*mutual_filter=*/true, distance,
-      reg::TransformationEstimationPointToPoint(!metric), 3, {edge_check, dist_check},
-      reg::RANSACConvergenceCriteria(options_.ricp_max_iterations, options_.ricp_confidence));
+  reg::RegistrationResult global;
+  {
+    // Open3D's RANSAC draws from one process-wide generator: seeding it and
+    // drawing happen under one lock, so that agents aligning in parallel
+    // threads do not interleave their draws (each call starts from the seed).
+    static std::mutex open3d_random;
+    std::lock_guard<std::mutex> lock(open3d_random);
+    open3d::utility::random::Seed(static_cast<int>(options_.seed));
+    global = reg::RegistrationRANSACBasedOnFeatureMatching(
+        *src, *tgt, *src_f, *tgt_f, /*mutual_filter=*/true, distance,
+        reg::TransformationEstimationPointToPoint(!metric), 3, {edge_check, dist_check},
+        reg::RANSACConvergenceCriteria(options_.ricp_max_iterations, options_.ricp_confidence));
+  }
   if (global.correspondence_set_.size() < 3) {
     result.failure = "RANSAC on FPFH features found no consistent model";
     return result;

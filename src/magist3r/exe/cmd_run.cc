@@ -33,6 +33,7 @@ struct RunArgs {
   bool skip_bad_agents = false;
   std::string sim_preset = "vggt-like";
   std::vector<std::string> sim_sets;
+  std::string merge = "points";  // parsed into options.server.merge
 };
 
 // Options checked at the edge, with their ranges, before anything is opened.
@@ -48,8 +49,8 @@ void CheckRunArgs(const RunArgs& a) {
                    "--window must be in [2, 1024], got ", o.pipeline.window.window_size);
   MAGIST3R_REQUIRE(o.pipeline.submap.max_points >= 100 && o.pipeline.submap.max_points <= 100000000,
                    "--submap-points must be in [100, 100000000], got ", o.pipeline.submap.max_points);
-  MAGIST3R_REQUIRE(o.server.joint_frames_per_side >= 1 && o.server.joint_frames_per_side <= 64,
-                   "--joint-frames must be in [1, 64], got ", o.server.joint_frames_per_side);
+  MAGIST3R_REQUIRE(o.server.merger.joint_frames_per_side >= 1 && o.server.merger.joint_frames_per_side <= 64,
+                   "--joint-frames must be in [1, 64], got ", o.server.merger.joint_frames_per_side);
   MAGIST3R_REQUIRE(std::isfinite(o.pipeline.submap.min_confidence) && o.pipeline.submap.min_confidence >= 0 &&
                        o.pipeline.submap.min_confidence <= 1e6,
                    "--min-conf must be in [0, 1e6], got ", o.pipeline.submap.min_confidence);
@@ -88,7 +89,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"sim", args->sim_sets},
       {"fusion", opt.fusion},
       {"pgo", opt.server.optimize},
-      {"merge", opt.server.merge},
+      {"merge", MergeStrategyName(opt.server.merge)},
       {"final_ricp", opt.final_ricp_baseline},
       {"tau_loop", opt.server.loop.database.tau_loop},
       {"loop_inliers", opt.server.loop.verification.min_inliers},
@@ -96,7 +97,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"skipped_agents", dataset->skipped_agents}};
   RemoveRunFiles(args->out, previous_run);
   WriteRunOutputs(args->out, result, opt, options_json);
-  const std::string merge = opt.fusion ? opt.server.merge
+  const std::string merge = opt.fusion ? MergeStrategyName(opt.server.merge)
                             : opt.final_ricp_baseline ? "final RICP baseline" : "none (--no-fusion)";
   std::printf("magist3r run: %zu agent%s, source %s, align %s, merge %s%s\n%s  outputs in %s\n",
               result.agents.size(), result.agents.size() == 1 ? "" : "s", opt.source.name.c_str(),
@@ -125,6 +126,7 @@ void RunCommand(RunArgs* args) {
   RunOptions& opt = args->options;
   opt.pipeline.progress = !args->quiet;
   opt.server.optimize = !args->no_pgo;
+  opt.server.merge = ParseMergeStrategy(args->merge);
   opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
   opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
   {
@@ -204,11 +206,11 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--threads", o.threads, "Agents processed at once (0 = one per core)")
       ->capture_default_str();
-  cmd->add_option("--merge", o.server.merge,
+  cmd->add_option("--merge", args->merge,
                   "Loop merge strategy: points (verified feature matches), ricp (FPFH + ICP) or "
                   "joint (the source re-run on frames of both sides)")
       ->capture_default_str();
-  cmd->add_option("--joint-frames", o.server.joint_frames_per_side,
+  cmd->add_option("--joint-frames", o.server.merger.joint_frames_per_side,
                   "--merge joint: frames per side in the joint window")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
@@ -216,6 +218,9 @@ void AddRunCommand(CLI::App& app) {
                 "Reconstruct each agent alone (no map server, no loops)");
   cmd->add_flag("--final-ricp", o.final_ricp_baseline,
                 "Baseline: each agent alone, then RICP between the final agent maps (implies --no-fusion)");
+  cmd->add_option("--final-ricp-max-points", o.final_ricp_max_points,
+                  "--final-ricp: at most this many points of the world map at RICP's feature voxel")
+      ->capture_default_str();
   cmd->add_option("--tau-loop", o.server.loop.database.tau_loop, "Loop score threshold in [0, 1]")
       ->capture_default_str();
   cmd->add_option("--loop-inliers", o.server.loop.verification.min_inliers,

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "magist3r/alignment/depth_consistency.h"
 #include "magist3r/alignment/submap_aligner.h"
 #include "magist3r/geometry/ransac.h"
 #include "magist3r/geometry/umeyama.h"
@@ -77,19 +78,13 @@ std::vector<std::pair<int, int>> MatchOrb(const std::vector<OrbDescriptor>& quer
 
 namespace {
 
-struct Consistency {
-  int agree = 0;
-  int violate = 0;
-  double Ratio() const { return agree + violate > 0 ? static_cast<double>(agree) / (agree + violate) : 0.0; }
-};
-
-// Moves `from`'s coarse depth into `to`'s camera with to_submap_from_from_submap.
-Consistency DenseConsistency(const KeyframeFeatures& from, const KeyframeFeatures& to,
-                             const Sim3d& to_from_from, double tolerance) {
-  Consistency c;
+// Moves `from`'s coarse depth into `to`'s camera with to_submap_from_from_submap
+// and compares it with `to`'s coarse depth (alignment/depth_consistency).
+DepthConsistency DenseConsistency(const KeyframeFeatures& from, const KeyframeFeatures& to,
+                                  const Sim3d& to_from_from, double tolerance) {
+  DepthConsistency c;
   const DepthImage& df = from.coarse_depth;
-  const DepthImage& dt = to.coarse_depth;
-  if (df.empty() || dt.empty()) return c;
+  if (df.empty() || to.coarse_depth.empty()) return c;
   const Sim3d to_cam_from_from_cam =
       Sim3d(to.submap_from_cam.Inverse()) * to_from_from * Sim3d(from.submap_from_cam);
   for (int v = 0; v < df.height; ++v)
@@ -98,28 +93,7 @@ Consistency DenseConsistency(const KeyframeFeatures& from, const KeyframeFeature
       if (!(z > 0)) continue;
       const Eigen::Vector3d p =
           to_cam_from_from_cam * from.coarse_camera.Unproject(Eigen::Vector2d(u, v), z);
-      if (!(p.z() > 0)) continue;
-      const Eigen::Vector2d uv = to.coarse_camera.Project(p);
-      if (!to.coarse_camera.InImage(uv)) continue;
-      const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
-      // Agreement with any valid neighbour; a violation (the moved point lies
-      // in front of what `to` sees, so `to` would look through it) only in
-      // front of all of them, so that depth edges do not count against.
-      bool any = false, agree = false, in_front_of_all = true;
-      for (int yy = std::max(0, y - 1); yy <= std::min(dt.height - 1, y + 1); ++yy)
-        for (int xx = std::max(0, x - 1); xx <= std::min(dt.width - 1, x + 1); ++xx) {
-          const float zt = dt.at(xx, yy);
-          if (!(zt > 0)) continue;
-          any = true;
-          const double r = p.z() / zt;
-          if (std::abs(r - 1.0) <= tolerance) agree = true;
-          if (r >= 1.0 - tolerance) in_front_of_all = false;
-        }
-      if (!any) continue;
-      if (agree)
-        ++c.agree;
-      else if (in_front_of_all)
-        ++c.violate;
+      c.Add(CompareWithDepth(p, to.coarse_camera, to.coarse_depth, tolerance));
     }
   return c;
 }
@@ -229,10 +203,10 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
                                             metric);
 
   // Dense consistency, both ways.
-  const Consistency cq = DenseConsistency(candidate, query, T, options.depth_tolerance);
-  const Consistency cc = DenseConsistency(query, candidate, T.Inverse(), options.depth_tolerance);
-  r.depth_consistency = std::min(cq.Ratio(), cc.Ratio());
-  r.overlap_pixels = std::min(cq.agree + cq.violate, cc.agree + cc.violate);
+  const DepthConsistency cq = DenseConsistency(candidate, query, T, options.depth_tolerance);
+  const DepthConsistency cc = DenseConsistency(query, candidate, T.Inverse(), options.depth_tolerance);
+  r.depth_consistency = std::min(cq.AgreeRatio(), cc.AgreeRatio());
+  r.overlap_pixels = static_cast<int>(std::min(cq.Comparable(), cc.Comparable()));
   if (r.overlap_pixels < options.min_overlap_pixels) {
     r.failure = StrCat("the views overlap on ", r.overlap_pixels, " coarse pixels only, need ",
                        options.min_overlap_pixels);

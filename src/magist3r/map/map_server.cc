@@ -39,18 +39,10 @@ LoopDetectorOptions DefaultServerLoopOptions() {
 void MapServerOptions::Check() const {
   loop.Check();
   pose_graph.Check();
-  aligner.Check();
-  MAGIST3R_REQUIRE(merge == "points" || merge == "ricp" || merge == "joint",
-                   "unknown inter-agent merge '", merge,
-                   "' (option --merge): expected points, ricp or joint");
-  MAGIST3R_REQUIRE(joint_frames_per_side >= 1, "--joint-frames must be >= 1, got ",
-                   joint_frames_per_side);
+  merger.Check();
+  linker.Check();
+  free_space.Check();
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
-  MAGIST3R_REQUIRE(min_link_loops >= 1, "option min_link_loops must be >= 1, got ", min_link_loops);
-  MAGIST3R_REQUIRE(link_max_rotation_deg > 0 && link_max_scale_ratio > 0 &&
-                       link_max_translation_relative > 0,
-                   "options link_max_rotation_deg, link_max_scale_ratio and "
-                   "link_max_translation_relative must be > 0");
 }
 
 std::string MapServerReport::Summary() const {
@@ -81,15 +73,13 @@ std::string MapServerReport::Summary() const {
 
 MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const GlobalDescriptor> descriptor,
                      JointPredictor joint)
-    : options_(options), joint_(std::move(joint)) {
+    : options_(options),
+      validator_(options.free_space),
+      linker_(options.linker, &graph_) {
   options_.Check();
-  MAGIST3R_REQUIRE(options_.merge != "joint" || joint_,
-                   "--merge joint needs a point-map source that predicts windows of several "
-                   "agents' frames (simulated or vggt)");
+  merger_ = CreateLoopMerger(options_.merge, options_.merger, std::move(joint));
   detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
                          : std::make_unique<LoopDetector>(options_.loop);
-  if (options_.merge == "ricp") ricp_ = CreateSubmapAligner("ricp", options_.aligner);
-  if (options_.merge == "joint") overlap_ = CreateSubmapAligner("overlap", options_.aligner);
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -105,20 +95,60 @@ MapServer::~MapServer() {
 }
 
 void MapServer::RegisterAgent(const std::string& agent) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  MAGIST3R_CHECK(nodes_.empty() && inbox_.empty(), "agents register before the first submap");
-  MAGIST3R_REQUIRE(!maps_.count(agent), "agent '", agent, "' is registered twice");
-  agent_order_.push_back(agent);
-  maps_.emplace(agent, AgentMap(agent));
-}
-
-void MapServer::Submit(SubmapMessage message) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    MAGIST3R_CHECK(!finishing_ && !done_agents_.count(message.agent), "Submit after Finish");
-    MAGIST3R_REQUIRE(maps_.count(message.agent), "map server: submap from unregistered agent '",
-                     message.agent, "'");
-    inbox_[message.agent].push_back(std::move(message));
+    MAGIST3R_REQUIRE(!agent.empty(), "map server: an agent needs a name");
+    MAGIST3R_REQUIRE(!submitted_.count(agent), "agent '", agent, "' is registered twice");
+    MAGIST3R_REQUIRE(!finishing_, "map server: agent '", agent, "' registers after Finish");
+    agent_order_.push_back(agent);
+    submitted_[agent] = 0;
+  }
+  cv_.notify_one();
+}
+
+namespace {
+
+bool Finite(const Sim3d& T) {
+  return std::isfinite(T.scale) && T.scale > 0 && T.rotation.coeffs().allFinite() &&
+         T.translation.allFinite();
+}
+
+}  // namespace
+
+void MapServer::Submit(SubmapMessage message) {
+  // Everything about the message that does not need the server's state is
+  // checked here, in the caller's thread: remote input is refused with an
+  // error, never aborts the server.
+  const std::string& a = message.agent;
+  const int id = message.submap.id;
+  MAGIST3R_REQUIRE(Finite(message.agent_from_submap), "map server: submap ", id, " of agent '", a,
+                   "': field agent_from_submap is not a finite Sim(3) with positive scale");
+  MAGIST3R_REQUIRE(message.submap.agent.empty() || message.submap.agent == a, "map server: submap ", id,
+                   " of agent '", a, "': field submap.agent is '", message.submap.agent, "'");
+  MAGIST3R_REQUIRE(!message.submap.frames.empty(), "map server: submap ", id, " of agent '", a,
+                   "': field submap.frames is empty");
+  MAGIST3R_REQUIRE(message.submap.keyframe >= 0 &&
+                       message.submap.keyframe < static_cast<int>(message.submap.frames.size()),
+                   "map server: submap ", id, " of agent '", a, "': field submap.keyframe ",
+                   message.submap.keyframe, " is not one of its ", message.submap.frames.size(), " frames");
+  if (message.has_edge_to_previous) {
+    const SubmapEdge& e = message.edge_to_previous;
+    MAGIST3R_REQUIRE(e.source == id && e.target == id - 1, "map server: submap ", id, " of agent '", a,
+                     "': field edge_to_previous joins ", e.target, " -> ", e.source, ", expected ", id - 1,
+                     " -> ", id);
+    MAGIST3R_REQUIRE(Finite(e.target_from_source) && e.information.allFinite(), "map server: submap ", id,
+                     " of agent '", a, "': field edge_to_previous is not finite");
+  }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = submitted_.find(a);
+    MAGIST3R_REQUIRE(it != submitted_.end(), "map server: submap from unregistered agent '", a, "'");
+    MAGIST3R_REQUIRE(!finishing_ && !done_agents_.count(a), "map server: submap ", id, " of agent '", a,
+                     "' after the agent finished");
+    MAGIST3R_REQUIRE(id == it->second, "map server: agent '", a, "' sent submap ", id, " but the next is ",
+                     it->second, id < it->second ? " (a duplicate)" : " (out of order)");
+    it->second++;
+    inbox_[a].push_back(std::move(message));
   }
   cv_.notify_one();
 }
@@ -157,6 +187,12 @@ void MapServer::Loop() {
         const auto it = inbox_.find(*next);
         return it != inbox_.end() && !it->second.empty();
       });
+      // Agents that joined since: the server thread's own copies.
+      for (std::size_t i = server_agents_.size(); i < agent_order_.size(); ++i) {
+        server_agents_.push_back(agent_order_[i]);
+        maps_.emplace(agent_order_[i], AgentMap(agent_order_[i]));
+      }
+      if (world_agent_.empty() && !agent_order_.empty()) world_agent_ = agent_order_.front();
       if (all_exhausted) return;
       std::deque<SubmapMessage>& box = inbox_[*next];
       message = std::move(box.front());
@@ -186,139 +222,80 @@ void MapServer::Finish() {
   UpdateComponents();
 }
 
-int MapServer::Find(int node) {
-  while (parent_[node] != node) {
-    parent_[node] = parent_[parent_[node]];
-    node = parent_[node];
-  }
-  return node;
+int MapServer::AgentIndex(const std::string& agent) const {
+  const auto it = std::find(server_agents_.begin(), server_agents_.end(), agent);
+  MAGIST3R_CHECK(it != server_agents_.end(), "unknown agent ", agent);
+  return static_cast<int>(it - server_agents_.begin());
 }
 
-void MapServer::Link(int target_node, int source_node, const Sim3d& target_from_source) {
-  const int rt = Find(target_node), rs = Find(source_node);
-  if (rt == rs) return;
-  const bool world_in_target = world_node_ >= 0 && Find(world_node_) == rt;
-  const bool world_in_source = world_node_ >= 0 && Find(world_node_) == rs;
-  // Move the component without the world (else the younger one) so the loop holds.
-  const bool move_source = world_in_target || (!world_in_source && rs > rt);
-  Sim3d T;
-  int moved_root;
-  if (move_source) {
-    const Sim3d wanted = graph_.WorldFromNode(target_node) * target_from_source;
-    T = wanted * graph_.WorldFromNode(source_node).Inverse();
-    moved_root = rs;
-  } else {
-    const Sim3d wanted = graph_.WorldFromNode(source_node) * target_from_source.Inverse();
-    T = wanted * graph_.WorldFromNode(target_node).Inverse();
-    moved_root = rt;
+LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
+                                  int moved_node) const {
+  std::vector<LinkView> fixed, moved;
+  for (int n = 0; n < graph_.NumNodes(); ++n) {
+    const int r = linker_.Find(n);
+    if (r != fixed_root && r != moved_root) continue;
+    LinkView v{&maps_.at(nodes_[n].agent).submap(nodes_[n].submap), graph_.WorldFromNode(n)};
+    (r == fixed_root ? fixed : moved).push_back(v);
   }
-  for (int n = 0; n < graph_.NumNodes(); ++n)
-    if (Find(n) == moved_root) graph_.SetWorldFromNode(n, T * graph_.WorldFromNode(n));
-  parent_[moved_root] = move_source ? rt : rs;
+  const LinkValidation v = validator_.Validate(fixed, moved, T, graph_.WorldFromNode(fixed_node).translation,
+                                               graph_.WorldFromNode(moved_node).translation);
+  LinkCheck c;
+  c.ok = v.ok;
+  c.violation = v.violation;
+  c.failure = v.failure;
+  return c;
 }
 
-double MapServer::FreeSpaceViolation(int fixed_root, int moved_root, const Sim3d& T) {
-  std::int64_t agree = 0, violate = 0;
-  auto check = [&](int root_points, const Sim3d& points_T, int root_views, const Sim3d& views_T) {
-    for (int v = 0; v < graph_.NumNodes(); ++v) {
-      if (Find(v) != root_views) continue;
-      const Submap& view = maps_.at(nodes_[v].agent).submap(nodes_[v].submap);
-      const DenseFrame* kf = view.Dense(view.Keyframe().frame);
-      if (kf == nullptr || kf->depth.empty()) continue;
-      const Sim3d submap_from_world = (views_T * graph_.WorldFromNode(v)).Inverse();
-      const Rigid3d cam_from_submap = kf->submap_from_cam.Inverse();
-      for (int n = 0; n < graph_.NumNodes(); ++n) {
-        if (Find(n) != root_points) continue;
-        const Submap& src = maps_.at(nodes_[n].agent).submap(nodes_[n].submap);
-        const Sim3d to_submap = submap_from_world * points_T * graph_.WorldFromNode(n);
-        const std::size_t step = std::max<std::size_t>(1, src.points.size() / 2000);
-        for (std::size_t i = 0; i < src.points.size(); i += step) {
-          const Eigen::Vector3d p = cam_from_submap * (to_submap * src.points.points[i].cast<double>());
-          if (p.z() <= 0) continue;
-          const Eigen::Vector2d uv = kf->camera.Project(p);
-          const int x = static_cast<int>(std::lround(uv.x())), y = static_cast<int>(std::lround(uv.y()));
-          if (x < 0 || y < 0 || x >= kf->depth.width || y >= kf->depth.height) continue;
-          const float d = kf->depth.at(x, y);
-          if (!(d > 0)) continue;
-          const double tol = options_.free_space_tolerance * d;
-          if (std::abs(p.z() - d) <= tol)
-            ++agree;
-          else if (p.z() < d - tol)
-            ++violate;
-        }
-      }
-    }
-  };
-  check(moved_root, T, fixed_root, Sim3d());
-  check(fixed_root, Sim3d(), moved_root, T);
-  const std::int64_t total = agree + violate;
-  return total > 0 ? static_cast<double>(violate) / total : 0.0;
-}
-
-bool MapServer::ProposeLink(const PoseGraphEdge& edge, double reference_depth, LoopRecord* record) {
-  // Where the loop puts the source's component in the target's component frame.
-  auto hypothesis = [this](const PoseGraphEdge& e) {
-    return graph_.WorldFromNode(e.target) * e.target_from_source *
-           graph_.WorldFromNode(e.source).Inverse();
-  };
-  const int rt = Find(edge.target), rs = Find(edge.source);
-  const Sim3d h = hypothesis(edge);
-  std::vector<std::size_t> agreeing;
-  for (std::size_t i = 0; i < pending_.size(); ++i) {
-    const PendingLink& p = pending_[i];
-    Sim3d hp;
-    if (Find(p.edge.target) == rt && Find(p.edge.source) == rs) {
-      hp = hypothesis(p.edge);
-    } else if (Find(p.edge.target) == rs && Find(p.edge.source) == rt) {
-      hp = hypothesis(p.edge).Inverse();
-    } else {
-      continue;
-    }
-    // Compare where both put the source's node (the target component's units).
-    const Eigen::Vector3d at = h * graph_.WorldFromNode(edge.source).translation;
-    const Eigen::Vector3d at_p = hp * graph_.WorldFromNode(edge.source).translation;
-    const double scale = h.scale * graph_.WorldFromNode(edge.source).scale;
-    const bool agree =
-        RotationAngle(h.rotation, hp.rotation) < options_.link_max_rotation_deg * M_PI / 180 &&
-        std::abs(std::log(h.scale / hp.scale)) < options_.link_max_scale_ratio &&
-        (at - at_p).norm() < options_.link_max_translation_relative * reference_depth * scale;
-    if (agree) agreeing.push_back(i);
+void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record) {
+  LoopRecord& rec = report_.loops[record];
+  InterAgentLoop loop;
+  loop.edge = edge;
+  loop.target_agent = AgentIndex(rec.query_agent);
+  loop.source_agent = AgentIndex(rec.candidate_agent);
+  loop.reference_depth = reference_depth;
+  loop.id = record;
+  const LinkDecision d = linker_.AddLoop(
+      loop, [this](int f, int m, const Sim3d& T, int fn, int mn) { return ValidateLink(f, m, T, fn, mn); });
+  rec.free_space_violation = d.check.violation;
+  for (int id : d.entered) {
+    LoopRecord& r = report_.loops[id];
+    r.in_graph = true;
+    r.pending = false;
   }
-  if (static_cast<int>(agreeing.size()) + 1 < options_.min_link_loops) {
-    pending_.push_back({edge, reference_depth});
-    return false;
+  switch (d.outcome) {
+    case LinkOutcome::kLinked:
+      rec.linked_components = true;
+      MAGIST3R_LOG(INFO) << "map server: loop " << rec.query_agent << "/" << rec.query_submap << " <-> "
+                         << rec.candidate_agent << "/" << rec.candidate_submap << " links two components ("
+                         << rec.inliers << " inliers, " << d.clique << " consistent loops, free-space violation "
+                         << static_cast<int>(100 * d.check.violation) << "%)";
+      break;
+    case LinkOutcome::kAdded:
+      break;
+    case LinkOutcome::kPending:
+      rec.pending = true;
+      rec.failure = d.reason;
+      break;
+    case LinkOutcome::kRejected:
+      rec.rejected = true;
+      rec.failure = d.reason;
+      report_.rejected_loops++;
+      MAGIST3R_LOG(INFO) << "map server: loop " << rec.query_agent << "/" << rec.query_submap << " <-> "
+                         << rec.candidate_agent << "/" << rec.candidate_submap << " rejected (" << d.reason << ")";
+      break;
+    case LinkOutcome::kRefused:
+      rec.failure = d.reason;
+      report_.refused_links++;
+      MAGIST3R_LOG(INFO) << "map server: " << d.reason;
+      break;
   }
-  // h moves the source's component onto the target's.
-  record->free_space_violation = FreeSpaceViolation(rt, rs, h);
-  if (record->free_space_violation > options_.max_free_space_violation) {
-    record->failure = StrCat("link refused: ", static_cast<int>(100 * record->free_space_violation),
-                             "% of the points contradict what the other side saw");
-    MAGIST3R_LOG(INFO) << "map server: " << record->failure;
-    report_.refused_links++;
-    for (std::size_t k = agreeing.size(); k-- > 0;) pending_.erase(pending_.begin() + agreeing[k]);
-    return false;
-  }
-  Link(edge.target, edge.source, edge.target_from_source);
-  graph_.AddEdge(edge);
-  for (std::size_t i : agreeing) graph_.AddEdge(pending_[i].edge);
-  // Drop the pending loops between the two (now one) components.
-  const int root = Find(edge.target);
-  pending_.erase(std::remove_if(pending_.begin(), pending_.end(),
-                                [&](const PendingLink& p) {
-                                  return Find(p.edge.target) == root && Find(p.edge.source) == root;
-                                }),
-                 pending_.end());
-  return true;
 }
 
 void MapServer::Process(SubmapMessage message) {
-  auto it = maps_.find(message.agent);
-  MAGIST3R_REQUIRE(it != maps_.end(), "map server: submap from unregistered agent '",
-                   message.agent, "'");
-  AgentMap& map = it->second;
+  AgentMap& map = maps_.at(message.agent);  // registered: Submit checked it
   const int local = message.submap.id;
-  MAGIST3R_CHECK(local == map.NumSubmaps(), "agent ", message.agent, " sent submap ", local,
-                 " after ", map.NumSubmaps());
+  MAGIST3R_CHECK(local == map.NumSubmaps(), "agent ", message.agent, " sent submap ", local, " after ",
+                 map.NumSubmaps(), " (Submit orders them)");
   const bool metric = message.submap.metric_scale;
 
   // 1. Node and intra-agent edge.
@@ -328,11 +305,14 @@ void MapServer::Process(SubmapMessage message) {
     prev_node = node_of_.at({message.agent, message.edge_to_previous.target});
     world_from_node = graph_.WorldFromNode(prev_node) * message.edge_to_previous.target_from_source;
   }
-  const bool is_world = world_node_ < 0 && message.agent == agent_order_.front() && local == 0;
+  const bool is_world = world_node_ < 0 && message.agent == world_agent_ && local == 0;
   const int node = graph_.AddNode(world_from_node, is_world, metric);
-  if (is_world) world_node_ = node;
+  if (is_world) {
+    world_node_ = node;
+    linker_.SetWorldNode(node);
+  }
   nodes_.push_back({message.agent, local});
-  parent_.push_back(node);
+  linker_.AddNode(node, prev_node);
   node_of_[{message.agent, local}] = node;
   map.AddSubmap(std::move(message.submap), world_from_node, 0);
   map.mutable_submap(local).DropDenseExceptKeyframe();  // bounded memory per submap
@@ -344,7 +324,6 @@ void MapServer::Process(SubmapMessage message) {
     e.information = message.edge_to_previous.information;
     e.type = PoseGraphEdgeType::kIntraAgentMerge;
     graph_.AddEdge(e);
-    parent_[node] = Find(prev_node);
   }
   report_.submaps++;
 
@@ -366,60 +345,42 @@ void MapServer::Process(SubmapMessage message) {
     rec.inliers = d.verification.num_inliers;
     const bool inter = d.query_agent != d.candidate_agent;
     if (rec.verified) report_.verified++;
-    if (rec.verified && (inter || options_.intra_agent_loops)) {
-      const int q = node_of_.at({d.query_agent, d.query_submap});
-      const int c = node_of_.at({d.candidate_agent, d.candidate_submap});
-      PoseGraphEdge e;
-      e.target = q;
-      e.source = c;
-      e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
-      bool ok = true;
-      t.Restart();
-      if (options_.merge == "joint") {
-        const SubmapAlignment a =
-            JointAlign(maps_.at(d.query_agent).submap(d.query_submap),
-                       maps_.at(d.candidate_agent).submap(d.candidate_submap),
-                       d.verification.query_submap_from_candidate_submap);
-        ok = a.success;
-        if (!ok) rec.failure = "joint: " + a.failure;
-        e.target_from_source = a.target_from_source;
-        e.information = a.information;
-      } else if (options_.merge == "ricp") {
-        const SubmapAlignment a = ricp_->Align(maps_.at(d.query_agent).submap(d.query_submap),
-                                               maps_.at(d.candidate_agent).submap(d.candidate_submap));
-        ok = a.success;
-        if (!ok) rec.failure = "ricp: " + a.failure;
-        e.target_from_source = a.target_from_source;
-        e.information = a.information;
-      } else {
-        e.target_from_source = d.verification.query_submap_from_candidate_submap;
-        e.information = d.verification.information;
-      }
-      report_.merge_seconds += t.Seconds();
-      if (ok) {
-        rec.accepted = true;
-        rec.query_from_candidate = e.target_from_source;
-        (inter ? report_.accepted_inter : report_.accepted_intra)++;
-        if (Find(q) != Find(c)) {
-          const double depth = maps_.at(d.query_agent).submap(d.query_submap).median_depth;
-          rec.linked_components = ProposeLink(e, depth, &rec);
-          rec.pending = !rec.linked_components;
-          if (rec.linked_components) {
-            MAGIST3R_LOG(INFO) << "map server: loop " << d.query_agent << "/" << d.query_submap
-                               << " <-> " << d.candidate_agent << "/" << d.candidate_submap
-                               << " links two components (" << d.verification.num_inliers
-                               << " inliers, free-space violation "
-                               << static_cast<int>(100 * rec.free_space_violation) << "%)";
-            new_loop = true;
-          }
-        } else {
-          graph_.AddEdge(e);
-          new_loop = true;
-        }
-      }
-    }
+    const int record = static_cast<int>(report_.loops.size());
     report_.loops.push_back(rec);
+    if (!rec.verified || !(inter || options_.intra_agent_loops)) continue;
+    const Submap& query = maps_.at(d.query_agent).submap(d.query_submap);
+    const Submap& candidate = maps_.at(d.candidate_agent).submap(d.candidate_submap);
+    t.Restart();
+    const LoopMergeResult m = merger_->Merge({&query, &candidate, &d.verification});
+    report_.merge_seconds += t.Seconds();
+    LoopRecord& r = report_.loops[record];
+    if (!m.success) {
+      r.failure = m.failure;
+      continue;
+    }
+    PoseGraphEdge e;
+    e.target = node_of_.at({d.query_agent, d.query_submap});
+    e.source = node_of_.at({d.candidate_agent, d.candidate_submap});
+    e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
+    e.target_from_source = m.query_from_candidate;
+    e.information = m.information;
+    r.accepted = true;
+    r.query_from_candidate = e.target_from_source;
+    (inter ? report_.accepted_inter : report_.accepted_intra)++;
+    if (inter || !linker_.SameComponent(e.target, e.source)) {
+      // Between agents, or between two segments of one agent: the linker.
+      HandleLinkingLoop(e, query.median_depth, record);
+      if (report_.loops[record].in_graph) new_loop = true;
+    } else {
+      // An intra-agent loop inside one component (the robust loss guards it).
+      graph_.AddEdge(e);
+      r.in_graph = true;
+      new_loop = true;
+    }
   }
+  const LoopMergerStats ms = merger_->stats();
+  report_.joint_windows = ms.joint_windows;
+  report_.joint_seconds = ms.joint_seconds;
 
   // 5. Optimise.
   since_optimization_++;
@@ -429,115 +390,6 @@ void MapServer::Process(SubmapMessage message) {
   else
     for (int n = 0; n < graph_.NumNodes(); ++n)
       maps_.at(nodes_[n].agent).SetWorldFromSubmap(nodes_[n].submap, graph_.WorldFromNode(n));
-}
-
-namespace {
-
-// The keyframe and the frames of `submap` nearest to it, up to `count`.
-std::vector<int> JointFramesOf(const Submap& submap, int count) {
-  std::vector<int> out{submap.Keyframe().frame};
-  const int n = static_cast<int>(submap.frames.size());
-  for (int step = 1; static_cast<int>(out.size()) < count && step < n; ++step) {
-    for (int i : {submap.keyframe + step, submap.keyframe - step}) {
-      if (i >= 0 && i < n && static_cast<int>(out.size()) < count) out.push_back(submap.frames[i].frame);
-    }
-  }
-  return out;
-}
-
-// The joint prediction's frame `i` as a one-frame submap (frame id `frame`).
-Submap JointView(const WindowPrediction& p, std::size_t i, int frame) {
-  Submap s;
-  s.metric_scale = p.metric_scale;
-  const FramePrediction& f = p.frames[i];
-  DenseFrame d;
-  d.frame = frame;
-  d.camera = f.camera;
-  d.submap_from_cam = f.window_from_cam;
-  d.depth = f.depth;
-  d.confidence = f.confidence;
-  d.point_map = f.point_map;
-  s.dense.push_back(std::move(d));
-  SubmapFrame sf;
-  sf.frame = frame;
-  sf.camera = f.camera;
-  sf.submap_from_cam = f.window_from_cam;
-  s.frames.push_back(sf);
-  return s;
-}
-
-Eigen::Matrix<double, 7, 7> Covariance(const Eigen::Matrix<double, 7, 7>& information) {
-  return information.completeOrthogonalDecomposition().pseudoInverse();
-}
-
-}  // namespace
-
-SubmapAlignment MapServer::JointAlign(const Submap& query, const Submap& candidate,
-                                      const Sim3d& feature_estimate) {
-  SubmapAlignment out;
-  JointWindowRequest request;
-  request.window_index = 1000000 + report_.joint_windows;
-  const std::vector<int> qf = JointFramesOf(query, options_.joint_frames_per_side);
-  const std::vector<int> cf = JointFramesOf(candidate, options_.joint_frames_per_side);
-  for (int f : qf) request.frames.push_back({query.agent, f});
-  for (int f : cf) request.frames.push_back({candidate.agent, f});
-  WindowPrediction p;
-  Timer t;
-  report_.joint_windows++;
-  try {
-    p = joint_(request);
-  } catch (const Error& e) {
-    out.failure = StrCat("the joint window could not be predicted: ", e.what());
-    return out;
-  }
-  report_.joint_seconds += t.Seconds();
-  if (p.frames.size() != request.frames.size()) {
-    out.failure = StrCat("the source returned ", p.frames.size(), " frames for a joint window of ",
-                         request.frames.size());
-    return out;
-  }
-  for (FramePrediction& f : p.frames) SanitizePrediction(f);
-  // Each side's keyframe in the joint frame J: query_from_J and candidate_from_J.
-  const SubmapAlignment aq = overlap_->Align(query, JointView(p, 0, qf[0]));
-  if (!aq.success) {
-    out.failure = "query side: " + aq.failure;
-    return out;
-  }
-  const SubmapAlignment ac = overlap_->Align(candidate, JointView(p, qf.size(), cf[0]));
-  if (!ac.success) {
-    out.failure = "candidate side: " + ac.failure;
-    return out;
-  }
-  out.target_from_source = aq.target_from_source * ac.target_from_source.Inverse();
-  // query_from_J Exp(d1) (candidate_from_J Exp(d2))^-1
-  //   = query_from_candidate Exp(Ad(candidate_from_J) (d1 - d2)).
-  const Eigen::Matrix<double, 7, 7> A = Sim3Adjoint(ac.target_from_source);
-  const Eigen::Matrix<double, 7, 7> cov =
-      A * (Covariance(aq.information) + Covariance(ac.information)) * A.transpose();
-  out.information = Covariance(cov);
-  out.information = 0.5 * (out.information + out.information.transpose()).eval();
-  out.num_correspondences = std::min(aq.num_correspondences, ac.num_correspondences);
-  out.num_inliers = std::min(aq.num_inliers, ac.num_inliers);
-  out.rms = std::max(aq.rms, ac.rms);
-  out.relative_rms = std::max(aq.relative_rms, ac.relative_rms);
-  if (options_.joint_check_features) {
-    const Sim3d& j = out.target_from_source;
-    const double rot_deg = RotationAngle(j.rotation, feature_estimate.rotation) * 180 / M_PI;
-    const double dscale = std::abs(std::log(j.scale / feature_estimate.scale));
-    // Where each puts the candidate's keyframe camera, relative to the query's depth.
-    const Eigen::Vector3d c = candidate.Keyframe().submap_from_cam.translation;
-    const double dt = (j * c - feature_estimate * c).norm() /
-                      std::max(1e-9, query.median_depth > 0 ? query.median_depth : 1.0);
-    if (rot_deg > options_.link_max_rotation_deg || dscale > options_.link_max_scale_ratio ||
-        dt > options_.link_max_translation_relative) {
-      out.failure = StrCat("the joint estimate disagrees with the verified feature matches (",
-                           static_cast<int>(std::lround(rot_deg)), " deg, scale ",
-                           std::exp(dscale), "x, ", dt, " of the depth apart)");
-      return out;
-    }
-  }
-  out.success = true;
-  return out;
 }
 
 void MapServer::Optimize() {
@@ -555,11 +407,11 @@ void MapServer::UpdateComponents() {
   std::vector<int> roots;
   // Component 0 holds the world node; the others follow in node order.
   if (world_node_ >= 0) {
-    index_of_root[Find(world_node_)] = 0;
-    roots.push_back(Find(world_node_));
+    index_of_root[linker_.Find(world_node_)] = 0;
+    roots.push_back(linker_.Find(world_node_));
   }
   for (int n = 0; n < graph_.NumNodes(); ++n) {
-    const int r = Find(n);
+    const int r = linker_.Find(n);
     if (!index_of_root.count(r)) {
       index_of_root[r] = static_cast<int>(roots.size());
       roots.push_back(r);
@@ -569,7 +421,7 @@ void MapServer::UpdateComponents() {
   report_.components.assign(roots.size(), {});
   std::vector<std::set<std::string>> seen(roots.size());
   for (int n = 0; n < graph_.NumNodes(); ++n) {
-    const int c = index_of_root[Find(n)];
+    const int c = index_of_root[linker_.Find(n)];
     component_of_node_[n] = c;
     if (seen[c].insert(nodes_[n].agent).second) report_.components[c].push_back(nodes_[n].agent);
   }
@@ -597,7 +449,7 @@ std::vector<int> MapServer::SubmapsIn(const std::string& agent, int component) c
 
 PointCloud MapServer::WorldCloud(double voxel) const {
   PointCloud all;
-  for (const std::string& agent : agent_order_) all.Append(agent_map(agent).CloudOf(SubmapsIn(agent, 0), 0));
+  for (const std::string& agent : server_agents_) all.Append(agent_map(agent).CloudOf(SubmapsIn(agent, 0), 0));
   if (voxel > 0 && !all.empty()) return VoxelDownsample(all, voxel);
   return all;
 }

@@ -34,6 +34,9 @@
 #include "magist3r/backend/pose_graph_optimizer.h"
 #include "magist3r/loop/loop_detector.h"
 #include "magist3r/map/agent_map.h"
+#include "magist3r/map/component_linker.h"
+#include "magist3r/map/link_validator.h"
+#include "magist3r/map/loop_merger.h"
 #include "magist3r/map/messages.h"
 
 namespace magist3r {
@@ -53,38 +56,17 @@ struct MapServerOptions {
   // Optimise after this many new submaps without a new loop (0: only after
   // loops and at the end).
   int optimize_every = 20;
-  // How a verified loop's Sim(3) is estimated: "points", "ricp" or "joint".
-  std::string merge = "points";
-  AlignerOptions aligner;
-  // joint: frames per side in the joint window (the keyframe and the nearest
-  // frames of its submap; only the keyframes are aligned, the others give
-  // the network context).
-  int joint_frames_per_side = 2;
-  // joint: refuse an estimate that disagrees with the verified feature
-  // matches (by the link_max_* tolerances below). A network given two
-  // places that only look alike still returns a pose; so does the simulated
-  // source, from ground truth, which no network could.
-  bool joint_check_features = true;
+  // How a verified loop's Sim(3) is estimated (map/loop_merger.h).
+  MergeStrategy merge = MergeStrategy::kPoints;
+  LoopMergerOptions merger;
+  // Which inter-agent loops enter the graph and when components are linked
+  // (map/component_linker.h: PCM over the loops between two components or
+  // two agents, min_link_loops agreeing loops per link).
+  ComponentLinkerOptions linker;
+  // The free-space check of a proposed link (map/link_validator.h).
+  LinkValidatorOptions free_space;
   // Detect loops inside one agent too (not only between agents).
   bool intra_agent_loops = true;
-  // Two components (e.g. two agents) are linked only once this many verified
-  // loops between them agree on where one lies in the other (a single
-  // spurious loop never merges maps); agreement: rotation within
-  // link_max_rotation_deg, scale within link_max_scale_ratio, position within
-  // link_max_translation_relative of the query's median depth.
-  int min_link_loops = 2;
-  double link_max_rotation_deg = 5.0;
-  double link_max_scale_ratio = 0.1;
-  double link_max_translation_relative = 0.3;
-  // Free-space check before two components are linked: the points of each,
-  // moved by the proposed link, are projected into the other's keyframes; a
-  // point clearly in front of what a keyframe saw (by more than
-  // free_space_tolerance of the depth) contradicts the link. Look-alike
-  // places pass single-view verification but their surroundings contradict
-  // each other. A link is refused when more than max_free_space_violation
-  // of the comparable points contradict it.
-  double free_space_tolerance = 0.1;
-  double max_free_space_violation = 0.15;
 
   void Check() const;
 };
@@ -96,7 +78,9 @@ struct LoopRecord {
   bool verified = false;
   bool accepted = false;  // verified and the merge estimate succeeded
   bool linked_components = false;
-  bool pending = false;  // waits for a second loop that agrees before linking
+  bool pending = false;  // waits for loops that agree with it (PCM)
+  bool rejected = false; // contradicted by a larger set of consistent loops (PCM)
+  bool in_graph = false; // its edge is in the pose graph (possibly entered later)
   double free_space_violation = -1;  // of the proposed link (-1: not checked)
   std::string failure;
   Sim3d query_from_candidate;
@@ -110,6 +94,7 @@ struct MapServerReport {
   int accepted_intra = 0;
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
+  int rejected_loops = 0; // inter-agent loops PCM rejected
   int joint_windows = 0;  // joint predictions requested (merge "joint")
   double joint_seconds = 0;  // of which in the point-map source
   int optimizations = 0;
@@ -136,8 +121,12 @@ class MapServer {
   MapServer& operator=(const MapServer&) = delete;
 
   // Agents in the order of registration; the first one defines the world.
+  // Thread-safe; an agent may join at any time before Finish().
   void RegisterAgent(const std::string& agent);
-  // Thread-safe; never blocks on processing.
+  // Thread-safe; never blocks on processing. A message the server cannot
+  // take (unregistered or finished agent, a submap id out of order or
+  // repeated, a malformed edge or pose) is refused with magist3r::Error
+  // naming the field; nothing already accepted is affected.
   void Submit(SubmapMessage message);
   // The agent will send no more submaps (thread-safe).
   void FinishAgent(const std::string& agent);
@@ -147,7 +136,7 @@ class MapServer {
 
   // After Finish():
   const MapServerReport& report() const { return report_; }
-  const std::vector<std::string>& agents() const { return agent_order_; }
+  const std::vector<std::string>& agents() const { return server_agents_; }
   const AgentMap& agent_map(const std::string& agent) const;
   // The component index (into report().components) of an agent's submap.
   int ComponentOf(const std::string& agent, int submap) const;
@@ -165,47 +154,41 @@ class MapServer {
   };
   void Loop();
   void Process(SubmapMessage message);
-  int Find(int node);
-  void Link(int target_node, int source_node, const Sim3d& target_from_source);
-  // A verified loop between two components: links them once enough loops
-  // agree. Returns true when it linked them now.
-  bool ProposeLink(const PoseGraphEdge& edge, double reference_depth, LoopRecord* record);
-  // Fraction of comparable points that contradict moving component `moved`
-  // by T onto component `fixed` (see free_space_tolerance).
-  double FreeSpaceViolation(int fixed_root, int moved_root, const Sim3d& T);
-  // The `joint` estimate of query_from_candidate for a verified loop.
-  SubmapAlignment JointAlign(const Submap& query, const Submap& candidate,
-                             const Sim3d& feature_estimate);
+  // A verified, merged loop between two agents or two components: to the
+  // linker (PCM, links).
+  void HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record);
+  LinkCheck ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
+                         int moved_node) const;
   void Optimize();
   void UpdateComponents();
+  int AgentIndex(const std::string& agent) const;
 
+  // Owned by the server thread (and read after Finish).
   MapServerOptions options_;
   std::unique_ptr<LoopDetector> detector_;
-  std::unique_ptr<SubmapAligner> ricp_;
-  std::unique_ptr<SubmapAligner> overlap_;  // joint: each side to the joint prediction
-  JointPredictor joint_;
-  std::vector<std::string> agent_order_;
+  std::unique_ptr<LoopMerger> merger_;
+  LinkValidator validator_;
   std::map<std::string, AgentMap> maps_;
+  std::vector<std::string> server_agents_;  // agents the server thread knows, in registration order
+  std::string world_agent_;
   std::map<std::pair<std::string, int>, int> node_of_;
   std::vector<NodeRef> nodes_;
-  std::vector<int> parent_;  // union-find over nodes
   PoseGraph graph_;
+  ComponentLinker linker_;
   int world_node_ = -1;
   int since_optimization_ = 0;
   MapServerReport report_;
   std::vector<int> component_of_node_;
-  struct PendingLink {
-    PoseGraphEdge edge;
-    double reference_depth = 1;
-  };
-  std::vector<PendingLink> pending_;
 
   std::mutex mutex_;
   std::condition_variable cv_;
-  // Messages wait per agent and are processed in a fixed order: always the
-  // next submap of the agent with the fewest processed submaps (ties by
-  // registration). So a run gives the same result whatever the threads'
-  // timing. An agent that is done (FinishAgent) no longer holds others up.
+  // Guarded by mutex_. Messages wait per agent and are processed in a fixed
+  // order: always the next submap of the agent with the fewest processed
+  // submaps (ties by registration). So a run gives the same result whatever
+  // the threads' timing. An agent that is done (FinishAgent) no longer holds
+  // others up.
+  std::vector<std::string> agent_order_;
+  std::map<std::string, int> submitted_;  // per registered agent: submaps accepted by Submit
   std::map<std::string, std::deque<SubmapMessage>> inbox_;
   std::map<std::string, int> processed_;
   std::set<std::string> done_agents_;

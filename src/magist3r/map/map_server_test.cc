@@ -101,7 +101,7 @@ JointPredictor SimulatedJoint(const std::vector<std::unique_ptr<AgentSequence>>&
 TEST(MapServer, JointMergeLinksTheAgentsThroughOneJointPrediction) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
-  o.merge = "joint";
+  o.merge = MergeStrategy::kJoint;
   int requests = 0;
   std::vector<JointWindowRequest> log;
   MapServer server(o, nullptr, SimulatedJoint(seqs, &requests, &log));
@@ -114,7 +114,7 @@ TEST(MapServer, JointMergeLinksTheAgentsThroughOneJointPrediction) {
   // Each request holds frames of the query side first, then the candidate
   // side, joint_frames_per_side each, with distinct window indices.
   for (std::size_t i = 0; i < log.size(); ++i) {
-    ASSERT_EQ(log[i].frames.size(), 2u * o.joint_frames_per_side);
+    ASSERT_EQ(log[i].frames.size(), 2u * o.merger.joint_frames_per_side);
     EXPECT_EQ(log[i].window_index, 1000000 + static_cast<int>(i));
   }
   EXPECT_LT(JointAte(server, seqs), 0.05) << r.Summary();
@@ -123,7 +123,7 @@ TEST(MapServer, JointMergeLinksTheAgentsThroughOneJointPrediction) {
 TEST(MapServer, JointMergeFailuresAreLoopFailuresNotCrashes) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
-  o.merge = "joint";
+  o.merge = MergeStrategy::kJoint;
   int requests = 0;
   // A source whose frames cannot be read: every joint loop fails with the
   // reason, the run goes on and the agents stay apart.
@@ -148,12 +148,12 @@ TEST(MapServer, JointMergeFailuresAreLoopFailuresNotCrashes) {
 TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
-  o.merge = "joint";
+  o.merge = MergeStrategy::kJoint;
   int requests = 0;
   // A "network" that returns the candidate side shifted by the scene's depth:
   // the features disagree, so no loop is accepted.
   JointPredictor inner = SimulatedJoint(seqs, &requests);
-  const int per_side = o.joint_frames_per_side;
+  const int per_side = o.merger.joint_frames_per_side;
   JointPredictor shifted = [inner, per_side](const JointWindowRequest& r) {
     WindowPrediction p = inner(r);
     std::vector<float> depths;
@@ -185,7 +185,7 @@ TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
 TEST(MapServer, JointMergeRefusesAJointWindowWithoutCommonView) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
-  o.merge = "joint";
+  o.merge = MergeStrategy::kJoint;
   int requests = 0;
   JointPredictor inner = SimulatedJoint(seqs, &requests);
   const auto& seqs_ref = seqs;
@@ -264,11 +264,95 @@ TEST(MapServer, AgentsThatRegisterLateAreStillServed) {
   EXPECT_TRUE(server.InWorld("agent_0"));
 }
 
+// The messages an agent's pipeline sends, collected instead of submitted.
+std::vector<SubmapMessage> MessagesOf(const AgentSequence& seq) {
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+  so.width = 0;
+  SimulatedSource source(so);
+  AgentPipeline pipeline(seq, source, Options());
+  std::vector<SubmapMessage> out;
+  pipeline.SetSubmapCallback([&out](const AgentMap& map, int index) { out.push_back(MakeSubmapMessage(map, index)); });
+  pipeline.Run();
+  return out;
+}
+
+void ExpectRefused(MapServer& server, SubmapMessage m, const std::string& needle) {
+  try {
+    server.Submit(std::move(m));
+    ADD_FAILURE() << "accepted; expected an error naming " << needle;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(MapServer, BadRemoteInputIsRefusedWithTheFieldNamedAndNothingAcceptedIsLost) {
+  testing::BoxRoomOptions a;
+  a.num_frames = 20;
+  const auto seq = testing::MakeBoxRoomSequence(a);
+  const std::vector<SubmapMessage> m = MessagesOf(*seq);
+  ASSERT_GE(m.size(), 3u);
+  MapServer server(MapServerOptions{});
+  server.RegisterAgent("agent_0");
+  ExpectRefused(server, m[1], "out of order");
+  server.Submit(m[0]);
+  ExpectRefused(server, m[0], "duplicate");
+  SubmapMessage bad = m[1];
+  bad.agent_from_submap.scale = std::nan("");
+  ExpectRefused(server, bad, "agent_from_submap");
+  bad = m[1];
+  bad.has_edge_to_previous = true;
+  bad.edge_to_previous.target = 7;
+  ExpectRefused(server, bad, "edge_to_previous");
+  bad = m[1];
+  bad.submap.keyframe = 99;
+  ExpectRefused(server, bad, "submap.keyframe");
+  bad = m[1];
+  bad.agent = bad.submap.agent = "stranger";
+  ExpectRefused(server, bad, "unregistered agent 'stranger'");
+  EXPECT_THROW(server.RegisterAgent("agent_0"), Error);
+  for (std::size_t i = 1; i < m.size(); ++i) server.Submit(m[i]);
+  server.FinishAgent("agent_0");
+  ExpectRefused(server, m[0], "after the agent finished");
+  server.Finish();
+  EXPECT_EQ(server.report().submaps, static_cast<int>(m.size()));
+  EXPECT_EQ(server.agent_map("agent_0").NumSubmaps(), static_cast<int>(m.size()));
+}
+
+// An agent joins after the server has processed another agent's submaps
+// (before, RegisterAgent aborted once the first submap had arrived).
+TEST(MapServer, AnAgentMayJoinAfterOthersSubmapsWereProcessed) {
+  testing::BoxRoomOptions a, b;
+  a.num_frames = b.num_frames = 20;
+  a.name = "agent_a";
+  b.name = "agent_b";
+  b.start_angle = 1.2;
+  const auto sa = testing::MakeBoxRoomSequence(a);
+  const auto sb = testing::MakeBoxRoomSequence(b);
+  const std::vector<SubmapMessage> ma = MessagesOf(*sa), mb = MessagesOf(*sb);
+  MapServer server(MapServerOptions{});
+  server.RegisterAgent("agent_a");
+  for (const SubmapMessage& m : ma) server.Submit(m);
+  server.FinishAgent("agent_a");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let the server work on them
+  server.RegisterAgent("agent_b");
+  for (const SubmapMessage& m : mb) server.Submit(m);
+  server.FinishAgent("agent_b");
+  server.Finish();
+  EXPECT_EQ(server.agents(), (std::vector<std::string>{"agent_a", "agent_b"}));
+  EXPECT_EQ(server.report().submaps, static_cast<int>(ma.size() + mb.size()));
+  EXPECT_TRUE(server.InWorld("agent_a"));
+}
+
 TEST(MapServer, BadOptionsAndUnknownAgents) {
   MapServerOptions o;
-  o.merge = "glue";
-  EXPECT_THROW(MapServer{o}, Error);
-  o.merge = "joint";  // needs a joint predictor
+  try {
+    ParseMergeStrategy("glue");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--merge"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("glue"), std::string::npos) << e.what();
+  }
+  o.merge = MergeStrategy::kJoint;  // needs a joint predictor
   try {
     MapServer server(o);
     ADD_FAILURE() << "no error";

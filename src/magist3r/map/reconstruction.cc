@@ -132,7 +132,7 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
   }
   if (options.fusion) {
     JointPredictor joint;
-    if (options.server.merge == "joint") {
+    if (options.server.merge == MergeStrategy::kJoint) {
       // The server's own source (the shared one when it is thread-safe).
       std::shared_ptr<PointMapSource> source =
           jobs[0].source->ThreadSafe() ? jobs[0].source : CreatePointMapSource(options.source);

@@ -1,0 +1,261 @@
+#include "magist3r/map/component_linker.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+
+#include "magist3r/geometry/rigid3d.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+
+void ComponentLinkerOptions::Check() const {
+  MAGIST3R_REQUIRE(min_link_loops >= 1, "option min_link_loops must be >= 1, got ", min_link_loops);
+  MAGIST3R_REQUIRE(max_rotation_deg > 0, "option link_max_rotation_deg must be > 0, got ",
+                   max_rotation_deg);
+  MAGIST3R_REQUIRE(max_scale_ratio > 0, "option link_max_scale_ratio must be > 0, got ",
+                   max_scale_ratio);
+  MAGIST3R_REQUIRE(max_translation_relative > 0,
+                   "option link_max_translation_relative must be > 0, got ", max_translation_relative);
+  MAGIST3R_REQUIRE(max_loops_per_pair >= 2 && max_loops_per_pair <= 64,
+                   "option pcm_max_loops_per_pair must be in [2, 64], got ", max_loops_per_pair);
+}
+
+const char* LinkOutcomeName(LinkOutcome outcome) {
+  switch (outcome) {
+    case LinkOutcome::kAdded: return "added";
+    case LinkOutcome::kLinked: return "linked";
+    case LinkOutcome::kPending: return "pending";
+    case LinkOutcome::kRejected: return "rejected";
+    case LinkOutcome::kRefused: return "refused";
+  }
+  return "?";
+}
+
+namespace {
+
+void BronKerbosch(std::uint64_t r, std::uint64_t p, std::uint64_t x,
+                  const std::vector<std::uint64_t>& adj, std::uint64_t* best) {
+  if (p == 0 && x == 0) {
+    if (std::popcount(r) > std::popcount(*best)) *best = r;
+    return;
+  }
+  if (std::popcount(r) + std::popcount(p) <= std::popcount(*best)) return;  // cannot beat it
+  // Pivot: the vertex of p | x with most neighbours in p.
+  int pivot = -1, most = -1;
+  for (std::uint64_t px = p | x; px != 0; px &= px - 1) {
+    const int u = std::countr_zero(px);
+    const int n = std::popcount(p & adj[u]);
+    if (n > most) {
+      most = n;
+      pivot = u;
+    }
+  }
+  for (std::uint64_t c = p & ~adj[pivot]; c != 0; c &= c - 1) {
+    const int v = std::countr_zero(c);
+    const std::uint64_t bit = std::uint64_t{1} << v;
+    BronKerbosch(r | bit, p & adj[v], x & adj[v], adj, best);
+    p &= ~bit;
+    x |= bit;
+  }
+}
+
+}  // namespace
+
+std::uint64_t MaximumClique(const std::vector<std::uint64_t>& adjacency, std::uint64_t allowed) {
+  MAGIST3R_CHECK(adjacency.size() <= 64);
+  std::vector<std::uint64_t> adj(adjacency.size());
+  for (std::size_t i = 0; i < adjacency.size(); ++i)
+    adj[i] = adjacency[i] & allowed & ~(std::uint64_t{1} << i);
+  if (adjacency.size() < 64) allowed &= (std::uint64_t{1} << adjacency.size()) - 1;
+  std::uint64_t best = 0;
+  BronKerbosch(0, allowed, 0, adj, &best);
+  return best;
+}
+
+ComponentLinker::ComponentLinker(const ComponentLinkerOptions& options, PoseGraph* graph)
+    : options_(options), graph_(graph) {
+  options_.Check();
+  MAGIST3R_CHECK(graph_ != nullptr);
+}
+
+void ComponentLinker::AddNode(int node, int previous) {
+  MAGIST3R_CHECK(node == static_cast<int>(parent_.size()), "nodes are added in order");
+  parent_.push_back(node);
+  if (previous >= 0) parent_[node] = Find(previous);
+}
+
+int ComponentLinker::Find(int node) const {
+  while (parent_[node] != node) {
+    parent_[node] = parent_[parent_[node]];
+    node = parent_[node];
+  }
+  return node;
+}
+
+int ComponentLinker::NumPending() const {
+  return static_cast<int>(std::count_if(loops_.begin(), loops_.end(),
+                                        [](const Stored& s) { return s.status == Status::kPending; }));
+}
+
+Sim3d ComponentLinker::Hypothesis(const PoseGraphEdge& e) const {
+  return graph_->WorldFromNode(e.target) * e.target_from_source *
+         graph_->WorldFromNode(e.source).Inverse();
+}
+
+// The query submap's median depth in the frame of the query's component:
+// only the query node's world scale belongs here (the depth is in
+// query-submap units), not the candidate's.
+double ComponentLinker::ReferenceLength(const InterAgentLoop& loop) const {
+  return loop.reference_depth * graph_->WorldFromNode(loop.edge.target).scale;
+}
+
+bool ComponentLinker::Consistent(const InterAgentLoop& a, const InterAgentLoop& b) const {
+  // Orient b like a: by components while a's ends lie in two, else by agents.
+  bool flip;
+  if (Find(a.edge.target) != Find(a.edge.source))
+    flip = Find(b.edge.target) != Find(a.edge.target);
+  else
+    flip = b.target_agent != a.target_agent;
+  const Sim3d ha = Hypothesis(a.edge);
+  Sim3d hb = Hypothesis(b.edge);
+  double ref_b = ReferenceLength(b);
+  if (flip) {
+    hb = hb.Inverse();
+    ref_b *= hb.scale;  // b's query side is a's source side: into a's target frame
+  }
+  if (RotationAngle(ha.rotation, hb.rotation) >= options_.max_rotation_deg * M_PI / 180) return false;
+  if (std::abs(std::log(ha.scale / hb.scale)) >= options_.max_scale_ratio) return false;
+  const double tol = options_.max_translation_relative * 0.5 * (ReferenceLength(a) + ref_b);
+  // Where each puts the source-side submaps of both loops.
+  const Eigen::Vector3d pa = graph_->WorldFromNode(a.edge.source).translation;
+  const Eigen::Vector3d pb = graph_->WorldFromNode(flip ? b.edge.target : b.edge.source).translation;
+  return (ha * pa - hb * pa).norm() < tol && (ha * pb - hb * pb).norm() < tol;
+}
+
+bool ComponentLinker::AgreesWithMap(const InterAgentLoop& loop) const {
+  const Sim3d h = Hypothesis(loop.edge);
+  const Eigen::Vector3d p = graph_->WorldFromNode(loop.edge.source).translation;
+  return RotationAngle(h.rotation, Eigen::Quaterniond::Identity()) <
+             options_.max_rotation_deg * M_PI / 180 &&
+         std::abs(std::log(h.scale)) < options_.max_scale_ratio &&
+         (h * p - p).norm() < options_.max_translation_relative * ReferenceLength(loop);
+}
+
+void ComponentLinker::Link(int target_node, int source_node, const Sim3d& target_from_source) {
+  const int rt = Find(target_node), rs = Find(source_node);
+  if (rt == rs) return;
+  const bool world_in_target = world_node_ >= 0 && Find(world_node_) == rt;
+  const bool world_in_source = world_node_ >= 0 && Find(world_node_) == rs;
+  // Move the component without the world (else the younger one) so the loop holds.
+  const bool move_source = world_in_target || (!world_in_source && rs > rt);
+  Sim3d T;
+  int moved_root;
+  if (move_source) {
+    T = graph_->WorldFromNode(target_node) * target_from_source *
+        graph_->WorldFromNode(source_node).Inverse();
+    moved_root = rs;
+  } else {
+    T = graph_->WorldFromNode(source_node) * target_from_source.Inverse() *
+        graph_->WorldFromNode(target_node).Inverse();
+    moved_root = rt;
+  }
+  for (int n = 0; n < graph_->NumNodes(); ++n)
+    if (Find(n) == moved_root) graph_->SetWorldFromNode(n, T * graph_->WorldFromNode(n));
+  parent_[moved_root] = move_source ? rt : rs;
+}
+
+LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validator& validate) {
+  MAGIST3R_CHECK(loop.edge.target < static_cast<int>(parent_.size()) &&
+                 loop.edge.source < static_cast<int>(parent_.size()));
+  LinkDecision d;
+  const int rt = Find(loop.edge.target), rs = Find(loop.edge.source);
+  const bool linked = rt == rs;
+  // The loops this one competes with: before a link, those between the same
+  // two components; after it, those between the same two agents.
+  std::vector<int> set;
+  for (int i = static_cast<int>(loops_.size()) - 1;
+       i >= 0 && static_cast<int>(set.size()) + 1 < options_.max_loops_per_pair; --i) {
+    const Stored& s = loops_[i];
+    if (s.status == Status::kRejected) continue;
+    const int t = Find(s.loop.edge.target), u = Find(s.loop.edge.source);
+    bool same;
+    if (!linked)
+      same = (t == rt && u == rs) || (t == rs && u == rt);
+    else
+      same = t == rt && u == rt &&
+             ((s.loop.target_agent == loop.target_agent && s.loop.source_agent == loop.source_agent) ||
+              (s.loop.target_agent == loop.source_agent && s.loop.source_agent == loop.target_agent));
+    if (same) set.push_back(i);
+  }
+  std::reverse(set.begin(), set.end());
+  loops_.push_back({loop, Status::kPending});
+  set.push_back(static_cast<int>(loops_.size()) - 1);
+  const int n = static_cast<int>(set.size());
+  const int self = n - 1;
+  std::vector<std::uint64_t> adj(n, 0);
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (Consistent(loops_[set[i]].loop, loops_[set[j]].loop)) {
+        adj[i] |= std::uint64_t{1} << j;
+        adj[j] |= std::uint64_t{1} << i;
+      }
+  const std::uint64_t all = n == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n) - 1;
+  const std::uint64_t self_bit = std::uint64_t{1} << self;
+  const std::uint64_t with = MaximumClique(adj, adj[self] | self_bit) | self_bit;
+  const std::uint64_t without = MaximumClique(adj, all & ~self_bit);
+  d.clique = std::popcount(with);
+  d.contradicted = std::popcount(without);
+  Stored& mine = loops_.back();
+  auto enter_clique = [&] {
+    for (std::uint64_t c = with; c != 0; c &= c - 1) {
+      Stored& s = loops_[set[std::countr_zero(c)]];
+      if (s.status == Status::kInGraph) continue;
+      s.status = Status::kInGraph;
+      graph_->AddEdge(s.loop.edge);
+      d.entered.push_back(s.loop.id);
+    }
+  };
+
+  if (linked) {
+    const bool agrees = AgreesWithMap(loop);
+    if (d.clique >= d.contradicted + (agrees ? 0 : 1) &&
+        (d.clique >= options_.min_link_loops || agrees)) {
+      enter_clique();
+      d.outcome = LinkOutcome::kAdded;
+    } else if (d.contradicted >= options_.min_link_loops && d.contradicted > d.clique) {
+      mine.status = Status::kRejected;
+      d.outcome = LinkOutcome::kRejected;
+      d.reason = StrCat("PCM: inconsistent with ", d.contradicted,
+                        " mutually consistent loops between the same agents");
+    } else {
+      d.outcome = LinkOutcome::kPending;
+      d.reason = "PCM: waits for loops that agree with it";
+    }
+    return d;
+  }
+
+  if (d.clique >= options_.min_link_loops && d.clique > d.contradicted) {
+    // The loop's hypothesis moves the source's component onto the target's.
+    d.check = validate ? validate(rt, rs, Hypothesis(loop.edge), loop.edge.target, loop.edge.source)
+                       : LinkCheck{};
+    if (!d.check.ok) {
+      for (std::uint64_t c = with; c != 0; c &= c - 1) loops_[set[std::countr_zero(c)]].status = Status::kRejected;
+      d.outcome = LinkOutcome::kRefused;
+      d.reason = d.check.failure;
+      return d;
+    }
+    Link(loop.edge.target, loop.edge.source, loop.edge.target_from_source);
+    enter_clique();
+    d.outcome = LinkOutcome::kLinked;
+    return d;
+  }
+  d.outcome = LinkOutcome::kPending;
+  d.reason = d.clique < options_.min_link_loops
+                 ? StrCat("PCM: ", d.clique, " consistent loop", d.clique == 1 ? "" : "s", ", a link needs ",
+                          options_.min_link_loops)
+                 : StrCat("PCM: as many loops (", d.contradicted, ") disagree with it");
+  return d;
+}
+
+}  // namespace magist3r

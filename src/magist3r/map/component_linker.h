@@ -1,0 +1,142 @@
+// Components of the map server's pose graph and how they are linked.
+//
+// Every agent starts in a component of its own; the world is the component of
+// the first registered agent's first submap. A verified inter-agent loop
+// proposes where one component lies in the other. The linker decides which
+// loops enter the graph by pairwise consistency maximisation (PCM, Mangelson
+// et al., ICRA 2018): two loops between the same two components (before a
+// link) or the same two agents (after it) are consistent when they put the
+// one side at the same place in the other, that is when the cycle
+// loop1, the first side's own poses, loop2^-1, the second side's own poses
+// closes within the tolerances below. The largest set of mutually consistent
+// loops (a maximum clique of that graph) wins:
+//  - two components are linked (the one without the world moves rigidly,
+//    Sim(3), onto the other) once a maximum clique of at least min_link_loops
+//    loops holds the new loop and the link validator accepts the link;
+//  - in an already linked component a new loop enters the graph when it
+//    belongs to a maximum clique of the loops between its two agents and
+//    that clique has min_link_loops loops or the loop agrees with the
+//    current map; a loop that a larger clique contradicts is rejected, so a
+//    look-alike place never pulls two linked agents apart.
+// Loops that are neither wait (pending) and are reconsidered with every new
+// loop of their pair.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "magist3r/backend/pose_graph.h"
+#include "magist3r/geometry/sim3d.h"
+
+namespace magist3r {
+
+struct ComponentLinkerOptions {
+  // Loops a link needs (a single spurious loop never merges maps).
+  int min_link_loops = 2;
+  // Pairwise consistency: rotation within max_rotation_deg, scale within
+  // max_scale_ratio (|log|), the other side's submap origins within
+  // max_translation_relative of the loops' reference depth (the query
+  // submap's median depth in world units).
+  double max_rotation_deg = 5.0;
+  double max_scale_ratio = 0.1;
+  double max_translation_relative = 0.3;
+  // PCM looks at most at this many of the newest loops of a pair (the
+  // maximum clique is exponential in the worst case).
+  int max_loops_per_pair = 48;
+
+  void Check() const;
+};
+
+struct InterAgentLoop {
+  // target = the query submap's node, source = the candidate's; the edge's
+  // target_from_source is the loop's query_from_candidate.
+  PoseGraphEdge edge;
+  int target_agent = 0, source_agent = 0;  // the caller's agent indices
+  double reference_depth = 1;  // the query submap's median depth (its units)
+  int id = -1;                 // the caller's id (e.g. the loop record)
+};
+
+enum class LinkOutcome {
+  kAdded,    // entered the graph inside an already linked component
+  kLinked,   // linked two components (and entered the graph)
+  kPending,  // waits for loops that agree with it
+  kRejected, // a larger set of consistent loops contradicts it
+  kRefused,  // the link validator refused the link it proposed
+};
+const char* LinkOutcomeName(LinkOutcome outcome);
+
+struct LinkCheck {
+  bool ok = true;
+  double violation = -1;  // -1: not measured
+  std::string failure;
+};
+
+struct LinkDecision {
+  LinkOutcome outcome = LinkOutcome::kPending;
+  int clique = 0;       // size of the largest consistent set holding the loop
+  int contradicted = 0; // size of the largest consistent set without it
+  LinkCheck check;      // kLinked / kRefused: the validator's answer
+  std::string reason;
+  // Ids of the loops that entered the graph with this decision (the new one
+  // and pending loops of its clique).
+  std::vector<int> entered;
+};
+
+class ComponentLinker {
+ public:
+  // Asked before two components are linked: would moving component
+  // `moved_root` by T (into `fixed_root`'s frame) contradict what the other
+  // side saw? `fixed_node`/`moved_node`: the loop's ends (to pick views near
+  // the loop).
+  using Validator = std::function<LinkCheck(int fixed_root, int moved_root, const Sim3d& T,
+                                            int fixed_node, int moved_node)>;
+
+  // `graph` is the server's; the linker adds loop edges and moves linked
+  // components in it.
+  ComponentLinker(const ComponentLinkerOptions& options, PoseGraph* graph);
+
+  // A new node (already in the graph): a component of its own, or joined to
+  // `previous` (an intra-agent edge; nothing moves).
+  void AddNode(int node, int previous = -1);
+  void SetWorldNode(int node) { world_node_ = node; }
+  int Find(int node) const;
+  bool SameComponent(int a, int b) const { return Find(a) == Find(b); }
+
+  // Decides about a verified, merged inter-agent loop (see the header).
+  LinkDecision AddLoop(const InterAgentLoop& loop, const Validator& validate);
+
+  // Pairwise consistency of two loops under the graph's current poses.
+  bool Consistent(const InterAgentLoop& a, const InterAgentLoop& b) const;
+  // Whether the loop agrees with the current map (its two ends already in
+  // one component).
+  bool AgreesWithMap(const InterAgentLoop& loop) const;
+
+  int NumPending() const;
+
+ private:
+  enum class Status { kPending, kInGraph, kRejected };
+  struct Stored {
+    InterAgentLoop loop;
+    Status status = Status::kPending;
+  };
+  // Where the loop puts its source side in its target side's frame.
+  Sim3d Hypothesis(const PoseGraphEdge& e) const;
+  double ReferenceLength(const InterAgentLoop& loop) const;
+  void Link(int target_node, int source_node, const Sim3d& target_from_source);
+
+  ComponentLinkerOptions options_;
+  PoseGraph* graph_;
+  mutable std::vector<int> parent_;
+  int world_node_ = -1;
+  std::vector<Stored> loops_;
+};
+
+// The largest clique of an undirected graph given by its adjacency rows
+// (bit j of adjacency[i]: i and j are adjacent; at most 64 vertices) among
+// the vertices in `allowed` (bitmask); ties go to the clique found first
+// (smallest vertex indices). Bron-Kerbosch with pivoting.
+std::uint64_t MaximumClique(const std::vector<std::uint64_t>& adjacency, std::uint64_t allowed);
+
+}  // namespace magist3r

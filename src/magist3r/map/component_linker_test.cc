@@ -1,0 +1,216 @@
+#include "magist3r/map/component_linker.h"
+
+#include <bit>
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "magist3r/map/link_validator.h"
+
+namespace magist3r {
+namespace {
+
+Sim3d Pose(double s, double yaw_deg, const Eigen::Vector3d& t) {
+  return Sim3d(s, Eigen::Quaterniond(Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitZ())), t);
+}
+
+TEST(MaximumClique, FindsTheLargestSetOfMutuallyAdjacentVertices) {
+  // Triangle 0-1-2, edge 3-4, 2-3.
+  std::vector<std::uint64_t> adj(5, 0);
+  auto edge = [&](int a, int b) {
+    adj[a] |= std::uint64_t{1} << b;
+    adj[b] |= std::uint64_t{1} << a;
+  };
+  edge(0, 1), edge(1, 2), edge(0, 2), edge(3, 4), edge(2, 3);
+  EXPECT_EQ(MaximumClique(adj, 0b11111), 0b00111u);
+  EXPECT_EQ(std::popcount(MaximumClique(adj, 0b11110)), 2);
+  EXPECT_EQ(MaximumClique(adj, 0b10000), 0b10000u);
+  EXPECT_EQ(MaximumClique(adj, 0), 0u);
+}
+
+// Two agents walking side by side: agent A's submaps (nodes 0-5) in the world
+// frame, agent B's (nodes 6-11) in a frame of their own, rotated, shifted and
+// scaled; B's submap units are `b_units` times the world's.
+struct TwoAgents {
+  PoseGraph graph;
+  std::vector<Sim3d> truth;  // world_from_node
+  Sim3d b_frame_in_world = Pose(1.7, 35, Eigen::Vector3d(4, -2, 0.5));
+  static constexpr int kPerAgent = 6;
+
+  explicit TwoAgents(double b_units = 1.0) {
+    for (int k = 0; k < 2 * kPerAgent; ++k) {
+      const bool b = k >= kPerAgent;
+      const int i = k % kPerAgent;
+      truth.push_back(Pose(b ? b_units : 1.0, 10.0 * i, Eigen::Vector3d(0.8 * i, b ? 1.0 : 0.0, 0)));
+      graph.AddNode(b ? b_frame_in_world.Inverse() * truth.back() : truth.back(), k == 0);
+    }
+    for (int k = 1; k < 2 * kPerAgent; ++k) {
+      if (k == kPerAgent) continue;
+      PoseGraphEdge e;
+      e.target = k - 1;
+      e.source = k;
+      e.target_from_source = graph.WorldFromNode(k - 1).Inverse() * graph.WorldFromNode(k);
+      graph.AddEdge(e);
+    }
+  }
+  // A loop A_i <- B_j: the true relative pose, optionally wrong by `error`
+  // (applied in the query submap's frame).
+  InterAgentLoop Loop(int i, int j, const Sim3d& error = Sim3d(), int id = 0) const {
+    InterAgentLoop l;
+    l.edge.target = i;
+    l.edge.source = kPerAgent + j;
+    l.edge.type = PoseGraphEdgeType::kInterAgentLoop;
+    l.edge.target_from_source = error * truth[i].Inverse() * truth[kPerAgent + j];
+    l.target_agent = 0;
+    l.source_agent = 1;
+    l.reference_depth = 1.0;
+    l.id = id;
+    return l;
+  }
+};
+
+void AddNodes(ComponentLinker& linker) {
+  for (int k = 0; k < 2 * TwoAgents::kPerAgent; ++k)
+    linker.AddNode(k, k == 0 || k == TwoAgents::kPerAgent ? -1 : k - 1);
+}
+
+// A look-alike place: a loop that verified but puts B 1.5 m and 40 degrees off.
+const Sim3d kLookAlike = Pose(1.0, 40, Eigen::Vector3d(1.5, 0.5, 0));
+
+TEST(ComponentLinker, PlantedLookAlikeLoopIsRejectedBeforeAndAfterLinking) {
+  TwoAgents s;
+  ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
+  linker.SetWorldNode(0);
+  AddNodes(linker);
+  int validations = 0;
+  auto validate = [&](int, int, const Sim3d&, int, int) {
+    ++validations;
+    return LinkCheck{};
+  };
+  const int edges = s.graph.NumEdges();
+  // Before the link: the look-alike loop comes first and waits.
+  LinkDecision d = linker.AddLoop(s.Loop(1, 1, kLookAlike, 100), validate);
+  EXPECT_EQ(d.outcome, LinkOutcome::kPending) << d.reason;
+  d = linker.AddLoop(s.Loop(2, 2, Sim3d(), 1), validate);
+  EXPECT_EQ(d.outcome, LinkOutcome::kPending) << "one against one is no majority: " << d.reason;
+  d = linker.AddLoop(s.Loop(4, 3, Sim3d(), 2), validate);
+  ASSERT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
+  EXPECT_EQ(d.clique, 2);
+  EXPECT_EQ(validations, 1);
+  EXPECT_EQ(s.graph.NumEdges(), edges + 2);
+  std::vector<int> entered = d.entered;
+  std::sort(entered.begin(), entered.end());
+  EXPECT_EQ(entered, (std::vector<int>{1, 2})) << "the look-alike loop stays out of the graph";
+  // B moved onto A where the true loops put it.
+  for (int k = TwoAgents::kPerAgent; k < 2 * TwoAgents::kPerAgent; ++k)
+    EXPECT_LT((s.graph.WorldFromNode(k).translation - s.truth[k].translation).norm(), 1e-6);
+  // After the link: another look-alike loop between the same agents is
+  // rejected, a true one enters the graph.
+  d = linker.AddLoop(s.Loop(5, 0, kLookAlike, 101), validate);
+  EXPECT_EQ(d.outcome, LinkOutcome::kRejected) << d.reason;
+  EXPECT_EQ(s.graph.NumEdges(), edges + 2);
+  d = linker.AddLoop(s.Loop(3, 5, Sim3d(), 3), validate);
+  EXPECT_EQ(d.outcome, LinkOutcome::kAdded) << d.reason;
+  EXPECT_EQ(s.graph.NumEdges(), edges + 3);
+  EXPECT_EQ(validations, 1);
+}
+
+TEST(ComponentLinker, ALoneLoopAfterALinkEntersOnlyIfTheMapAgrees) {
+  TwoAgents s;
+  ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
+  linker.SetWorldNode(0);
+  AddNodes(linker);
+  auto ok = [](int, int, const Sim3d&, int, int) { return LinkCheck{}; };
+  ASSERT_EQ(linker.AddLoop(s.Loop(0, 0, Sim3d(), 1), ok).outcome, LinkOutcome::kPending);
+  ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 2), ok).outcome, LinkOutcome::kLinked);
+  EXPECT_TRUE(linker.AgreesWithMap(s.Loop(2, 4)));
+  EXPECT_FALSE(linker.AgreesWithMap(s.Loop(2, 4, kLookAlike)));
+}
+
+TEST(ComponentLinker, ARefusedLinkLeavesTheComponentsApart) {
+  TwoAgents s;
+  ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
+  linker.SetWorldNode(0);
+  AddNodes(linker);
+  auto refuse = [](int, int, const Sim3d&, int, int) { return LinkCheck{false, 0.6, "free space"}; };
+  linker.AddLoop(s.Loop(0, 0, Sim3d(), 1), refuse);
+  const LinkDecision d = linker.AddLoop(s.Loop(1, 1, Sim3d(), 2), refuse);
+  EXPECT_EQ(d.outcome, LinkOutcome::kRefused);
+  EXPECT_FALSE(linker.SameComponent(0, TwoAgents::kPerAgent));
+  EXPECT_EQ(linker.NumPending(), 0) << "the refused clique does not come back";
+}
+
+// The agreement tolerance is max_translation_relative times the query
+// submap's median depth in its component's units; the candidate side's scale
+// does not belong there. B's submap units are 3x the world's: with the
+// candidate's scale in the tolerance (the old server formula) two loops
+// 0.6 depth apart would agree (tolerance 0.9); they must not (0.3).
+TEST(ComponentLinker, AgreementToleranceUsesOnlyTheQuerySideScale) {
+  TwoAgents s(/*b_units=*/3.0);
+  ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
+  linker.SetWorldNode(0);
+  AddNodes(linker);
+  const InterAgentLoop a = s.Loop(1, 1);
+  EXPECT_NEAR(a.edge.target_from_source.scale, 3.0, 1e-9);
+  EXPECT_TRUE(linker.Consistent(a, s.Loop(3, 2, Pose(1, 0, Eigen::Vector3d(0.2, 0, 0)))));
+  EXPECT_FALSE(linker.Consistent(a, s.Loop(3, 2, Pose(1, 0, Eigen::Vector3d(0.6, 0, 0)))));
+  EXPECT_FALSE(linker.Consistent(a, s.Loop(3, 2, Pose(1, 8, Eigen::Vector3d::Zero()))));
+  EXPECT_FALSE(linker.Consistent(a, s.Loop(3, 2, Pose(1.2, 0, Eigen::Vector3d::Zero()))));
+  // Symmetric, and the same read from the other side (B as the query).
+  InterAgentLoop flipped = s.Loop(3, 2, Pose(1, 0, Eigen::Vector3d(0.6, 0, 0)));
+  EXPECT_FALSE(linker.Consistent(flipped, a));
+}
+
+// A submap of one frame looking down +z at a wall 2 m away, its points on it.
+Submap Wall(double depth = 2.0) {
+  Submap s;
+  SubmapFrame f;
+  f.camera = PinholeCamera(40, 40, 15.5, 11.5, 32, 24);
+  s.frames.push_back(f);
+  DenseFrame d;
+  d.camera = f.camera;
+  d.depth = DepthImage(32, 24, 1, static_cast<float>(depth));
+  s.dense.push_back(d);
+  for (int v = 0; v < 24; v += 2)
+    for (int u = 0; u < 32; u += 2)
+      s.points.points.push_back(f.camera.Unproject(Eigen::Vector2d(u, v), depth).cast<float>());
+  s.median_depth = depth;
+  return s;
+}
+
+TEST(LinkValidator, RefusesALinkThatPutsPointsInFreeSpace) {
+  const Submap wall = Wall();
+  const LinkValidator v(LinkValidatorOptions{});
+  const std::vector<LinkView> fixed{{&wall, Sim3d()}}, moved{{&wall, Sim3d()}};
+  const LinkValidation same = v.Validate(fixed, moved, Sim3d(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  EXPECT_TRUE(same.ok);
+  EXPECT_GT(same.comparable, 100);
+  EXPECT_DOUBLE_EQ(same.violation, 0.0);
+  // Moved 1 m towards the fixed camera: its wall floats in what the fixed
+  // camera saw as empty space.
+  const Sim3d closer(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, -1));
+  const LinkValidation bad = v.Validate(fixed, moved, closer, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  EXPECT_FALSE(bad.ok);
+  EXPECT_GT(bad.violation, 0.4);
+  EXPECT_NE(bad.failure.find("contradict"), std::string::npos);
+}
+
+TEST(LinkValidator, CostIsBoundedByTheViewsNearestTheLoop) {
+  const Submap wall = Wall();
+  LinkValidatorOptions o;
+  o.max_views = 4;
+  const LinkValidator v(o);
+  std::vector<LinkView> side;
+  for (int i = 0; i < 40; ++i)
+    side.push_back({&wall, Sim3d(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(5.0 * i, 0, 0))});
+  const LinkValidation r = v.Validate(side, side, Sim3d(), Eigen::Vector3d(100, 0, 0), Eigen::Vector3d(100, 0, 0));
+  EXPECT_EQ(r.views_fixed, 4);
+  EXPECT_EQ(r.views_moved, 4);
+  // Only views near x = 100 take part: each sees only its own wall (the
+  // others lie 5 m or more to the side, outside its image).
+  EXPECT_TRUE(r.ok);
+  EXPECT_LE(r.comparable, 2 * 4 * 192);
+}
+
+}  // namespace
+}  // namespace magist3r

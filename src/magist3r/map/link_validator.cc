@@ -1,0 +1,81 @@
+#include "magist3r/map/link_validator.h"
+
+#include <algorithm>
+#include <numeric>
+
+#include "magist3r/alignment/depth_consistency.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r {
+
+void LinkValidatorOptions::Check() const {
+  MAGIST3R_REQUIRE(tolerance > 0 && tolerance < 1, "option free_space_tolerance must be in (0, 1), got ",
+                   tolerance);
+  MAGIST3R_REQUIRE(max_violation >= 0 && max_violation <= 1,
+                   "option max_free_space_violation must be in [0, 1], got ", max_violation);
+  MAGIST3R_REQUIRE(max_views >= 1, "option free_space_max_views must be >= 1, got ", max_views);
+  MAGIST3R_REQUIRE(max_points_per_submap >= 1, "option free_space_max_points must be >= 1, got ",
+                   max_points_per_submap);
+}
+
+LinkValidator::LinkValidator(const LinkValidatorOptions& options) : options_(options) { options_.Check(); }
+
+namespace {
+
+// The views of a side nearest to `anchor` (by their submap origin), in `T`'s frame.
+std::vector<LinkView> Nearest(const std::vector<LinkView>& views, const Eigen::Vector3d& anchor,
+                              int count, const Sim3d& T) {
+  std::vector<int> order(views.size());
+  std::iota(order.begin(), order.end(), 0);
+  auto dist = [&](int i) { return (views[i].world_from_submap.translation - anchor).squaredNorm(); };
+  if (static_cast<int>(order.size()) > count) {
+    std::nth_element(order.begin(), order.begin() + count, order.end(),
+                     [&](int a, int b) { return dist(a) < dist(b) || (dist(a) == dist(b) && a < b); });
+    order.resize(count);
+    std::sort(order.begin(), order.end());
+  }
+  std::vector<LinkView> out;
+  for (int i : order) out.push_back({views[i].submap, T * views[i].world_from_submap});
+  return out;
+}
+
+DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views,
+                         double tolerance, int max_points) {
+  DepthConsistency c;
+  for (const LinkView& v : views) {
+    const DenseFrame* kf = v.submap->Dense(v.submap->Keyframe().frame);
+    if (kf == nullptr || kf->depth.empty()) continue;
+    const Sim3d cam_from_world = (v.world_from_submap * Sim3d(kf->submap_from_cam)).Inverse();
+    for (const LinkView& p : points) {
+      const PointCloud& cloud = p.submap->points;
+      const Sim3d to_cam = cam_from_world * p.world_from_submap;
+      const std::size_t step = std::max<std::size_t>(1, cloud.size() / max_points);
+      for (std::size_t i = 0; i < cloud.size(); i += step)
+        c.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), kf->camera, kf->depth, tolerance));
+    }
+  }
+  return c;
+}
+
+}  // namespace
+
+LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const std::vector<LinkView>& moved,
+                                       const Sim3d& T, const Eigen::Vector3d& fixed_anchor,
+                                       const Eigen::Vector3d& moved_anchor) const {
+  const std::vector<LinkView> f = Nearest(fixed, fixed_anchor, options_.max_views, Sim3d());
+  const std::vector<LinkView> m = Nearest(moved, moved_anchor, options_.max_views, T);
+  DepthConsistency c = Project(m, f, options_.tolerance, options_.max_points_per_submap);
+  c.Add(Project(f, m, options_.tolerance, options_.max_points_per_submap));
+  LinkValidation out;
+  out.views_fixed = static_cast<int>(f.size());
+  out.views_moved = static_cast<int>(m.size());
+  out.comparable = c.Comparable();
+  out.violation = c.ViolationRatio();
+  out.ok = out.violation <= options_.max_violation;
+  if (!out.ok)
+    out.failure = StrCat("link refused: ", static_cast<int>(100 * out.violation),
+                         "% of the points contradict what the other side saw");
+  return out;
+}
+
+}  // namespace magist3r

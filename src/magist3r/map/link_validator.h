@@ -1,0 +1,61 @@
+// The free-space check before two components are linked: the points of each
+// side, moved by the proposed link, are projected into the other side's
+// keyframes; a point clearly in front of what a keyframe saw (by more than
+// `tolerance` of the depth, alignment/depth_consistency) contradicts the link.
+// Look-alike places pass single-view verification, but their surroundings
+// contradict each other. The link is refused when more than max_violation of
+// the comparable points contradict it.
+//
+// Cost is bounded: only the max_views submaps of each side nearest to the
+// loop take part (as views and as points), max_points_per_submap points each,
+// so a check costs at most 2 * max_views^2 * max_points_per_submap
+// projections however large the components grow.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "magist3r/frontend/submap.h"
+#include "magist3r/geometry/sim3d.h"
+
+namespace magist3r {
+
+struct LinkValidatorOptions {
+  double tolerance = 0.1;
+  double max_violation = 0.15;
+  int max_views = 16;
+  int max_points_per_submap = 2000;
+  void Check() const;
+};
+
+// One submap of a side and where that side's frame puts it.
+struct LinkView {
+  const Submap* submap = nullptr;
+  Sim3d world_from_submap;
+};
+
+struct LinkValidation {
+  bool ok = true;
+  double violation = 0;     // share of comparable points that contradict the link
+  std::int64_t comparable = 0;
+  int views_fixed = 0, views_moved = 0;  // submaps that took part per side
+  std::string failure;
+};
+
+class LinkValidator {
+ public:
+  explicit LinkValidator(const LinkValidatorOptions& options);
+  // `moved` goes into `fixed`'s frame by T; `fixed_anchor` / `moved_anchor`:
+  // the loop's ends (in their own side's frame), to pick the views nearest
+  // to the loop.
+  LinkValidation Validate(const std::vector<LinkView>& fixed, const std::vector<LinkView>& moved,
+                          const Sim3d& T, const Eigen::Vector3d& fixed_anchor,
+                          const Eigen::Vector3d& moved_anchor) const;
+
+ private:
+  LinkValidatorOptions options_;
+};
+
+}  // namespace magist3r
