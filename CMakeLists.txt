@@ -11,6 +11,13 @@ endif()
 
 option(MAGIST3R_WITH_TORCH "Build the LibTorch networks (src/magist3r/nn)" ON)
 option(MAGIST3R_BUILD_TESTS "Build the GoogleTest suites" ON)
+# ThreadSanitizer build (scripts/tsan.sh): the map server, the agents'
+# threads and the e2e runs are checked for data races.
+option(MAGIST3R_TSAN "Build with -fsanitize=thread" OFF)
+if(MAGIST3R_TSAN)
+  add_compile_options(-fsanitize=thread -g -O1)
+  add_link_options(-fsanitize=thread)
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -10,9 +10,9 @@
 #   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
 #   evaluation scene seeds 101-105, source seeds 11-13 (the tables, nothing else)
 # Tiers:
-#   quick  2 scenes x 2 source seeds per scene type, 300 frames, 320x180
-#          (aria-like 256x256), configurations without `ricp`: under an hour on
-#          2 cores
+#   quick  2 scenes x 2 source seeds per scene type, 200 frames, 256x144
+#          (aria-like 192x192), configurations without `ricp`, the final-RICP
+#          baseline at 10000 feature points: under an hour on 2 cores
 #   full   5 scenes x 3 source seeds, 600 frames, the presets' resolutions
 #          (replica-like at half size), every configuration
 # Scene types: replica-like (1 room, 2 agents), aria-like (3 rooms, 3 agents),
@@ -48,10 +48,10 @@ W=${W:-/tmp/magist3r_suite_${TIER}_${SPLIT}}
 mkdir -p "$W"
 if [ "$TIER" = quick ]; then
   SCENE_SEEDS=("${SCENE_SEEDS[@]:0:2}"); SOURCE_SEEDS=("${SOURCE_SEEDS[@]:0:2}")
-  FRAMES=300; LIMIT=900
+  FRAMES=200; LIMIT=900; RICP_POINTS=10000
   CONFIGS=(points joint nopgo final_ricp single)
 else
-  FRAMES=600; LIMIT=3600
+  FRAMES=600; LIMIT=3600; RICP_POINTS=50000
   CONFIGS=(points joint ricp nopgo final_ricp single)
 fi
 IFS=, read -r -a TYPES <<<"$TYPE_LIST"
@@ -64,17 +64,17 @@ simulate() {  # type seed dir
   [ -f "$dir/gt_points.ply" ] && return 0
   case "$t" in
     replica)
-      if [ "$TIER" = quick ]; then size=(--width 320 --height 180 --focal 160); else size=(--width 600 --height 340 --focal 300); fi
+      if [ "$TIER" = quick ]; then size=(--width 256 --height 144 --focal 128); else size=(--width 600 --height 340 --focal 300); fi
       "$BIN" simulate --preset replica-like "${size[@]}" --frames $FRAMES --overlap 0.6 --seed "$seed" --quiet --out "$dir" ;;
     aria)
-      if [ "$TIER" = quick ]; then size=(--width 256 --height 256 --focal 140); fi
+      if [ "$TIER" = quick ]; then size=(--width 192 --height 192 --focal 105); fi
       "$BIN" simulate --preset aria-like "${size[@]}" --frames $FRAMES --overlap 0.6 --seed "$seed" --quiet --out "$dir" ;;
     apartment4)
-      if [ "$TIER" = quick ]; then size=(--width 320 --height 180); else size=(--width 512 --height 288); fi
+      if [ "$TIER" = quick ]; then size=(--width 256 --height 144); else size=(--width 512 --height 288); fi
       "$BIN" simulate --scene apartment --rooms 4 --agents 4 "${size[@]}" --frames $FRAMES --overlap 0.6 \
         --seed "$seed" --quiet --out "$dir" ;;
     office8)
-      if [ "$TIER" = quick ]; then size=(--width 320 --height 180); else size=(--width 512 --height 288); fi
+      if [ "$TIER" = quick ]; then size=(--width 256 --height 144); else size=(--width 512 --height 288); fi
       "$BIN" simulate --scene office --rooms 4 --agents 8 "${size[@]}" --frames $FRAMES --overlap 0.6 \
         --seed "$seed" --quiet --out "$dir" ;;
   esac >"$dir.sim.log" 2>&1
@@ -86,7 +86,7 @@ flags() {  # config
     joint) echo "--merge joint" ;;
     ricp) echo "--merge ricp" ;;
     nopgo) echo "--merge points --no-pgo" ;;
-    final_ricp) echo "--final-ricp" ;;
+    final_ricp) echo "--final-ricp --final-ricp-max-points $RICP_POINTS" ;;
     single) echo "--no-fusion" ;;
   esac
 }

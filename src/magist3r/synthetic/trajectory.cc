@@ -389,6 +389,11 @@ std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
       }
     if (a >= num_rooms) entry = (entry + tour.size() / 2) % std::max<std::size_t>(1, tour.size());
     const bool private_walk = options.overlap < 1.0 || tour.empty();
+    // A start can sit in a pocket of free floor that no goal is reachable
+    // from (between furniture); then the agent starts again elsewhere in its
+    // room. Scenes whose first start works draw exactly as before.
+    constexpr int kStartAttempts = 20;
+    for (int attempt = 0;; ++attempt) {
     Vector2d start = tour.empty() ? Vector2d::Zero() : tour[entry];
     if (private_walk) {
       // A start in the home room, far from other agents' starts.
@@ -467,8 +472,13 @@ std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
       }
       if (!route.GoTo(goal)) ++failures;
     }
+    if (route.polyline.size() < 2 && private_walk && attempt + 1 < kStartAttempts) {
+      starts.pop_back();
+      continue;
+    }
     MAGIST3R_REQUIRE(route.polyline.size() >= 2, "scene: agent ", a,
-                     " cannot walk anywhere from its start in ", scene.regions[home[a][0]].name);
+                     " cannot walk anywhere from its start in ", scene.regions[home[a][0]].name,
+                     " (", attempt + 1, " starts tried)");
     // Dense, smooth path and its timing; extend with more goals if the walk
     // is too short for the frame count.
     std::vector<Vector2d> path;
@@ -529,6 +539,8 @@ std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
       traj.world_from_cam.push_back(CameraPose(Vector3d(p.x(), p.y(), z), yaw, pitch, roll));
       if (traj.shared_from_frame < 0 && frames[f] >= shared_from) traj.shared_from_frame = f;
     }
+    break;
+    }  // attempts
   }
   return out;
 }

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# ThreadSanitizer run of the threaded parts: builds build-tsan/ (without the
+# LibTorch networks, whose OpenMP runtime TSan cannot see into) and runs the
+# map, frontend and e2e tests under TSan. A reported race fails the script.
+#
+#   bash scripts/tsan.sh [ctest -R regex]   (default: map|frontend|e2e)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${MAGIST3R_TSAN_BUILD:-build-tsan}
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMAGIST3R_TSAN=ON \
+  -DMAGIST3R_WITH_TORCH=OFF -DMAGIST3R_FUZZ=OFF >/dev/null
+cmake --build "$BUILD" -j"$(nproc)"
+# halt_on_error: the first race fails the test that met it.
+export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 ${TSAN_OPTIONS:-}"
+ctest --test-dir "$BUILD" -R "${1:-map|frontend|e2e}" --output-on-failure -j1 --timeout 3000
