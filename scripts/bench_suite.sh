@@ -5,6 +5,10 @@
 #
 #   bash scripts/bench_suite.sh [--tier quick|full] [--split tuning|evaluation] [--work DIR]
 #                               [--preset vggt-like|mild|hard] [--types replica,aria,apartment4,office8]
+#                               [--configs points,joint,...] [--extra "RUN OPTIONS"] [--scenes DIR]
+# --extra adds options to every `magist3r run` (threshold sweeps on the tuning
+# split: scripts/tune_linking.sh); --scenes shares generated scenes between
+# work folders.
 #
 # Scene seeds are split once and for all (docs/benchmarks.md, "Seeds"):
 #   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
@@ -28,6 +32,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
 TIER=quick SPLIT=evaluation W="" PRESET=vggt-like TYPE_LIST=replica,aria,apartment4,office8
+CONFIG_LIST="" EXTRA="" SCENES=""
 while (($#)); do
   case "$1" in
     --tier) TIER=$2; shift 2 ;;
@@ -35,6 +40,9 @@ while (($#)); do
     --work) W=$2; shift 2 ;;
     --preset) PRESET=$2; shift 2 ;;
     --types) TYPE_LIST=$2; shift 2 ;;
+    --configs) CONFIG_LIST=$2; shift 2 ;;
+    --extra) EXTRA=$2; shift 2 ;;
+    --scenes) SCENES=$2; shift 2 ;;
     *) echo "bench_suite.sh: unknown argument '$1' (see the header of $0)" >&2; exit 2 ;;
   esac
 done
@@ -54,6 +62,13 @@ else
   FRAMES=600; LIMIT=3600; RICP_POINTS=50000
   CONFIGS=(points joint ricp nopgo final_ricp single)
 fi
+if [ -n "$CONFIG_LIST" ]; then
+  IFS=, read -r -a CONFIGS <<<"$CONFIG_LIST"
+  for c in "${CONFIGS[@]}"; do
+    case "$c" in points|joint|ricp|nopgo|final_ricp|single) ;; *) echo "bench_suite.sh: --configs: unknown configuration '$c'" >&2; exit 2 ;; esac
+  done
+fi
+SCENES=${SCENES:-$W/scenes}
 IFS=, read -r -a TYPES <<<"$TYPE_LIST"
 for t in "${TYPES[@]}"; do
   case "$t" in replica|aria|apartment4|office8) ;; *) echo "bench_suite.sh: --types: unknown scene type '$t' (expected replica, aria, apartment4, office8)" >&2; exit 2 ;; esac
@@ -93,7 +108,7 @@ flags() {  # config
 
 one_run() {  # type scene_seed source_seed config
   local t=$1 ss=$2 src=$3 c=$4
-  local scene="$W/scenes/${t}_$ss" out="$W/runs/${t}_${ss}_${src}_$c"
+  local scene="$SCENES/${t}_$ss" out="$W/runs/${t}_${ss}_${src}_$c"
   [ -f "$out/done.json" ] && return 0
   rm -rf "$out"
   mkdir -p "$W/runs"
@@ -101,7 +116,7 @@ one_run() {  # type scene_seed source_seed config
   start=$(date +%s.%N)
   # shellcheck disable=SC2046
   timeout "$LIMIT" "$BIN" run --dataset "$scene" --out "$out" --quiet --seed "$src" --sim-preset "$PRESET" \
-    $(flags "$c") >"$out.log" 2>&1 || rc=$?
+    $(flags "$c") $EXTRA >"$out.log" 2>&1 || rc=$?
   end=$(date +%s.%N)
   python3 - "$out" "$t" "$ss" "$src" "$c" "$rc" "$start" "$end" <<'PY'
 import json, os, sys
@@ -136,10 +151,10 @@ print(json.dumps(row))
 PY
 }
 
-echo "bench_suite: tier $TIER, split $SPLIT, preset $PRESET, work $W" >&2
-mkdir -p "$W/scenes"
+echo "bench_suite: tier $TIER, split $SPLIT, preset $PRESET, work $W${EXTRA:+, extra: $EXTRA}" >&2
+mkdir -p "$SCENES"
 for t in "${TYPES[@]}"; do
-  for ss in "${SCENE_SEEDS[@]}"; do simulate "$t" "$ss" "$W/scenes/${t}_$ss" || echo "simulate $t $ss failed" >&2; done
+  for ss in "${SCENE_SEEDS[@]}"; do simulate "$t" "$ss" "$SCENES/${t}_$ss" || echo "simulate $t $ss failed" >&2; done
 done
 jobs_file="$W/jobs.txt"
 : >"$jobs_file"
@@ -164,5 +179,5 @@ import sys
 for line in sys.stdin.read().replace("}{", "}\n{").splitlines():
     if line.strip(): print(line)' >"$W/results.jsonl"
 python3 scripts/bench_suite_report.py "$W/results.jsonl" "$W/suite.md" "$W/spread.svg" \
-  "tier $TIER, split $SPLIT, preset $PRESET, $(nproc) cores"
+  "tier $TIER, split $SPLIT, preset $PRESET, $(nproc) cores${EXTRA:+, extra: $EXTRA}"
 echo "bench_suite: wrote $W/results.jsonl, $W/suite.md, $W/spread.svg ($(($(date +%s) - t0)) s)" >&2

@@ -89,6 +89,7 @@ std::vector<PoseGraphEdgeStats> EdgeStats(const PoseGraph& graph,
   for (PoseGraphEdgeStats& st : s) {
     if (st.count == 0) continue;
     const double n = st.count;
+    st.chi2_per_dof_after = st.whitened_rms_after / n / 7.0;
     st.whitened_rms_before = std::sqrt(st.whitened_rms_before / n);
     st.whitened_rms_after = std::sqrt(st.whitened_rms_after / n);
     st.rotation_deg_rms_before = std::sqrt(st.rotation_deg_rms_before / n) * kRadToDeg;
@@ -283,6 +284,9 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
   }
   const std::vector<EdgeResidual> after = ComputeResiduals(*graph, sqrt_info);
   summary.edge_stats = EdgeStats(*graph, before, after, options.loss_scale);
+  if (summary.num_edges > 0)
+    summary.expected_chi2_per_dof =
+        std::max(0.0, 1.0 - static_cast<double>(summary.num_variable_nodes) / summary.num_edges);
   summary.seconds = timer.Seconds();
   if (options.verbose) {
     MAGIST3R_LOG(INFO) << summary.FullReport();
@@ -331,6 +335,11 @@ std::string PoseGraphSummary::FullReport() const {
          << std::setprecision(4) << s.log_scale_rms_before << std::setw(8) << s.log_scale_rms_after
          << "\n";
     }
+    os << "  calibration: chi-square per degree of freedom after optimisation";
+    for (const PoseGraphEdgeStats& s : edge_stats)
+      os << ", " << PoseGraphEdgeTypeName(s.type) << " " << std::setprecision(2) << s.chi2_per_dof_after;
+    os << " (calibrated informations give about " << std::setprecision(2) << expected_chi2_per_dof
+       << "; more: the edges claim more certainty than they have)\n";
   }
   return os.str();
 }

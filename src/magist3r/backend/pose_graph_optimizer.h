@@ -69,6 +69,11 @@ struct PoseGraphEdgeStats {
   double rotation_deg_rms_before = 0, rotation_deg_rms_after = 0;
   // RMS |log scale| of the residual.
   double log_scale_rms_before = 0, log_scale_rms_after = 0;
+  // Calibration of the information matrices: the mean squared whitened
+  // residual per degree of freedom (7) after optimisation. Calibrated
+  // informations give PoseGraphSummary::expected_chi2_per_dof; larger means
+  // the edges of this type claim more certainty than they have.
+  double chi2_per_dof_after = 0;
 };
 
 struct PoseGraphSummary {
@@ -103,6 +108,10 @@ struct PoseGraphSummary {
   std::string loss;           // e.g. "huber(3.75)"
   // One entry per edge type present in the graph, in enum order.
   std::vector<PoseGraphEdgeStats> edge_stats;
+  // What a least-squares fit leaves of chi-square per degree of freedom when
+  // the informations are right: 1 - (optimised parameters) / (residuals),
+  // i.e. 1 - num_variable_nodes / num_edges (7 per node, 7 per edge).
+  double expected_chi2_per_dof = 0;
 
   // One line: nodes, edges, cost before/after, iterations, time, termination.
   std::string BriefReport() const;

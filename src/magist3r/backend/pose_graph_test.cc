@@ -421,3 +421,49 @@ TEST(PoseGraphOptimizer, NoEdgesIsNothingToDo) {
 
 }  // namespace
 }  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// Calibration report: with the generator's informations (the inverse of the
+// noise it draws) the chi-square per degree of freedom after optimisation is
+// what a least-squares fit leaves; informations four times too confident
+// show up as four times that.
+TEST(PoseGraphOptimizer, ChiSquarePerDegreeOfFreedomReportsTheInformationCalibration) {
+  SyntheticPoseGraphOptions o = SmallRing();
+  o.num_nodes = 400;
+  o.loop_every = 1;
+  o.drift_yaw_deg = 0;  // the noise alone: the fit reaches its optimum
+  o.drift_log_scale = 0;
+  SyntheticPoseGraph s = MakeSyntheticPoseGraph(o);
+  const PoseGraphSummary calibrated = OptimizePoseGraph(PoseGraphOptions{}, &s.graph);
+  ASSERT_FALSE(calibrated.edge_stats.empty());
+  const double expected = calibrated.expected_chi2_per_dof;
+  EXPECT_NEAR(expected, 1.0 - 399.0 / (399 + 360), 1e-9);
+  double total = 0;
+  int edges = 0;
+  for (const PoseGraphEdgeStats& st : calibrated.edge_stats) {
+    total += st.chi2_per_dof_after * st.count;
+    edges += st.count;
+  }
+  EXPECT_NEAR(total / edges, expected, 0.25 * expected) << calibrated.FullReport();
+  EXPECT_THAT(calibrated.FullReport(), HasSubstr("calibration: chi-square per degree of freedom"));
+
+  // The same measurements claiming four times the certainty (started at the
+  // optimum, which does not move: the weights scale uniformly).
+  PoseGraph scaled;
+  for (const PoseGraphNode& n : s.graph.nodes()) scaled.AddNode(n);
+  for (PoseGraphEdge e : s.graph.edges()) {
+    e.information *= 4.0;
+    scaled.AddEdge(e);
+  }
+  PoseGraphOptions plain;
+  plain.loss = "none";
+  const PoseGraphSummary overconfident = OptimizePoseGraph(plain, &scaled);
+  double total4 = 0;
+  for (const PoseGraphEdgeStats& st : overconfident.edge_stats) total4 += st.chi2_per_dof_after * st.count;
+  EXPECT_NEAR(total4 / edges / expected, 4.0, 1.0) << overconfident.FullReport();
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -221,6 +221,27 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--final-ricp-max-points", o.final_ricp_max_points,
                   "--final-ricp: at most this many points of the world map at RICP's feature voxel")
       ->capture_default_str();
+  cmd->add_option("--merge-max-rms", o.pipeline.aligner.max_relative_rms,
+                  "Intra-agent merge: largest RMS of the shared frames' residuals, relative to the depth")
+      ->capture_default_str();
+  cmd->add_option("--min-link-loops", o.server.linker.min_link_loops,
+                  "Mutually consistent loops needed to link two components")
+      ->capture_default_str();
+  cmd->add_option("--link-max-rotation", o.server.linker.max_rotation_deg,
+                  "Loop consistency (PCM): largest rotation between two loops' hypotheses (degrees)")
+      ->capture_default_str();
+  cmd->add_option("--link-max-translation", o.server.linker.max_translation_relative,
+                  "Loop consistency (PCM): largest distance between two loops' hypotheses, relative to the depth")
+      ->capture_default_str();
+  cmd->add_option("--link-max-scale", o.server.linker.max_scale_ratio,
+                  "Loop consistency (PCM): largest |log| scale ratio between two loops' hypotheses")
+      ->capture_default_str();
+  cmd->add_option("--free-space-tolerance", o.server.free_space.tolerance,
+                  "Link validation: depth tolerance (relative) of the free-space test")
+      ->capture_default_str();
+  cmd->add_option("--free-space-max-violation", o.server.free_space.max_violation,
+                  "Link validation: largest share of points in another view's free space")
+      ->capture_default_str();
   cmd->add_option("--tau-loop", o.server.loop.database.tau_loop, "Loop score threshold in [0, 1]")
       ->capture_default_str();
   cmd->add_option("--loop-inliers", o.server.loop.verification.min_inliers,

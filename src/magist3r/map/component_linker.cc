@@ -10,13 +10,13 @@
 namespace magist3r {
 
 void ComponentLinkerOptions::Check() const {
-  MAGIST3R_REQUIRE(min_link_loops >= 1, "option min_link_loops must be >= 1, got ", min_link_loops);
-  MAGIST3R_REQUIRE(max_rotation_deg > 0, "option link_max_rotation_deg must be > 0, got ",
+  MAGIST3R_REQUIRE(min_link_loops >= 1, "--min-link-loops must be >= 1, got ", min_link_loops);
+  MAGIST3R_REQUIRE(max_rotation_deg > 0, "--link-max-rotation must be > 0, got ",
                    max_rotation_deg);
-  MAGIST3R_REQUIRE(max_scale_ratio > 0, "option link_max_scale_ratio must be > 0, got ",
+  MAGIST3R_REQUIRE(max_scale_ratio > 0, "--link-max-scale must be > 0, got ",
                    max_scale_ratio);
   MAGIST3R_REQUIRE(max_translation_relative > 0,
-                   "option link_max_translation_relative must be > 0, got ", max_translation_relative);
+                   "--link-max-translation must be > 0, got ", max_translation_relative);
   MAGIST3R_REQUIRE(max_loops_per_pair >= 2 && max_loops_per_pair <= 64,
                    "option pcm_max_loops_per_pair must be in [2, 64], got ", max_loops_per_pair);
 }

@@ -9,10 +9,10 @@
 namespace magist3r {
 
 void LinkValidatorOptions::Check() const {
-  MAGIST3R_REQUIRE(tolerance > 0 && tolerance < 1, "option free_space_tolerance must be in (0, 1), got ",
+  MAGIST3R_REQUIRE(tolerance > 0 && tolerance < 1, "--free-space-tolerance must be in (0, 1), got ",
                    tolerance);
   MAGIST3R_REQUIRE(max_violation >= 0 && max_violation <= 1,
-                   "option max_free_space_violation must be in [0, 1], got ", max_violation);
+                   "--free-space-max-violation must be in [0, 1], got ", max_violation);
   MAGIST3R_REQUIRE(max_views >= 1, "option free_space_max_views must be >= 1, got ", max_views);
   MAGIST3R_REQUIRE(max_points_per_submap >= 1, "option free_space_max_points must be >= 1, got ",
                    max_points_per_submap);

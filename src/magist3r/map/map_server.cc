@@ -54,6 +54,21 @@ std::string MapServerReport::Summary() const {
                 submaps, candidates, verified, accepted_intra, accepted_inter, optimizations,
                 optimization_seconds);
   s += buf;
+  if (refused_links > 0 || rejected_loops > 0) {
+    std::snprintf(buf, sizeof(buf),
+                  "  linking: %d inter-agent loops rejected by PCM, %d links refused by the free-space check\n",
+                  rejected_loops, refused_links);
+    s += buf;
+  }
+  if (optimizations > 0 && !last_optimization.edge_stats.empty()) {
+    s += "  pose graph calibration (chi-square per degree of freedom):";
+    for (const PoseGraphEdgeStats& st : last_optimization.edge_stats) {
+      std::snprintf(buf, sizeof(buf), " %s %.2f", PoseGraphEdgeTypeName(st.type), st.chi2_per_dof_after);
+      s += buf;
+    }
+    std::snprintf(buf, sizeof(buf), " (calibrated: about %.2f)\n", last_optimization.expected_chi2_per_dof);
+    s += buf;
+  }
   if (joint_windows > 0) {
     std::snprintf(buf, sizeof(buf), "  joint merge: %d joint windows predicted (%.2f s)\n",
                   joint_windows, joint_seconds);

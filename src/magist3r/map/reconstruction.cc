@@ -278,11 +278,23 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"accepted", l.accepted},
                      {"linked_components", l.linked_components},
                      {"pending", l.pending},
+                     {"rejected", l.rejected},
+                     {"in_graph", l.in_graph},
                      {"free_space_violation", l.free_space_violation},
                      {"inliers", l.inliers},
                      {"failure", l.failure}});
   }
+  // Information calibration of the last optimisation: chi-square per degree
+  // of freedom per edge type, and what calibrated informations would give.
+  nlohmann::json calibration = nlohmann::json::object();
+  if (r.optimizations > 0) {
+    calibration["expected"] = r.last_optimization.expected_chi2_per_dof;
+    for (const PoseGraphEdgeStats& st : r.last_optimization.edge_stats)
+      calibration[PoseGraphEdgeTypeName(st.type)] = st.chi2_per_dof_after;
+  }
   return {{"submaps", r.submaps},
+          {"pose_graph_chi2_per_dof", calibration},
+          {"rejected_loops", r.rejected_loops},
           {"loop_candidates", r.candidates},
           {"verified", r.verified},
           {"accepted_intra_agent", r.accepted_intra},
