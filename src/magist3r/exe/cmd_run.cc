@@ -244,6 +244,15 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--tau-loop", o.server.loop.database.tau_loop, "Loop score threshold in [0, 1]")
       ->capture_default_str();
+  cmd->add_option("--loop-inlier-threshold", o.server.loop.verification.inlier_threshold_relative,
+                  "Geometric verification: RANSAC inlier distance, relative to the query's median depth")
+      ->capture_default_str();
+  cmd->add_option("--loop-depth-tolerance", o.server.loop.verification.depth_tolerance,
+                  "Geometric verification: relative depth difference that still agrees in the dense check")
+      ->capture_default_str();
+  cmd->add_option("--loop-min-consistency", o.server.loop.verification.min_depth_consistency,
+                  "Geometric verification: share of agreeing pixels the dense check needs")
+      ->capture_default_str();
   cmd->add_option("--loop-inliers", o.server.loop.verification.min_inliers,
                   "Geometric verification: minimum RANSAC inliers")
       ->capture_default_str();

@@ -19,7 +19,10 @@ namespace magist3r {
 SubmapMessage MakeSubmapMessage(const AgentMap& map, int index) {
   SubmapMessage m;
   m.agent = map.agent();
+  // Only what the server uses travels: the keyframe's dense data (retrieval,
+  // verification, the free-space check, joint alignment), not every frame's.
   m.submap = map.submap(index);
+  m.submap.DropDenseExceptKeyframe();
   m.agent_from_submap = map.WorldFromSubmap(index);
   for (const SubmapEdge& e : map.edges()) {
     if (e.source == index) {
@@ -163,6 +166,9 @@ void MapServer::Submit(SubmapMessage message) {
     MAGIST3R_REQUIRE(id == it->second, "map server: agent '", a, "' sent submap ", id, " but the next is ",
                      it->second, id < it->second ? " (a duplicate)" : " (out of order)");
     it->second++;
+    const auto bytes = static_cast<std::int64_t>(message.submap.MemoryBytes());
+    bytes_received_ += bytes;
+    max_submap_bytes_ = std::max(max_submap_bytes_, bytes);
     inbox_[a].push_back(std::move(message));
   }
   cv_.notify_one();
@@ -235,6 +241,39 @@ void MapServer::Finish() {
   if (error_) std::rethrow_exception(error_);
   if (options_.optimize && graph_.NumEdges() > 0 && since_optimization_ > 0) Optimize();
   UpdateComponents();
+  Publish();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    report_.bytes_received = bytes_received_;
+    report_.max_submap_bytes = max_submap_bytes_;
+  }
+}
+
+void MapServer::Publish() {
+  std::map<std::string, PublishedPoses> snapshot;
+  const int world_root = world_node_ >= 0 ? linker_.Find(world_node_) : -1;
+  for (int n = 0; n < graph_.NumNodes(); ++n) {
+    PublishedPoses& p = snapshot[nodes_[n].agent];
+    const std::size_t s = static_cast<std::size_t>(nodes_[n].submap);
+    if (p.world_from_submap.size() <= s) {
+      p.world_from_submap.resize(s + 1);
+      p.in_world.resize(s + 1, false);
+    }
+    p.world_from_submap[s] = graph_.WorldFromNode(n);
+    p.in_world[s] = linker_.Find(n) == world_root;
+  }
+  std::lock_guard<std::mutex> lock(published_mutex_);
+  ++publications_;
+  for (auto& [agent, p] : snapshot) {
+    p.version = publications_;
+    published_[agent] = std::move(p);
+  }
+}
+
+PublishedPoses MapServer::Poses(const std::string& agent) const {
+  std::lock_guard<std::mutex> lock(published_mutex_);
+  const auto it = published_.find(agent);
+  return it == published_.end() ? PublishedPoses{} : it->second;
 }
 
 int MapServer::AgentIndex(const std::string& agent) const {
@@ -405,6 +444,7 @@ void MapServer::Process(SubmapMessage message) {
   else
     for (int n = 0; n < graph_.NumNodes(); ++n)
       maps_.at(nodes_[n].agent).SetWorldFromSubmap(nodes_[n].submap, graph_.WorldFromNode(n));
+  Publish();
 }
 
 void MapServer::Optimize() {

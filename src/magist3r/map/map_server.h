@@ -95,6 +95,10 @@ struct MapServerReport {
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
   int rejected_loops = 0; // inter-agent loops PCM rejected
+  // What the agents sent (Submap::MemoryBytes of each accepted message: the
+  // size a transport has to move, before any compression).
+  std::int64_t bytes_received = 0;
+  std::int64_t max_submap_bytes = 0;
   int joint_windows = 0;  // joint predictions requested (merge "joint")
   double joint_seconds = 0;  // of which in the point-map source
   int optimizations = 0;
@@ -107,6 +111,14 @@ struct MapServerReport {
   // holds the world node.
   std::vector<std::vector<std::string>> components;
   std::string Summary() const;
+};
+
+// An agent's submap poses as the server last published them (after each
+// processed submap and each optimisation).
+struct PublishedPoses {
+  std::int64_t version = 0;  // grows with every publication (0: none yet)
+  std::vector<Sim3d> world_from_submap;  // by agent-local submap id
+  std::vector<bool> in_world;            // submap in the world component
 };
 
 class MapServer {
@@ -133,6 +145,10 @@ class MapServer {
   // Processes what is queued, runs the final optimisation and stops the
   // server thread. Rethrows an error the server thread met.
   void Finish();
+
+  // Thread-safe, at any time: the agent's poses as last published (empty
+  // before its first submap was processed). Agents read them while running.
+  PublishedPoses Poses(const std::string& agent) const;
 
   // After Finish():
   const MapServerReport& report() const { return report_; }
@@ -161,6 +177,7 @@ class MapServer {
                          int moved_node) const;
   void Optimize();
   void UpdateComponents();
+  void Publish();
   int AgentIndex(const std::string& agent) const;
 
   // Owned by the server thread (and read after Finish).
@@ -180,6 +197,10 @@ class MapServer {
   MapServerReport report_;
   std::vector<int> component_of_node_;
 
+  mutable std::mutex published_mutex_;
+  std::map<std::string, PublishedPoses> published_;
+  std::int64_t publications_ = 0;
+
   std::mutex mutex_;
   std::condition_variable cv_;
   // Guarded by mutex_. Messages wait per agent and are processed in a fixed
@@ -189,6 +210,7 @@ class MapServer {
   // others up.
   std::vector<std::string> agent_order_;
   std::map<std::string, int> submitted_;  // per registered agent: submaps accepted by Submit
+  std::int64_t bytes_received_ = 0, max_submap_bytes_ = 0;
   std::map<std::string, std::deque<SubmapMessage>> inbox_;
   std::map<std::string, int> processed_;
   std::set<std::string> done_agents_;

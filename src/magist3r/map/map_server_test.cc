@@ -343,6 +343,36 @@ TEST(MapServer, AnAgentMayJoinAfterOthersSubmapsWereProcessed) {
   EXPECT_TRUE(server.InWorld("agent_a"));
 }
 
+// Agents learn their optimised poses while running, not only after Finish.
+TEST(MapServer, PublishesEachAgentsPosesWhileRunning) {
+  testing::BoxRoomOptions a;
+  a.num_frames = 20;
+  const auto seq = testing::MakeBoxRoomSequence(a);
+  const std::vector<SubmapMessage> m = MessagesOf(*seq);
+  MapServer server(MapServerOptions{});
+  EXPECT_EQ(server.Poses("agent_0").version, 0);
+  server.RegisterAgent("agent_0");
+  for (const SubmapMessage& msg : m) server.Submit(msg);
+  // Not finished: the server publishes after every submap it processes.
+  PublishedPoses p;
+  for (int i = 0; i < 200 && p.world_from_submap.size() < m.size(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    p = server.Poses("agent_0");
+  }
+  ASSERT_EQ(p.world_from_submap.size(), m.size());
+  EXPECT_GT(p.version, 0);
+  EXPECT_TRUE(p.in_world[0]);
+  server.FinishAgent("agent_0");
+  server.Finish();
+  const PublishedPoses last = server.Poses("agent_0");
+  EXPECT_GE(last.version, p.version);
+  const AgentMap& map = server.agent_map("agent_0");
+  for (int s = 0; s < map.NumSubmaps(); ++s)
+    EXPECT_LT((last.world_from_submap[s].translation - map.WorldFromSubmap(s).translation).norm(), 1e-12);
+  EXPECT_GT(server.report().bytes_received, 0);
+  EXPECT_GE(server.report().bytes_received, server.report().max_submap_bytes);
+}
+
 TEST(MapServer, BadOptionsAndUnknownAgents) {
   MapServerOptions o;
   try {
