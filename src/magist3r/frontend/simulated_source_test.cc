@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -105,8 +106,20 @@ TEST(SimulatedSource, ConfidenceIsInformativeButNoOracle) {
         }
     }
     const double rho = SpearmanCorrelation(conf, neg_err);
-    std::printf("preset %s: Spearman(confidence, -|error|) = %.3f over %zu pixels\n", preset.c_str(), rho,
-                conf.size());
+    std::vector<double> err(neg_err.size());
+    for (std::size_t i = 0; i < err.size(); ++i) err[i] = -neg_err[i];
+    std::sort(err.begin(), err.end());
+    const double median = err[err.size() / 2];
+    std::printf("preset %s: Spearman(confidence, -|error|) = %.3f over %zu pixels; |log depth error| "
+                "median %.4f, 75%% %.4f, 90%% %.4f\n",
+                preset.c_str(), rho, conf.size(), median, err[err.size() * 3 / 4], err[err.size() * 9 / 10]);
+    // Per-pixel depth error after the window's scale: vggt-like within the
+    // AbsRel band VGGT reports indoors (a few percent); measured 0.019 mild,
+    // 0.023 vggt-like, 0.051 hard.
+    if (preset == "vggt-like") {
+      EXPECT_GT(median, 0.015);
+      EXPECT_LT(median, 0.04);
+    }
     EXPECT_GT(rho, 0.15) << preset;
     EXPECT_LT(rho, 0.85) << preset;
   }
