@@ -83,26 +83,23 @@ double GroundTruthOverlap(const std::string& scene) {
 
 // Two agents walking 20 s each through a two-room apartment, the second
 // half of each walk on a shared route: loops across the agents are found and
-// verified, and the pose graph makes the joint trajectory error lower than
-// chaining alone. Whether the two maps end linked is reported by the coverage:
-// since the simulated source's confidence stopped knowing its own errors, the
-// server no longer finds the two agreeing loops that pass the free-space check
-// on this scene (3 verified inter-agent loops, 2 components, coverage 50 %;
-// before, 1 component): the open work of the many-agents issue, measured by
-// scripts/bench_suite.sh. The linking mechanics themselves are tested in
-// map/map_server_test.cc.
+// verified, the component linker (PCM) links the two maps, and the pose graph
+// makes the joint trajectory error lower than chaining alone. Measured with
+// the pose graph: 1 component, coverage 100 %, joint ATE 7.1 cm over both
+// agents (before the linker, under the same source: not linked, 3.1 cm over
+// agent_0 alone). Without it the second link candidate fails the free-space
+// check (19 % > 15 %): 2 components, coverage 50 %, 10.6 cm over agent_0.
 TEST(MultiAgent, SharedRouteAgentsFindLoopsAndThePoseGraphHelps) {
   const std::string scene = e2e::GeneratedScene("shared_route", 2, 2, 600, 0.6, 5, 320, 180);
   const MultiOutcome with = RunFusion(scene, true, "pgo_on");
   const MultiOutcome without = RunFusion(scene, false, "pgo_off");
   EXPECT_GT(with.inter_loops, 0);
-  // agent_0 is in the world frame from start to end at least.
-  EXPECT_GE(with.coverage, 0.5);
+  EXPECT_TRUE(with.all_in_world);
+  EXPECT_EQ(with.components, 1);
+  EXPECT_GE(with.coverage, 0.95);
   EXPECT_GE(without.coverage, 0.5);
   EXPECT_LT(with.joint_ate_cm, without.joint_ate_cm);
-  // Measured 3.1 cm with the pose graph and 10.6 cm without.
-  EXPECT_LT(with.joint_ate_cm, 6.0);
-  if (with.all_in_world) EXPECT_EQ(with.components, 1);
+  EXPECT_LT(with.joint_ate_cm, 10.0);
 }
 
 // The `joint` merge (the source re-run on frames of both agents) runs on the
