@@ -174,7 +174,11 @@ while read -r t ss src c; do
   printf '\rbench_suite: %d/%d runs, %d s' "$n" "$total" $(($(date +%s) - t0)) >&2
 done <"$jobs_file"
 echo >&2
-cat "$W"/runs/*/done.json "$W"/runs/*.done.json 2>/dev/null | python3 -c '
+# (nullglob: no "*.done.json" of failed runs is no error under pipefail)
+shopt -s nullglob
+done_files=("$W"/runs/*/done.json "$W"/runs/*.done.json)
+shopt -u nullglob
+cat "${done_files[@]}" | python3 -c '
 import sys
 for line in sys.stdin.read().replace("}{", "}\n{").splitlines():
     if line.strip(): print(line)' >"$W/results.jsonl"
