@@ -148,7 +148,10 @@ TEST(MultiAgent, FinalRicpBaselineLinksTheAgentsOnWholeMaps) {
   std::printf("final RICP baseline: joint ATE %.2f cm\n", ate_cm);
   EXPECT_TRUE(std::filesystem::exists(out + "/agent_1.tum"));
   EXPECT_TRUE(std::isfinite(ate_cm));
-  EXPECT_LT(ate_cm, 1000.0);  // the apartment is about 10 m across
+  // Measured 170 cm (2026-12-16, mild source): metres off, as in the suite,
+  // but in the right part of the 10 m apartment; 400 cm fails a RICP that
+  // puts the second agent into another room.
+  EXPECT_LT(ate_cm, 400.0);
 }
 
 // Agents in rooms that look alike (same size, furniture and textures) and
