@@ -149,17 +149,12 @@ void ComponentLinker::Link(int target_node, int source_node, const Sim3d& target
   const bool world_in_source = world_node_ >= 0 && Find(world_node_) == rs;
   // Move the component without the world (else the younger one) so the loop holds.
   const bool move_source = world_in_target || (!world_in_source && rs > rt);
-  Sim3d T;
-  int moved_root;
-  if (move_source) {
-    T = graph_->WorldFromNode(target_node) * target_from_source *
-        graph_->WorldFromNode(source_node).Inverse();
-    moved_root = rs;
-  } else {
-    T = graph_->WorldFromNode(source_node) * target_from_source.Inverse() *
-        graph_->WorldFromNode(target_node).Inverse();
-    moved_root = rt;
-  }
+  // The loop's hypothesis moves the source's component onto the target's;
+  // its inverse moves the target's onto the source's.
+  const Sim3d h = graph_->WorldFromNode(target_node) * target_from_source *
+                  graph_->WorldFromNode(source_node).Inverse();
+  const Sim3d T = move_source ? h : h.Inverse();
+  const int moved_root = move_source ? rs : rt;
   for (int n = 0; n < graph_->NumNodes(); ++n)
     if (Find(n) == moved_root) graph_->SetWorldFromNode(n, T * graph_->WorldFromNode(n));
   parent_[moved_root] = move_source ? rt : rs;

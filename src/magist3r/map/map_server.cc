@@ -3,12 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <numeric>
 #include <set>
 
-#include <Eigen/Dense>
-
-#include "magist3r/geometry/lie.h"
 #include "magist3r/geometry/voxel_grid.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/logging.h"
@@ -315,6 +311,7 @@ void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
     LoopRecord& r = report_.loops[id];
     r.in_graph = true;
     r.pending = false;
+    r.failure.clear();  // the "waits for loops that agree" of an earlier decision
   }
   switch (d.outcome) {
     case LinkOutcome::kLinked:
