@@ -34,6 +34,7 @@ struct RunArgs {
   std::string sim_preset = "vggt-like";
   std::vector<std::string> sim_sets;
   std::string merge = "points";  // parsed into options.server.merge
+  std::string replay_order;      // a run.json (or run folder) whose server.order is replayed
 };
 
 // Options checked at the edge, with their ranges, before anything is opened.
@@ -54,6 +55,12 @@ void CheckRunArgs(const RunArgs& a) {
   MAGIST3R_REQUIRE(std::isfinite(o.pipeline.submap.min_confidence) && o.pipeline.submap.min_confidence >= 0 &&
                        o.pipeline.submap.min_confidence <= 1e6,
                    "--min-conf must be in [0, 1e6], got ", o.pipeline.submap.min_confidence);
+  const SchedulerOptions& sc = o.server.scheduler;
+  MAGIST3R_REQUIRE(std::isfinite(sc.max_wait_seconds) && sc.max_wait_seconds <= 1e6,
+                   "--server-max-wait must be a number of seconds <= 1e6 (negative: wait as long as it takes), got ",
+                   sc.max_wait_seconds);
+  MAGIST3R_REQUIRE(sc.inbox_capacity >= 0 && sc.inbox_capacity <= 1000000,
+                   "--inbox-capacity must be in [0, 1000000] (0: unbounded), got ", sc.inbox_capacity);
   o.Check();  // the remaining ranges (--overlap, --tau-loop, --orb-features, ...)
 }
 
@@ -90,6 +97,9 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"fusion", opt.fusion},
       {"pgo", opt.server.optimize},
       {"merge", MergeStrategyName(opt.server.merge)},
+      {"server_max_wait", opt.server.scheduler.max_wait_seconds},
+      {"inbox_capacity", opt.server.scheduler.inbox_capacity},
+      {"replay_order", args->replay_order},
       {"final_ricp", opt.final_ricp_baseline},
       {"tau_loop", opt.server.loop.database.tau_loop},
       {"loop_inliers", opt.server.loop.verification.min_inliers},
@@ -143,6 +153,8 @@ void RunCommand(RunArgs* args) {
     opt.source.simulated = sim;
   }
   CheckRunArgs(*args);
+  // Read before the output folder is prepared: it may be the same folder.
+  if (!args->replay_order.empty()) opt.server.scheduler.replay = ReadServeOrder(args->replay_order);
   {
     std::error_code ec;
     MAGIST3R_REQUIRE(std::filesystem::exists(args->dataset, ec), "--dataset ", args->dataset, ": not found");
@@ -210,6 +222,16 @@ void AddRunCommand(CLI::App& app) {
                   "Loop merge strategy: points (verified feature matches), ricp (FPFH + ICP) or "
                   "joint (the source re-run on frames of both sides)")
       ->capture_default_str();
+  cmd->add_option("--server-max-wait", o.server.scheduler.max_wait_seconds,
+                  "Map server: longest wait (s) for the agent whose turn it is before serving another "
+                  "(negative: lock-step, wait as long as it takes)")
+      ->capture_default_str();
+  cmd->add_option("--inbox-capacity", o.server.scheduler.inbox_capacity,
+                  "Map server: submaps queued per agent before the agent waits (0: unbounded)")
+      ->capture_default_str();
+  cmd->add_option("--replay-order", args->replay_order,
+                  "Map server: serve submaps in the order of an earlier run (its run.json or folder; "
+                  "the order is server.order there)");
   cmd->add_option("--joint-frames", o.server.merger.joint_frames_per_side,
                   "--merge joint: frames per side in the joint window")
       ->capture_default_str();

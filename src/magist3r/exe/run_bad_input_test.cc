@@ -72,6 +72,12 @@ const std::vector<Row>& Rows() {
       {"orb features 10^9", nullptr, {"--orb-features", "1000000000", "--out", "OUT"}, 1, {"--orb-features"}},
       {"min-conf 1e308", nullptr, {"--min-conf", "1e308", "--out", "OUT"}, 1, {"--min-conf"}},
       {"overlap as large as the window", nullptr, {"--overlap", "6", "--out", "OUT"}, 1, {"--overlap", "--window"}},
+      {"inbox capacity -1", nullptr, {"--inbox-capacity", "-1", "--out", "OUT"}, 1, {"--inbox-capacity", "got -1"}},
+      {"replay order from a missing run", nullptr, {"--replay-order", "SCENE/nothing_here", "--out", "OUT"}, 1,
+       {"--replay-order", "nothing_here"}},
+      {"replay order from a run.json without one", [](const fs::path& root) {
+         WriteFile((root / "scene/old_run.json").string(), R"({"server": {"submaps": 3}})");
+       }, {"--replay-order", "SCENE/old_run.json", "--out", "OUT"}, 1, {"--replay-order", "old_run.json", "server.order"}},
       {"unknown source", nullptr, {"--source", "magic", "--out", "OUT"}, 1, {"--source", "magic"}},
       // --- the dataset ---
       {"agent results is a file", [](const fs::path& root) {
@@ -163,6 +169,32 @@ TEST(RunOverwrite, ClearsThePreviousRunsFilesOnly) {
   EXPECT_TRUE(fs::exists(root.path() / "out/agent_0.tum"));
   EXPECT_EQ(ReadFile((root.path() / "out/notes.txt").string()), "mine\n");
   EXPECT_NE(r.output.find("notes.txt"), std::string::npos) << r.output;  // named as left alone
+}
+
+// run.json records the order the server served the submaps in (its logical
+// clock); --replay-order serves that order again and writes it again.
+TEST(RunReplay, TheServersOrderIsRecordedAndReplayed) {
+  Scratch root("replay");
+  const fs::path first = SharedRunOfTinyScene() / "run";
+  const nlohmann::json run = nlohmann::json::parse(ReadFile((first / "run.json").string()));
+  ASSERT_TRUE(run["server"]["order"].is_array());
+  const nlohmann::json& order = run["server"]["order"];
+  ASSERT_EQ(static_cast<int>(order.size()), run["server"]["submaps"].get<int>());
+  std::vector<std::string> args = FastRunArgs();
+  for (const std::string& a : std::vector<std::string>{"--no-eval", "--dataset", (SharedRunOfTinyScene() / "scene").string(),
+                               "--replay-order", first.string(), "--out", (root.path() / "out").string()})
+    args.push_back(a);
+  const CliResult r = RunMagist3r(args);
+  ASSERT_EQ(r.code, 0) << r.output;
+  const nlohmann::json again = nlohmann::json::parse(ReadFile((root.path() / "out/run.json").string()));
+  const nlohmann::json& replayed = again["server"]["order"];
+  ASSERT_EQ(replayed.size(), order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(replayed[i][0], order[i][0]) << i;
+    EXPECT_EQ(replayed[i][1], order[i][1]) << i;
+    EXPECT_EQ(replayed[i][2], "replay") << i;
+  }
+  EXPECT_EQ(ReadFile((root.path() / "out/agent_0.tum").string()), ReadFile((first / "agent_0.tum").string()));
 }
 
 // A path that is not UTF-8 is written to run.json (replaced characters),

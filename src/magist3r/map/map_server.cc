@@ -41,6 +41,7 @@ void MapServerOptions::Check() const {
   merger.Check();
   linker.Check();
   free_space.Check();
+  scheduler.Check();
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
 }
 
@@ -89,7 +90,8 @@ MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const Glob
                      JointPredictor joint)
     : options_(options),
       validator_(options.free_space),
-      linker_(options.linker, &graph_) {
+      linker_(options.linker, &graph_),
+      scheduler_(options.scheduler) {
   options_.Check();
   merger_ = CreateLoopMerger(options_.merge, options_.merger, std::move(joint));
   detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
@@ -99,26 +101,12 @@ MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const Glob
 
 MapServer::~MapServer() {
   if (thread_.joinable()) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      finishing_ = true;
-    }
-    cv_.notify_all();
+    scheduler_.Close();
     thread_.join();
   }
 }
 
-void MapServer::RegisterAgent(const std::string& agent) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    MAGIST3R_REQUIRE(!agent.empty(), "map server: an agent needs a name");
-    MAGIST3R_REQUIRE(!submitted_.count(agent), "agent '", agent, "' is registered twice");
-    MAGIST3R_REQUIRE(!finishing_, "map server: agent '", agent, "' registers after Finish");
-    agent_order_.push_back(agent);
-    submitted_[agent] = 0;
-  }
-  cv_.notify_one();
-}
+void MapServer::RegisterAgent(const std::string& agent) { scheduler_.Register(agent); }
 
 namespace {
 
@@ -130,6 +118,11 @@ bool Finite(const Sim3d& T) {
 }  // namespace
 
 void MapServer::Submit(SubmapMessage message) {
+  CheckMessage(message);
+  scheduler_.Push(std::move(message));
+}
+
+void MapServer::CheckMessage(const SubmapMessage& message) const {
   // Everything about the message that does not need the server's state is
   // checked here, in the caller's thread: remote input is refused with an
   // error, never aborts the server.
@@ -153,72 +146,37 @@ void MapServer::Submit(SubmapMessage message) {
     MAGIST3R_REQUIRE(Finite(e.target_from_source) && e.information.allFinite(), "map server: submap ", id,
                      " of agent '", a, "': field edge_to_previous is not finite");
   }
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    const auto it = submitted_.find(a);
-    MAGIST3R_REQUIRE(it != submitted_.end(), "map server: submap from unregistered agent '", a, "'");
-    MAGIST3R_REQUIRE(!finishing_ && !done_agents_.count(a), "map server: submap ", id, " of agent '", a,
-                     "' after the agent finished");
-    MAGIST3R_REQUIRE(id == it->second, "map server: agent '", a, "' sent submap ", id, " but the next is ",
-                     it->second, id < it->second ? " (a duplicate)" : " (out of order)");
-    it->second++;
-    const auto bytes = static_cast<std::int64_t>(message.submap.MemoryBytes());
-    bytes_received_ += bytes;
-    max_submap_bytes_ = std::max(max_submap_bytes_, bytes);
-    inbox_[a].push_back(std::move(message));
-  }
-  cv_.notify_one();
 }
 
-void MapServer::FinishAgent(const std::string& agent) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    done_agents_.insert(agent);
-  }
-  cv_.notify_one();
+bool MapServer::TrySubmit(SubmapMessage& message) {
+  CheckMessage(message);
+  return scheduler_.TryPush(message);
 }
+
+void MapServer::FinishAgent(const std::string& agent) { scheduler_.FinishAgent(agent); }
 
 void MapServer::Loop() {
   for (;;) {
-    SubmapMessage message;
-    {
-      std::unique_lock<std::mutex> lock(mutex_);
-      // The agent whose turn it is: fewest processed submaps among the agents
-      // that may still send some; wait for its next submap.
-      const std::string* next = nullptr;
-      bool all_exhausted = false;
-      cv_.wait(lock, [&] {
-        next = nullptr;
-        all_exhausted = true;
-        for (const std::string& a : agent_order_) {
-          const bool done = finishing_ || done_agents_.count(a);
-          const auto it = inbox_.find(a);
-          const bool empty = it == inbox_.end() || it->second.empty();
-          if (done && empty) continue;
-          all_exhausted = false;
-          if (next == nullptr || processed_[a] < processed_[*next]) next = &a;
-        }
-        // Every agent done and drained: stop only once Finish() says so (an
-        // agent may still be about to register; the thread starts before).
-        if (all_exhausted) return finishing_;
-        const auto it = inbox_.find(*next);
-        return it != inbox_.end() && !it->second.empty();
-      });
-      // Agents that joined since: the server thread's own copies.
-      for (std::size_t i = server_agents_.size(); i < agent_order_.size(); ++i) {
-        server_agents_.push_back(agent_order_[i]);
-        maps_.emplace(agent_order_[i], AgentMap(agent_order_[i]));
-      }
-      if (world_agent_.empty() && !agent_order_.empty()) world_agent_ = agent_order_.front();
-      if (all_exhausted) return;
-      std::deque<SubmapMessage>& box = inbox_[*next];
-      message = std::move(box.front());
-      box.pop_front();
-      processed_[*next]++;
-    }
-    if (error_) continue;  // drain after an error
+    std::optional<std::pair<SubmapMessage, ScheduleEntry>> next;
     try {
-      Process(std::move(message));
+      next = scheduler_.Next();
+    } catch (...) {
+      // A replayed order that cannot be followed: stop serving.
+      if (!error_) error_ = std::current_exception();
+      return;
+    }
+    if (!next) return;
+    // Agents that joined since: the server thread's own copies.
+    const std::vector<std::string> agents = scheduler_.agents();
+    for (std::size_t i = server_agents_.size(); i < agents.size(); ++i) {
+      server_agents_.push_back(agents[i]);
+      maps_.emplace(agents[i], AgentMap(agents[i]));
+    }
+    if (world_agent_.empty() && !server_agents_.empty()) world_agent_ = server_agents_.front();
+    if (error_) continue;  // drain after an error
+    clock_ = next->second.clock;
+    try {
+      Process(std::move(next->first));
     } catch (...) {
       error_ = std::current_exception();
     }
@@ -227,22 +185,17 @@ void MapServer::Loop() {
 
 void MapServer::Finish() {
   if (thread_.joinable()) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      finishing_ = true;
-    }
-    cv_.notify_all();
+    scheduler_.Close();
     thread_.join();
   }
   if (error_) std::rethrow_exception(error_);
   if (options_.optimize && graph_.NumEdges() > 0 && since_optimization_ > 0) Optimize();
   UpdateComponents();
   Publish();
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    report_.bytes_received = bytes_received_;
-    report_.max_submap_bytes = max_submap_bytes_;
-  }
+  report_.bytes_received = scheduler_.bytes_received();
+  report_.max_submap_bytes = scheduler_.max_message_bytes();
+  report_.order = scheduler_.log();
+  report_.blocked_submits = scheduler_.blocked_pushes();
 }
 
 void MapServer::Publish() {
@@ -262,6 +215,7 @@ void MapServer::Publish() {
   ++publications_;
   for (auto& [agent, p] : snapshot) {
     p.version = publications_;
+    p.clock = clock_;
     published_[agent] = std::move(p);
   }
 }

@@ -19,8 +19,6 @@
 // Components that never meet stay apart and are reported as such.
 #pragma once
 
-#include <condition_variable>
-#include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -38,6 +36,7 @@
 #include "magist3r/map/link_validator.h"
 #include "magist3r/map/loop_merger.h"
 #include "magist3r/map/messages.h"
+#include "magist3r/map/submap_scheduler.h"
 
 namespace magist3r {
 
@@ -67,6 +66,9 @@ struct MapServerOptions {
   LinkValidatorOptions free_space;
   // Detect loops inside one agent too (not only between agents).
   bool intra_agent_loops = true;
+  // The inbox and the order submaps are served in (map/submap_scheduler.h:
+  // a logical clock, a silent agent's wait bound, back-pressure, replay).
+  SchedulerOptions scheduler;
 
   void Check() const;
 };
@@ -99,6 +101,11 @@ struct MapServerReport {
   // size a transport has to move, before any compression).
   std::int64_t bytes_received = 0;
   std::int64_t max_submap_bytes = 0;
+  // The order the submaps were served in (the logical clock's log; replay
+  // it with SchedulerOptions::replay) and how often back-pressure held an
+  // agent's Submit.
+  std::vector<ScheduleEntry> order;
+  int blocked_submits = 0;
   int joint_windows = 0;  // joint predictions requested (merge "joint")
   double joint_seconds = 0;  // of which in the point-map source
   int optimizations = 0;
@@ -117,6 +124,9 @@ struct MapServerReport {
 // processed submap and each optimisation).
 struct PublishedPoses {
   std::int64_t version = 0;  // grows with every publication (0: none yet)
+  // The server's logical clock at publication: the poses reflect every
+  // submap served up to this tick (-1: none).
+  std::int64_t clock = -1;
   std::vector<Sim3d> world_from_submap;  // by agent-local submap id
   std::vector<bool> in_world;            // submap in the world component
 };
@@ -135,11 +145,15 @@ class MapServer {
   // Agents in the order of registration; the first one defines the world.
   // Thread-safe; an agent may join at any time before Finish().
   void RegisterAgent(const std::string& agent);
-  // Thread-safe; never blocks on processing. A message the server cannot
-  // take (unregistered or finished agent, a submap id out of order or
-  // repeated, a malformed edge or pose) is refused with magist3r::Error
-  // naming the field; nothing already accepted is affected.
+  // Thread-safe. A message the server cannot take (unregistered or finished
+  // agent, a submap id out of order or repeated, a malformed edge or pose)
+  // is refused with magist3r::Error naming the field; nothing already
+  // accepted is affected. Blocks only while the agent's inbox is full
+  // (back-pressure: SchedulerOptions::inbox_capacity).
   void Submit(SubmapMessage message);
+  // As Submit, but returns false at once (nothing taken) when the agent's
+  // inbox is full: a network transport answers "busy, retry".
+  bool TrySubmit(SubmapMessage& message);
   // The agent will send no more submaps (thread-safe).
   void FinishAgent(const std::string& agent);
   // Processes what is queued, runs the final optimisation and stops the
@@ -169,6 +183,8 @@ class MapServer {
     int submap = 0;
   };
   void Loop();
+  // The checks of a message that need no server state (caller's thread).
+  void CheckMessage(const SubmapMessage& message) const;
   void Process(SubmapMessage message);
   // A verified, merged loop between two agents or two components: to the
   // linker (PCM, links).
@@ -201,20 +217,8 @@ class MapServer {
   std::map<std::string, PublishedPoses> published_;
   std::int64_t publications_ = 0;
 
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  // Guarded by mutex_. Messages wait per agent and are processed in a fixed
-  // order: always the next submap of the agent with the fewest processed
-  // submaps (ties by registration). So a run gives the same result whatever
-  // the threads' timing. An agent that is done (FinishAgent) no longer holds
-  // others up.
-  std::vector<std::string> agent_order_;
-  std::map<std::string, int> submitted_;  // per registered agent: submaps accepted by Submit
-  std::int64_t bytes_received_ = 0, max_submap_bytes_ = 0;
-  std::map<std::string, std::deque<SubmapMessage>> inbox_;
-  std::map<std::string, int> processed_;
-  std::set<std::string> done_agents_;
-  bool finishing_ = false;
+  SubmapScheduler scheduler_;
+  std::int64_t clock_ = -1;  // tick of the submap being / last processed
   std::exception_ptr error_;
   std::thread thread_;
 };

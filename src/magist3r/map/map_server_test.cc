@@ -373,6 +373,70 @@ TEST(MapServer, PublishesEachAgentsPosesWhileRunning) {
   EXPECT_GE(server.report().bytes_received, server.report().max_submap_bytes);
 }
 
+// A silent agent (registered, sending nothing, not finished) does not stall
+// the others: the server waits for it once (max_wait_seconds), then goes on.
+// The order is logged with the logical clock, and a second server given that
+// log reproduces the run exactly although the messages arrive the other way
+// round.
+TEST(MapServer, ASilentAgentDoesNotStallTheOthersAndTheLoggedOrderReplays) {
+  const auto seqs = TwoBoxRoomAgents();
+  const std::vector<SubmapMessage> ma = MessagesOf(*seqs[0]), mb = MessagesOf(*seqs[1]);
+  ASSERT_GE(ma.size(), 3u);
+  MapServerOptions o;
+  o.scheduler.max_wait_seconds = 0.2;
+  MapServer first(o);
+  first.RegisterAgent("agent_a");
+  first.RegisterAgent("agent_b");
+  for (const SubmapMessage& m : ma) first.Submit(m);
+  PublishedPoses p;
+  for (int i = 0; i < 400 && p.world_from_submap.size() < ma.size(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    p = first.Poses("agent_a");
+  }
+  ASSERT_EQ(p.world_from_submap.size(), ma.size()) << "agent_b's silence stalled agent_a";
+  EXPECT_EQ(p.clock, static_cast<std::int64_t>(ma.size()) - 1);
+  for (const SubmapMessage& m : mb) first.Submit(m);
+  first.FinishAgent("agent_a");
+  first.FinishAgent("agent_b");
+  first.Finish();
+  const std::vector<ScheduleEntry>& order = first.report().order;
+  ASSERT_EQ(order.size(), ma.size() + mb.size());
+  int timeouts = 0;
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(order[i].clock, static_cast<std::int64_t>(i));
+    EXPECT_EQ(order[i].agent, i < ma.size() ? "agent_a" : "agent_b") << i;
+    timeouts += order[i].reason == ServeReason::kTimeout;
+  }
+  EXPECT_EQ(timeouts, 1);
+
+  MapServerOptions r = o;
+  for (const ScheduleEntry& e : order) r.scheduler.replay.emplace_back(e.agent, e.submap);
+  MapServer replay(r);
+  replay.RegisterAgent("agent_a");
+  replay.RegisterAgent("agent_b");
+  for (const SubmapMessage& m : mb) replay.Submit(m);  // the other way round
+  for (const SubmapMessage& m : ma) replay.Submit(m);
+  replay.FinishAgent("agent_a");
+  replay.FinishAgent("agent_b");
+  replay.Finish();
+  ASSERT_EQ(replay.report().order.size(), order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(replay.report().order[i].agent, order[i].agent);
+    EXPECT_EQ(replay.report().order[i].submap, order[i].submap);
+  }
+  EXPECT_EQ(replay.report().accepted_inter, first.report().accepted_inter);
+  for (const std::string agent : {"agent_a", "agent_b"}) {
+    const AgentMap& x = first.agent_map(agent);
+    const AgentMap& y = replay.agent_map(agent);
+    ASSERT_EQ(x.NumSubmaps(), y.NumSubmaps());
+    for (int i = 0; i < x.NumSubmaps(); ++i) {
+      EXPECT_EQ(first.ComponentOf(agent, i), replay.ComponentOf(agent, i));
+      EXPECT_LT((x.WorldFromSubmap(i).translation - y.WorldFromSubmap(i).translation).norm(), 1e-9)
+          << agent << " submap " << i;
+    }
+  }
+}
+
 TEST(MapServer, BadOptionsAndUnknownAgents) {
   MapServerOptions o;
   try {

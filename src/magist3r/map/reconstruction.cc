@@ -292,7 +292,13 @@ nlohmann::json ServerJson(const MapServer& server) {
     for (const PoseGraphEdgeStats& st : r.last_optimization.edge_stats)
       calibration[PoseGraphEdgeTypeName(st.type)] = st.chi2_per_dof_after;
   }
+  // The logical clock's log: the order the server served the submaps in
+  // (replay it with --replay-order) and why each was served then.
+  nlohmann::json order = nlohmann::json::array();
+  for (const ScheduleEntry& e : r.order) order.push_back({e.agent, e.submap, ServeReasonName(e.reason)});
   return {{"submaps", r.submaps},
+          {"order", order},
+          {"blocked_submits", r.blocked_submits},
           {"pose_graph_chi2_per_dof", calibration},
           {"rejected_loops", r.rejected_loops},
           {"bytes_received", r.bytes_received},
