@@ -12,7 +12,7 @@
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
 #include "magist3r/util/check.h"
-#include "tests/e2e/scene_fixture.h"
+#include "magist3r/testing/scene_fixture.h"
 
 namespace magist3r {
 namespace {

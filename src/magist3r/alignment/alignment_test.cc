@@ -8,7 +8,7 @@
 
 #include "magist3r/alignment/submap_aligner.h"
 #include "magist3r/frontend/simulated_source.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/frontend/window.h"
 #include "magist3r/geometry/lie.h"
 

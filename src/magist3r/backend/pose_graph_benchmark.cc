@@ -23,7 +23,7 @@
 #include <vector>
 
 #include "magist3r/backend/pose_graph_optimizer.h"
-#include "magist3r/backend/synthetic_pose_graph.h"
+#include "magist3r/testing/synthetic_pose_graph.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "magist3r/backend/pose_graph_optimizer.h"
-#include "magist3r/backend/synthetic_pose_graph.h"
+#include "magist3r/testing/synthetic_pose_graph.h"
 #include "magist3r/geometry/lie.h"
 #include "magist3r/util/check.h"
 

@@ -37,7 +37,7 @@
 #include "magist3r/eval/trajectory_eval.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/io/trajectory.h"
-#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/eval/loop_evaluation.h"
 
 namespace magist3r {
 

@@ -14,6 +14,3 @@ endif()
 magist3r_test(frontend_test
   SOURCES window_test.cc simulated_source_test.cc submap_test.cc rgbd_source_test.cc
   DEPS magist3r_frontend magist3r_testing)
-if(MAGIST3R_BUILD_TESTS)
-  magist3r_library(testing SOURCES testing_scene.cc DEPS magist3r_io magist3r_geometry)
-endif()

@@ -3,7 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/frontend/rgbd_source.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {

@@ -9,7 +9,7 @@
 #include "magist3r/util/check.h"
 
 #include "magist3r/frontend/simulated_source.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/frontend/resample.h"
 
 namespace magist3r {

@@ -4,7 +4,7 @@
 
 #include "magist3r/frontend/simulated_source.h"
 #include "magist3r/frontend/submap.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 
 namespace magist3r {
 namespace {

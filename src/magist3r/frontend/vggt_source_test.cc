@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/frontend/source_factory.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {

@@ -15,7 +15,7 @@
 #include "magist3r/frontend/window.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/loop/loop_detector.h"
-#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/eval/loop_evaluation.h"
 
 namespace magist3r {
 

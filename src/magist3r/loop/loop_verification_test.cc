@@ -4,12 +4,12 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/geometry/lie.h"
 #include "magist3r/loop/loop_detector.h"
-#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/eval/loop_evaluation.h"
 #include "magist3r/loop/loop_verification.h"
-#include "magist3r/loop/testing_rooms.h"
+#include "magist3r/testing/testing_rooms.h"
 #include "magist3r/util/check.h"
 
 // These tests check the mechanics under the `mild` error model of the simulated

@@ -4,7 +4,7 @@
 
 #include <gtest/gtest.h>
 
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/loop/global_descriptor.h"
 #include "magist3r/loop/orb_vocabulary.h"
 #include "magist3r/util/check.h"

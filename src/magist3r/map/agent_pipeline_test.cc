@@ -6,7 +6,7 @@
 #include "magist3r/util/check.h"
 
 #include "magist3r/frontend/simulated_source.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/geometry/umeyama.h"
 #include "magist3r/map/agent_pipeline.h"
 

@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/frontend/simulated_source.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/geometry/umeyama.h"
 #include "magist3r/map/agent_pipeline.h"
 #include "magist3r/map/map_server.h"

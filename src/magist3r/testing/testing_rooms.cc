@@ -1,6 +1,6 @@
-#include "magist3r/loop/testing_rooms.h"
+#include "magist3r/testing/testing_rooms.h"
 
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "magist3r/backend/synthetic_pose_graph.h"
+#include "magist3r/testing/synthetic_pose_graph.h"
 
 #include <cmath>
 #include <random>

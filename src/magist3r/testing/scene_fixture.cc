@@ -1,4 +1,4 @@
-#include "tests/e2e/scene_fixture.h"
+#include "magist3r/testing/scene_fixture.h"
 
 #include <unistd.h>
 

@@ -1,4 +1,4 @@
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 
 #include <algorithm>
 #include <cmath>

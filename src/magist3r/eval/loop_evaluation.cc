@@ -1,4 +1,4 @@
-#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/eval/loop_evaluation.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "magist3r/loop/loop_evaluation.h"
+#include "magist3r/eval/loop_evaluation.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
