@@ -275,6 +275,12 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--loop-min-consistency", o.server.loop.verification.min_depth_consistency,
                   "Geometric verification: share of agreeing pixels the dense check needs")
       ->capture_default_str();
+  cmd->add_option("--loop-information-points", o.server.loop.verification.information_effective_points,
+                  "Loop edges: correspondences counted as independent in the information matrix")
+      ->capture_default_str();
+  cmd->add_option("--merge-information-points", o.pipeline.aligner.information_effective_points,
+                  "Intra-agent merge edges: correspondences counted as independent in the information matrix")
+      ->capture_default_str();
   cmd->add_option("--loop-inliers", o.server.loop.verification.min_inliers,
                   "Geometric verification: minimum RANSAC inliers")
       ->capture_default_str();

@@ -33,6 +33,16 @@ void Submap::DropDenseExceptKeyframe() {
               dense.end());
 }
 
+void Submap::KeepKeyframeDepthOnly() {
+  DropDenseExceptKeyframe();
+  for (DenseFrame& d : dense) {
+    d.confidence = ConfidenceImage();
+    d.rgb = RgbImage();
+    d.point_map.clear();
+    d.point_map.shrink_to_fit();
+  }
+}
+
 std::size_t Submap::MemoryBytes() const {
   std::size_t bytes = sizeof(Submap) + frames.size() * sizeof(SubmapFrame);
   bytes += points.points.size() * sizeof(Eigen::Vector3f) + points.colors.size() * 3 +

@@ -74,6 +74,8 @@ struct Submap {
   const DenseFrame* Dense(int frame) const;
   // Frees the dense data of every frame but the keyframe.
   void DropDenseExceptKeyframe();
+  // Frees all dense data but the keyframe's depth (and its camera and pose).
+  void KeepKeyframeDepthOnly();
   std::size_t MemoryBytes() const;
 };
 

@@ -53,6 +53,7 @@ class LoopDetector {
 
   const KeyframeDatabase& database() const { return database_; }
   const GlobalDescriptor& descriptor() const { return *descriptor_; }
+  std::shared_ptr<const GlobalDescriptor> shared_descriptor() const { return descriptor_; }
 
  private:
   LoopDetectorOptions options_;

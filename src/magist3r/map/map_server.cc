@@ -12,23 +12,6 @@
 
 namespace magist3r {
 
-SubmapMessage MakeSubmapMessage(const AgentMap& map, int index) {
-  SubmapMessage m;
-  m.agent = map.agent();
-  // Only what the server uses travels: the keyframe's dense data (retrieval,
-  // verification, the free-space check, joint alignment), not every frame's.
-  m.submap = map.submap(index);
-  m.submap.DropDenseExceptKeyframe();
-  m.agent_from_submap = map.WorldFromSubmap(index);
-  for (const SubmapEdge& e : map.edges()) {
-    if (e.source == index) {
-      m.has_edge_to_previous = true;
-      m.edge_to_previous = e;
-    }
-  }
-  return m;
-}
-
 LoopDetectorOptions DefaultServerLoopOptions() {
   LoopDetectorOptions o;
   o.verification.min_inliers = 15;
@@ -138,6 +121,31 @@ void MapServer::CheckMessage(const SubmapMessage& message) const {
                        message.submap.keyframe < static_cast<int>(message.submap.frames.size()),
                    "map server: submap ", id, " of agent '", a, "': field submap.keyframe ",
                    message.submap.keyframe, " is not one of its ", message.submap.frames.size(), " frames");
+  if (message.features) {
+    const KeyframeFeatures& f = *message.features;
+    MAGIST3R_REQUIRE(f.orb.descriptors.size() == f.orb.keypoints.size() && f.points.size() == f.orb.keypoints.size(),
+                     "map server: submap ", id, " of agent '", a, "': field features has ", f.orb.keypoints.size(),
+                     " keypoints but ", f.orb.descriptors.size(), " descriptors and ", f.points.size(), " points");
+    MAGIST3R_REQUIRE(message.descriptor.dimension == detector_->descriptor().dimension() &&
+                         (message.descriptor.indices.empty() ||
+                          message.descriptor.indices.size() == message.descriptor.values.size()),
+                     "map server: submap ", id, " of agent '", a, "': field descriptor has dimension ",
+                     message.descriptor.dimension, ", the server's descriptor '", detector_->descriptor().name(),
+                     "' has ", detector_->descriptor().dimension(), " (another vocabulary?)");
+    for (std::uint32_t i : message.descriptor.indices)
+      MAGIST3R_REQUIRE(static_cast<int>(i) < message.descriptor.dimension, "map server: submap ", id,
+                       " of agent '", a, "': field descriptor has index ", i, " outside its dimension");
+  } else {
+    const DenseFrame* kf = message.submap.Dense(message.submap.Keyframe().frame);
+    MAGIST3R_REQUIRE(kf != nullptr && !kf->rgb.empty() && !kf->point_map.empty(), "map server: submap ", id,
+                     " of agent '", a, "': field features is absent and the keyframe has no colour and point map "
+                     "to compute them from");
+  }
+  if (options_.merge == MergeStrategy::kJoint) {
+    const DenseFrame* kf = message.submap.Dense(message.submap.Keyframe().frame);
+    MAGIST3R_REQUIRE(kf != nullptr && !kf->point_map.empty(), "map server: submap ", id, " of agent '", a,
+                     "': field submap.dense lacks the keyframe's point map, which the joint merge needs");
+  }
   if (message.has_edge_to_previous) {
     const SubmapEdge& e = message.edge_to_previous;
     MAGIST3R_REQUIRE(e.source == id && e.target == id - 1, "map server: submap ", id, " of agent '", a,
@@ -151,6 +159,14 @@ void MapServer::CheckMessage(const SubmapMessage& message) const {
 bool MapServer::TrySubmit(SubmapMessage& message) {
   CheckMessage(message);
   return scheduler_.TryPush(message);
+}
+
+MessageOptions MapServer::MessageNeeds() const {
+  MessageOptions o;
+  o.descriptor = detector_->shared_descriptor();
+  o.orb = options_.loop.orb;
+  o.keyframe_dense = options_.merge == MergeStrategy::kJoint;
+  return o;
 }
 
 void MapServer::FinishAgent(const std::string& agent) { scheduler_.FinishAgent(agent); }
@@ -302,6 +318,8 @@ void MapServer::Process(SubmapMessage message) {
   MAGIST3R_CHECK(local == map.NumSubmaps(), "agent ", message.agent, " sent submap ", local, " after ",
                  map.NumSubmaps(), " (Submit orders them)");
   const bool metric = message.submap.metric_scale;
+  DescriptorVector descriptor = std::move(message.descriptor);
+  std::shared_ptr<const KeyframeFeatures> features = std::move(message.features);
 
   // 1. Node and intra-agent edge.
   Sim3d world_from_node;
@@ -334,7 +352,9 @@ void MapServer::Process(SubmapMessage message) {
 
   // 2.-4. Loops.
   Timer t;
-  const std::vector<DetectedLoop> detected = detector_->Process(map.submap(local));
+  const std::vector<DetectedLoop> detected =
+      features ? detector_->Process(message.agent, local, std::move(descriptor), std::move(features))
+               : detector_->Process(map.submap(local));
   report_.detection_seconds += t.Seconds();
   bool new_loop = false;
   for (const DetectedLoop& d : detected) {

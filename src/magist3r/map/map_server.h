@@ -154,6 +154,10 @@ class MapServer {
   // As Submit, but returns false at once (nothing taken) when the agent's
   // inbox is full: a network transport answers "busy, retry".
   bool TrySubmit(SubmapMessage& message);
+  // What a message must hold and how to make it (thread-safe): the features
+  // computed on the agent's side with the server's descriptor; the
+  // keyframe's whole dense data only for the joint merge.
+  MessageOptions MessageNeeds() const;
   // The agent will send no more submaps (thread-safe).
   void FinishAgent(const std::string& agent);
   // Processes what is queued, runs the final optimisation and stops the

@@ -437,6 +437,77 @@ TEST(MapServer, ASilentAgentDoesNotStallTheOthersAndTheLoggedOrderReplays) {
   }
 }
 
+// The agent computes the keyframe's descriptor and features (MessageNeeds):
+// the server does no image work, the keyframe's colour, confidence and point
+// map stay home, and the run is the same as with features computed on the
+// server.
+TEST(MapServer, FeaturesComputedByTheAgentGiveTheSameRunWithSmallerMessages) {
+  const auto seqs = TwoBoxRoomAgents();
+  auto messages_of = [](const AgentSequence& seq, const MessageOptions* needs) {
+    SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+    so.width = 0;
+    SimulatedSource source(so);
+    AgentPipeline pipeline(seq, source, Options());
+    std::vector<SubmapMessage> out;
+    pipeline.SetSubmapCallback([&](const AgentMap& map, int index) {
+      out.push_back(needs ? MakeSubmapMessage(map, index, *needs) : MakeSubmapMessage(map, index));
+    });
+    pipeline.Run();
+    return out;
+  };
+  MapServer on_server(MapServerOptions{}), on_agent(MapServerOptions{});
+  const MessageOptions needs = on_agent.MessageNeeds();
+  ASSERT_NE(needs.descriptor, nullptr);
+  EXPECT_FALSE(needs.keyframe_dense);
+  std::size_t bytes_server = 0, bytes_agent = 0;
+  for (MapServer* server : {&on_server, &on_agent}) {
+    for (const auto& s : seqs) server->RegisterAgent(s->name());
+    for (const auto& s : seqs) {
+      for (SubmapMessage& m : messages_of(*s, server == &on_agent ? &needs : nullptr)) {
+        if (server == &on_agent) {
+          EXPECT_NE(m.features, nullptr);
+          const DenseFrame* kf = m.submap.Dense(m.submap.Keyframe().frame);
+          ASSERT_NE(kf, nullptr);
+          EXPECT_FALSE(kf->depth.empty());
+          EXPECT_TRUE(kf->rgb.empty() && kf->point_map.empty() && kf->confidence.empty());
+        }
+        (server == &on_agent ? bytes_agent : bytes_server) += MessageBytes(m);
+        server->Submit(std::move(m));
+      }
+      server->FinishAgent(s->name());
+    }
+    server->Finish();
+  }
+  EXPECT_LT(bytes_agent, bytes_server / 2);
+  EXPECT_EQ(on_agent.report().bytes_received, static_cast<std::int64_t>(bytes_agent));
+  ASSERT_GT(on_server.report().accepted_inter, 0);
+  EXPECT_EQ(on_agent.report().candidates, on_server.report().candidates);
+  EXPECT_EQ(on_agent.report().accepted_inter, on_server.report().accepted_inter);
+  for (const auto& s : seqs) {
+    const AgentMap& x = on_server.agent_map(s->name());
+    const AgentMap& y = on_agent.agent_map(s->name());
+    ASSERT_EQ(x.NumSubmaps(), y.NumSubmaps());
+    for (int i = 0; i < x.NumSubmaps(); ++i)
+      EXPECT_LT((x.WorldFromSubmap(i).translation - y.WorldFromSubmap(i).translation).norm(), 1e-9);
+  }
+
+  // A message with neither features nor the keyframe data to compute them,
+  // or with a descriptor of another vocabulary, is refused naming the field.
+  MapServer server(MapServerOptions{});
+  server.RegisterAgent(seqs[0]->name());
+  std::vector<SubmapMessage> m = messages_of(*seqs[0], &needs);
+  SubmapMessage bad = m[0];
+  bad.features = nullptr;
+  ExpectRefused(server, bad, "field features is absent");
+  bad = m[0];
+  bad.descriptor.dimension = 7;
+  ExpectRefused(server, bad, "field descriptor has dimension 7");
+  server.Submit(m[0]);
+  server.FinishAgent(seqs[0]->name());
+  server.Finish();
+  EXPECT_EQ(server.report().submaps, 1);
+}
+
 TEST(MapServer, BadOptionsAndUnknownAgents) {
   MapServerOptions o;
   try {

@@ -158,8 +158,10 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     jobs[i].pipeline = std::make_unique<AgentPipeline>(*seqs[i], *jobs[i].source, popt);
     if (result.server) {
       MapServer* server = result.server.get();
-      jobs[i].pipeline->SetSubmapCallback(
-          [server](const AgentMap& map, int index) { server->Submit(MakeSubmapMessage(map, index)); });
+      // The keyframe's features are computed here, in the agent's thread.
+      jobs[i].pipeline->SetSubmapCallback([server, needs = server->MessageNeeds()](const AgentMap& map, int index) {
+        server->Submit(MakeSubmapMessage(map, index, needs));
+      });
     }
     total_windows += jobs[i].pipeline->NumWindows();
   }

@@ -76,7 +76,7 @@ bool SubmapScheduler::Full(const Inbox& box) const {
 void SubmapScheduler::Enqueue(Inbox& box, SubmapMessage message) {
   box.submitted++;
   box.silent = false;
-  const auto bytes = static_cast<std::int64_t>(message.submap.MemoryBytes());
+  const auto bytes = static_cast<std::int64_t>(MessageBytes(message));
   bytes_ += bytes;
   max_bytes_ = std::max(max_bytes_, bytes);
   box.queue.push_back(std::move(message));
