@@ -112,6 +112,12 @@ void PoseGraph::SetWorldFromNode(int i, const Sim3d& world_from_node) {
 
 void PoseGraph::SetFixed(int i, bool fixed) { MutableNode(i).fixed = fixed; }
 
+void PoseGraph::ScaleEdgeInformation(int i, double factor) {
+  MAGIST3R_CHECK(i >= 0 && i < NumEdges(), "edge ", i, " out of range");
+  MAGIST3R_CHECK(std::isfinite(factor) && factor > 0, "information factor ", factor);
+  edges_[i].information *= factor;
+}
+
 void PoseGraph::SetMetric(int i, bool metric) { MutableNode(i).metric = metric; }
 
 void PoseGraph::FixComponent(int node) {

@@ -79,6 +79,8 @@ class PoseGraph {
   const Sim3d& WorldFromNode(int i) const { return node(i).world_from_node; }
   void SetWorldFromNode(int i, const Sim3d& world_from_node);
   void SetFixed(int i, bool fixed);
+  // Multiplies edge i's information by `factor` (> 0, finite).
+  void ScaleEdgeInformation(int i, double factor);
   void SetMetric(int i, bool metric);
   // Fixes every node connected to `node` through edges, `node` included.
   void FixComponent(int node);

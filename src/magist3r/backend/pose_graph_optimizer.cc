@@ -5,6 +5,9 @@
 #include <ceres/solver.h>
 #include <ceres/types.h>
 
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -101,6 +104,93 @@ std::vector<PoseGraphEdgeStats> EdgeStats(const PoseGraph& graph,
   return out;
 }
 
+// Redundancy and variance factor per edge type (PoseGraphEdgeStats): the
+// whitened Jacobian J at the solution (no robust loss), H = J^T J, and per
+// edge r_e = 7 - tr(J_e H^-1 J_e^T), with H^-1 formed only on the blocks of
+// the edge's two nodes (a sparse LDLT and one solve per variable node).
+void ComputeCalibration(ceres::Problem& problem, const std::vector<ceres::ResidualBlockId>& residual_blocks,
+                        const std::vector<double*>& variable_blocks, const std::vector<int>& block_of_node,
+                        const PoseGraph& graph, const std::vector<EdgeResidual>& after, double loss_scale,
+                        std::vector<PoseGraphEdgeStats>* stats) {
+  ceres::Problem::EvaluateOptions eo;
+  eo.apply_loss_function = false;
+  eo.residual_blocks = residual_blocks;
+  eo.parameter_blocks = variable_blocks;
+  ceres::CRSMatrix crs;
+  double cost = 0;
+  if (!problem.Evaluate(eo, &cost, nullptr, nullptr, &crs)) return;
+  const int rows = crs.num_rows, cols = crs.num_cols;
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(crs.values.size());
+  for (int r = 0; r < rows; ++r)
+    for (int k = crs.rows[r]; k < crs.rows[r + 1]; ++k) trip.emplace_back(r, crs.cols[k], crs.values[k]);
+  Eigen::SparseMatrix<double> J(rows, cols);
+  J.setFromTriplets(trip.begin(), trip.end());
+  Eigen::SparseMatrix<double> H = J.transpose() * J;
+  // A tiny ridge keeps directions no edge constrains (a metric node's scale)
+  // from making H singular; it changes no constrained direction measurably.
+  double trace = 0;
+  for (int i = 0; i < cols; ++i) trace += H.coeff(i, i);
+  const double ridge = 1e-12 * (trace > 0 ? trace / std::max(cols, 1) : 1.0);
+  for (int i = 0; i < cols; ++i) H.coeffRef(i, i) += ridge;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(H);
+  if (ldlt.info() != Eigen::Success) return;
+  // Column offset and size of each variable block.
+  std::vector<int> offset(variable_blocks.size()), size(variable_blocks.size());
+  for (std::size_t b = 0, o = 0; b < variable_blocks.size(); ++b) {
+    offset[b] = static_cast<int>(o);
+    size[b] = problem.ParameterBlockTangentSize(variable_blocks[b]);
+    o += size[b];
+  }
+  const int m = graph.NumEdges();
+  // Per edge, the columns S_e (its variable nodes' blocks) and H^-1[S_e, S_e].
+  std::vector<std::vector<int>> S(m);
+  std::vector<Eigen::MatrixXd> Hinv(m);
+  std::vector<std::vector<int>> edges_of_block(variable_blocks.size());
+  for (int e = 0; e < m; ++e) {
+    for (int node : {graph.edge(e).target, graph.edge(e).source}) {
+      const int b = block_of_node[node];
+      if (b < 0 || (!edges_of_block[b].empty() && edges_of_block[b].back() == e)) continue;
+      for (int k = 0; k < size[b]; ++k) S[e].push_back(offset[b] + k);
+      edges_of_block[b].push_back(e);
+    }
+    Hinv[e] = Eigen::MatrixXd::Zero(S[e].size(), S[e].size());
+  }
+  for (std::size_t b = 0; b < variable_blocks.size(); ++b) {
+    if (edges_of_block[b].empty()) continue;
+    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(cols, size[b]);
+    for (int k = 0; k < size[b]; ++k) E(offset[b] + k, k) = 1.0;
+    const Eigen::MatrixXd X = ldlt.solve(E);  // H^-1[:, block b]
+    for (int e : edges_of_block[b]) {
+      for (std::size_t j = 0; j < S[e].size(); ++j) {
+        const int col = S[e][j];
+        if (col < offset[b] || col >= offset[b] + size[b]) continue;
+        for (std::size_t i = 0; i < S[e].size(); ++i) Hinv[e](i, j) = X(S[e][i], col - offset[b]);
+      }
+    }
+  }
+  std::array<double, kNumPoseGraphEdgeTypes> chi2{}, redundancy{};
+  std::array<int, kNumPoseGraphEdgeTypes> inliers{};
+  for (int e = 0; e < m; ++e) {
+    if (!(after[e].whitened <= loss_scale)) continue;  // outliers (and non-finite) left out
+    Eigen::MatrixXd Je = Eigen::MatrixXd::Zero(7, S[e].size());
+    for (int r = 0; r < 7; ++r)
+      for (std::size_t j = 0; j < S[e].size(); ++j) Je(r, j) = J.coeff(7 * e + r, S[e][j]);
+    const double leverage = S[e].empty() ? 0.0 : (Je * Hinv[e] * Je.transpose()).trace();
+    const int t = static_cast<int>(graph.edge(e).type);
+    chi2[t] += after[e].whitened * after[e].whitened;
+    redundancy[t] += std::max(0.0, 7.0 - leverage);
+    inliers[t] += 1;
+  }
+  for (PoseGraphEdgeStats& st : *stats) {
+    const int t = static_cast<int>(st.type);
+    st.inliers = inliers[t];
+    st.chi2_inliers = chi2[t];
+    st.redundancy = redundancy[t];
+    st.variance_factor = redundancy[t] > 1e-6 ? chi2[t] / redundancy[t] : -1;
+  }
+}
+
 std::string LossName(const PoseGraphOptions& o) {
   if (o.loss == "none") return "none";
   std::ostringstream os;
@@ -133,6 +223,8 @@ void PoseGraphOptions::Check() const {
   MAGIST3R_REQUIRE(OneOf(sparse_library, {"auto", "suite_sparse", "eigen_sparse"}),
                    "PoseGraphOptions.sparse_library must be auto, suite_sparse or eigen_sparse, ",
                    "got '", sparse_library, "'");
+  MAGIST3R_REQUIRE(calibration_max_nodes >= 0, "PoseGraphOptions.calibration_max_nodes must be >= 0, got ",
+                   calibration_max_nodes);
   MAGIST3R_REQUIRE(num_threads >= 1, "PoseGraphOptions.num_threads must be >= 1, got ",
                    num_threads);
 }
@@ -212,12 +304,15 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
   problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
   std::vector<bool> in_problem(n, false);
+  std::vector<ceres::ResidualBlockId> residual_blocks;
   for (int i = 0; i < graph->NumEdges(); ++i) {
     const PoseGraphEdge& e = graph->edge(i);
-    problem.AddResidualBlock(new Sim3EdgeCost(e.target_from_source, sqrt_info[i]), loss.get(),
-                             params[e.target].data(), params[e.source].data());
+    residual_blocks.push_back(problem.AddResidualBlock(new Sim3EdgeCost(e.target_from_source, sqrt_info[i]), loss.get(),
+                             params[e.target].data(), params[e.source].data()));
     in_problem[e.target] = in_problem[e.source] = true;
   }
+  std::vector<double*> variable_blocks;
+  std::vector<int> block_of_node(n, -1);
   for (int i = 0; i < n; ++i) {
     if (!in_problem[i]) continue;
     const bool metric = options.metric || graph->node(i).metric;
@@ -226,6 +321,8 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
       problem.SetParameterBlockConstant(params[i].data());
     } else {
       ++summary.num_variable_nodes;
+      block_of_node[i] = static_cast<int>(variable_blocks.size());
+      variable_blocks.push_back(params[i].data());
     }
   }
 
@@ -284,6 +381,12 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
   }
   const std::vector<EdgeResidual> after = ComputeResiduals(*graph, sqrt_info);
   summary.edge_stats = EdgeStats(*graph, before, after, options.loss_scale);
+  if (options.calibration_report && summary.usable && !variable_blocks.empty() &&
+      summary.num_variable_nodes <= options.calibration_max_nodes) {
+    // The parameters hold the solution (Ceres left them there).
+    ComputeCalibration(problem, residual_blocks, variable_blocks, block_of_node, *graph, after,
+                       options.loss_scale, &summary.edge_stats);
+  }
   if (summary.num_edges > 0)
     summary.expected_chi2_per_dof =
         std::max(0.0, 1.0 - static_cast<double>(summary.num_variable_nodes) / summary.num_edges);
@@ -292,6 +395,35 @@ PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* g
     MAGIST3R_LOG(INFO) << summary.FullReport();
   }
   return summary;
+}
+
+InformationCalibration CalibrateInformation(const PoseGraphOptions& options, PoseGraph* graph, int rounds,
+                                            double tolerance) {
+  MAGIST3R_CHECK(graph != nullptr && rounds >= 1);
+  InformationCalibration out;
+  out.factors.fill(0.0);
+  for (const PoseGraphEdge& e : graph->edges()) out.factors[static_cast<int>(e.type)] = 1.0;
+  PoseGraphOptions o = options;
+  o.calibration_report = true;
+  for (int round = 0; round < rounds; ++round) {
+    out.last = OptimizePoseGraph(o, graph);
+    out.rounds = round + 1;
+    std::array<double, kNumPoseGraphEdgeTypes> f;
+    f.fill(1.0);
+    bool done = true;
+    for (const PoseGraphEdgeStats& st : out.last.edge_stats) {
+      if (st.variance_factor <= 0) continue;  // not computed, or no redundancy
+      f[static_cast<int>(st.type)] = std::clamp(st.variance_factor, 1e-3, 1e3);
+      done = done && std::abs(st.variance_factor - 1.0) <= tolerance;
+    }
+    if (done) break;
+    for (int i = 0; i < graph->NumEdges(); ++i) {
+      const int t = static_cast<int>(graph->edge(i).type);
+      graph->ScaleEdgeInformation(i, 1.0 / f[t]);
+    }
+    for (int t = 0; t < kNumPoseGraphEdgeTypes; ++t) out.factors[t] *= f[t];
+  }
+  return out;
 }
 
 std::string PoseGraphSummary::BriefReport() const {
@@ -340,6 +472,16 @@ std::string PoseGraphSummary::FullReport() const {
       os << ", " << PoseGraphEdgeTypeName(s.type) << " " << std::setprecision(2) << s.chi2_per_dof_after;
     os << " (calibrated informations give about " << std::setprecision(2) << expected_chi2_per_dof
        << "; more: the edges claim more certainty than they have)\n";
+    bool any = false;
+    for (const PoseGraphEdgeStats& st : edge_stats) any = any || st.variance_factor > 0;
+    if (any) {
+      os << "  variance factors (chi-square / redundancy of the inliers, 1 = calibrated)";
+      for (const PoseGraphEdgeStats& st : edge_stats)
+        if (st.variance_factor > 0)
+          os << ", " << PoseGraphEdgeTypeName(st.type) << " " << std::setprecision(3) << st.variance_factor << " ("
+             << st.inliers << " edges, redundancy " << std::setprecision(4) << st.redundancy << ")";
+      os << "\n";
+    }
   }
   return os.str();
 }

@@ -11,6 +11,7 @@
 // together: nodes without a path to a fixed node keep their own frame.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,14 @@ struct PoseGraphOptions {
   // Print Ceres' per-iteration progress to stdout and the full report to
   // the log.
   bool verbose = false;
+  // After the solve, each edge type's redundancy (the degrees of freedom its
+  // residuals keep once the poses are fitted) and variance factor (chi-square
+  // over redundancy: 1 when the informations are right). Costs one sparse
+  // factorisation and a solve per node: off for the optimisations while a
+  // map grows, on for a final one. Skipped (factor -1) above
+  // calibration_max_nodes variable nodes.
+  bool calibration_report = false;
+  int calibration_max_nodes = 2000;
 
   // Throws magist3r::Error naming the first bad field.
   void Check() const;
@@ -74,6 +83,17 @@ struct PoseGraphEdgeStats {
   // informations give PoseGraphSummary::expected_chi2_per_dof; larger means
   // the edges of this type claim more certainty than they have.
   double chi2_per_dof_after = 0;
+  // With PoseGraphOptions::calibration_report, over the edges within the
+  // loss scale after optimisation (the robust loss's inliers): how many, the
+  // sum of their chi-square, the sum of their redundancies (7 - the trace of
+  // the edge's hat matrix: what a least-squares fit leaves of its degrees of
+  // freedom), and the variance factor chi-square / redundancy: 1 when this
+  // type's informations are right, k when they claim k times the certainty
+  // they have (scale them by 1 / k). -1: not computed.
+  int inliers = 0;
+  double chi2_inliers = 0;
+  double redundancy = -1;
+  double variance_factor = -1;
 };
 
 struct PoseGraphSummary {
@@ -124,6 +144,21 @@ struct PoseGraphSummary {
 // not move; metric nodes keep their scale). Throws magist3r::Error for bad
 // options (options.Check()) or a sparse library that Ceres lacks.
 PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* graph);
+
+// Variance component estimation (Foerstner): optimises with the calibration
+// report, divides each edge type's informations by its variance factor, and
+// repeats `rounds` times or until every factor is within `tolerance` of 1.
+// Leaves the graph optimised with the rescaled informations. `factors` per
+// edge type (enum order) is the product of the rounds' factors: what that
+// type's informations were overconfident by (1: right; 0 where the graph has
+// no edge of the type). Factors are clamped to [1e-3, 1e3] per round.
+struct InformationCalibration {
+  std::array<double, kNumPoseGraphEdgeTypes> factors{};
+  int rounds = 0;
+  PoseGraphSummary last;
+};
+InformationCalibration CalibrateInformation(const PoseGraphOptions& options, PoseGraph* graph, int rounds = 5,
+                                            double tolerance = 0.05);
 
 // Whitened residual norm of every edge at the graph's current poses.
 std::vector<double> WhitenedEdgeResiduals(const PoseGraph& graph);

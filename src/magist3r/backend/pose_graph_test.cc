@@ -2,6 +2,7 @@
 #include "magist3r/backend/pose_graph.h"
 
 #include <gmock/gmock.h>
+#include <map>
 #include <gtest/gtest.h>
 
 #include <string>
@@ -463,6 +464,74 @@ TEST(PoseGraphOptimizer, ChiSquarePerDegreeOfFreedomReportsTheInformationCalibra
   double total4 = 0;
   for (const PoseGraphEdgeStats& st : overconfident.edge_stats) total4 += st.chi2_per_dof_after * st.count;
   EXPECT_NEAR(total4 / edges / expected, 4.0, 1.0) << overconfident.FullReport();
+}
+
+}  // namespace
+}  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// The variance factor per edge type (chi-square over the redundancy the fit
+// leaves each type): about 1 with the generator's informations; loops that
+// claim ten times the certainty they have read about 10, the chain about 1.
+TEST(PoseGraphOptimizer, VarianceFactorsFindTheEdgeTypeWhoseInformationIsWrong) {
+  SyntheticPoseGraphOptions o = SmallRing();
+  o.num_nodes = 300;
+  o.loop_every = 1;
+  o.drift_yaw_deg = 0;
+  o.drift_log_scale = 0;
+  o.seed = 5;
+  PoseGraphOptions options;
+  options.calibration_report = true;
+  auto factors = [&](const PoseGraphSummary& s) {
+    std::map<PoseGraphEdgeType, double> f;
+    for (const PoseGraphEdgeStats& st : s.edge_stats) {
+      EXPECT_GT(st.inliers, 0);
+      EXPECT_GT(st.redundancy, 0);
+      EXPECT_LT(st.redundancy, 7.0 * st.inliers);
+      f[st.type] = st.variance_factor;
+    }
+    return f;
+  };
+  SyntheticPoseGraph calibrated = MakeSyntheticPoseGraph(o);
+  const PoseGraphSummary a = OptimizePoseGraph(options, &calibrated.graph);
+  auto fa = factors(a);
+  ASSERT_EQ(fa.size(), 2u);
+  EXPECT_NEAR(fa[PoseGraphEdgeType::kIntraAgentMerge], 1.0, 0.2) << a.FullReport();
+  EXPECT_NEAR(fa[PoseGraphEdgeType::kIntraAgentLoop], 1.0, 0.2) << a.FullReport();
+  // The redundancies add up to what the fit leaves: 7 (edges - variable nodes).
+  double total = 0;
+  for (const PoseGraphEdgeStats& st : a.edge_stats) total += st.redundancy;
+  EXPECT_NEAR(total, 7.0 * (a.num_edges - a.num_variable_nodes), 0.5);
+
+  // The same measurements, loops ten times too confident, started from the
+  // calibrated solution.
+  PoseGraph scaled;
+  for (const PoseGraphNode& n : calibrated.graph.nodes()) scaled.AddNode(n);
+  for (PoseGraphEdge e : calibrated.graph.edges()) {
+    if (e.type == PoseGraphEdgeType::kIntraAgentLoop) e.information *= 10.0;
+    scaled.AddEdge(e);
+  }
+  options.loss = "none";  // ten-fold residuals must not turn into outliers
+  options.loss_scale = 1e6;
+  const PoseGraphSummary b = OptimizePoseGraph(options, &scaled);
+  auto fb = factors(b);
+  // One pass sees the miscalibration (the loops' factor well above the
+  // chain's) but under-reads it: the wrong weights shape the fit it is
+  // measured on.
+  EXPECT_GT(fb[PoseGraphEdgeType::kIntraAgentLoop], 2.0 * fb[PoseGraphEdgeType::kIntraAgentMerge]) << b.FullReport();
+  // Iterated (variance component estimation) it finds the factor of ten.
+  const InformationCalibration c = CalibrateInformation(options, &scaled, 10, 0.02);
+  const double loop = c.factors[static_cast<int>(PoseGraphEdgeType::kIntraAgentLoop)];
+  const double chain = c.factors[static_cast<int>(PoseGraphEdgeType::kIntraAgentMerge)];
+  EXPECT_NEAR(loop / chain, 10.0, 2.5) << c.last.FullReport();
+  EXPECT_NEAR(chain, 1.0, 0.3) << c.last.FullReport();
+
+  PoseGraphOptions off;
+  SyntheticPoseGraph plain = MakeSyntheticPoseGraph(o);
+  for (const PoseGraphEdgeStats& st : OptimizePoseGraph(off, &plain.graph).edge_stats)
+    EXPECT_EQ(st.variance_factor, -1);
 }
 
 }  // namespace

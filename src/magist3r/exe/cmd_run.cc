@@ -100,6 +100,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"server_max_wait", opt.server.scheduler.max_wait_seconds},
       {"inbox_capacity", opt.server.scheduler.inbox_capacity},
       {"replay_order", args->replay_order},
+      {"calibrate_information", opt.server.calibrate_information},
       {"final_ricp", opt.final_ricp_baseline},
       {"tau_loop", opt.server.loop.database.tau_loop},
       {"loop_inliers", opt.server.loop.verification.min_inliers},
@@ -275,6 +276,9 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--loop-min-consistency", o.server.loop.verification.min_depth_consistency,
                   "Geometric verification: share of agreeing pixels the dense check needs")
       ->capture_default_str();
+  cmd->add_flag("--calibrate-information", o.server.calibrate_information,
+                "Pose graph: at the end, rescale each edge type's informations by its variance factor until "
+                "they fit (variance component estimation)");
   cmd->add_option("--loop-information-points", o.server.loop.verification.information_effective_points,
                   "Loop edges: correspondences counted as independent in the information matrix")
       ->capture_default_str();

@@ -44,13 +44,28 @@ std::string MapServerReport::Summary() const {
     s += buf;
   }
   if (optimizations > 0 && !last_optimization.edge_stats.empty()) {
-    s += "  pose graph calibration (chi-square per degree of freedom):";
+    s += "  pose graph calibration (variance factor = chi-square / redundancy of the inlier edges, 1 = "
+         "calibrated):";
     for (const PoseGraphEdgeStats& st : last_optimization.edge_stats) {
-      std::snprintf(buf, sizeof(buf), " %s %.2f", PoseGraphEdgeTypeName(st.type), st.chi2_per_dof_after);
+      if (st.variance_factor > 0)
+        std::snprintf(buf, sizeof(buf), " %s %.2f (%d edges)", PoseGraphEdgeTypeName(st.type), st.variance_factor,
+                      st.inliers);
+      else
+        std::snprintf(buf, sizeof(buf), " %s n/a", PoseGraphEdgeTypeName(st.type));
       s += buf;
     }
-    std::snprintf(buf, sizeof(buf), " (calibrated: about %.2f)\n", last_optimization.expected_chi2_per_dof);
-    s += buf;
+    s += "\n";
+    if (calibration_rounds > 0) {
+      s += "  informations recalibrated (--calibrate-information) in ";
+      s += std::to_string(calibration_rounds) + " rounds, divided by:";
+      for (int t = 0; t < kNumPoseGraphEdgeTypes; ++t) {
+        if (information_factors[t] <= 0) continue;
+        std::snprintf(buf, sizeof(buf), " %s %.2f", PoseGraphEdgeTypeName(static_cast<PoseGraphEdgeType>(t)),
+                      information_factors[t]);
+        s += buf;
+      }
+      s += "\n";
+    }
   }
   if (joint_windows > 0) {
     std::snprintf(buf, sizeof(buf), "  joint merge: %d joint windows predicted (%.2f s)\n",
@@ -205,7 +220,9 @@ void MapServer::Finish() {
     thread_.join();
   }
   if (error_) std::rethrow_exception(error_);
-  if (options_.optimize && graph_.NumEdges() > 0 && since_optimization_ > 0) Optimize();
+  // The final optimisation, with the calibration report (each edge type's
+  // variance factor) and, when asked, the informations recalibrated.
+  if (options_.optimize && graph_.NumEdges() > 0) Optimize(/*final=*/true);
   UpdateComponents();
   Publish();
   report_.bytes_received = scheduler_.bytes_received();
@@ -418,9 +435,22 @@ void MapServer::Process(SubmapMessage message) {
   Publish();
 }
 
-void MapServer::Optimize() {
+void MapServer::Optimize(bool final) {
   Timer t;
-  report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);
+  if (final) {
+    PoseGraphOptions o = options_.pose_graph;
+    o.calibration_report = true;
+    if (options_.calibrate_information) {
+      const InformationCalibration c = CalibrateInformation(o, &graph_);
+      report_.information_factors = c.factors;
+      report_.calibration_rounds = c.rounds;
+      report_.last_optimization = c.last;
+    } else {
+      report_.last_optimization = OptimizePoseGraph(o, &graph_);
+    }
+  } else {
+    report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);
+  }
   report_.optimizations++;
   report_.optimization_seconds += t.Seconds();
   since_optimization_ = 0;

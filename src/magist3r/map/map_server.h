@@ -64,6 +64,11 @@ struct MapServerOptions {
   ComponentLinkerOptions linker;
   // The free-space check of a proposed link (map/link_validator.h).
   LinkValidatorOptions free_space;
+  // At the end, estimate each edge type's variance factor and rescale its
+  // informations until they fit (variance component estimation,
+  // CalibrateInformation), then keep that solution. Off: the final
+  // optimisation only reports the factors.
+  bool calibrate_information = false;
   // Detect loops inside one agent too (not only between agents).
   bool intra_agent_loops = true;
   // The inbox and the order submaps are served in (map/submap_scheduler.h:
@@ -114,6 +119,10 @@ struct MapServerReport {
   double optimization_seconds = 0;
   std::vector<LoopRecord> loops;
   PoseGraphSummary last_optimization;
+  // With calibrate_information: per edge type, what its informations were
+  // divided by (0: no edge of the type), and the rounds it took.
+  std::array<double, kNumPoseGraphEdgeTypes> information_factors{};
+  int calibration_rounds = 0;
   // Components of the final graph: for each, the agents it holds; component 0
   // holds the world node.
   std::vector<std::vector<std::string>> components;
@@ -195,7 +204,7 @@ class MapServer {
   void HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record);
   LinkCheck ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
                          int moved_node) const;
-  void Optimize();
+  void Optimize(bool final = false);
   void UpdateComponents();
   void Publish();
   int AgentIndex(const std::string& agent) const;

@@ -291,8 +291,18 @@ nlohmann::json ServerJson(const MapServer& server) {
   nlohmann::json calibration = nlohmann::json::object();
   if (r.optimizations > 0) {
     calibration["expected"] = r.last_optimization.expected_chi2_per_dof;
-    for (const PoseGraphEdgeStats& st : r.last_optimization.edge_stats)
+    for (const PoseGraphEdgeStats& st : r.last_optimization.edge_stats) {
       calibration[PoseGraphEdgeTypeName(st.type)] = st.chi2_per_dof_after;
+      // chi-square over redundancy of the inlier edges: 1 when calibrated.
+      calibration["variance_factor"][PoseGraphEdgeTypeName(st.type)] = st.variance_factor;
+      calibration["inliers"][PoseGraphEdgeTypeName(st.type)] = st.inliers;
+    }
+    if (r.calibration_rounds > 0) {
+      for (int t = 0; t < kNumPoseGraphEdgeTypes; ++t)
+        calibration["information_divided_by"][PoseGraphEdgeTypeName(static_cast<PoseGraphEdgeType>(t))] =
+            r.information_factors[t];
+      calibration["calibration_rounds"] = r.calibration_rounds;
+    }
   }
   // The logical clock's log: the order the server served the submaps in
   // (replay it with --replay-order) and why each was served then.
