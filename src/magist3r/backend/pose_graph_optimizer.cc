@@ -25,6 +25,9 @@ namespace magist3r {
 namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
+// Redundancy (degrees of freedom) an edge type needs before its variance
+// factor is reported: one edge's worth.
+constexpr double kMinRedundancy = 7.0;
 
 bool OneOf(const std::string& value, std::initializer_list<const char*> allowed) {
   return std::any_of(allowed.begin(), allowed.end(), [&](const char* a) { return value == a; });
@@ -187,7 +190,9 @@ void ComputeCalibration(ceres::Problem& problem, const std::vector<ceres::Residu
     st.inliers = inliers[t];
     st.chi2_inliers = chi2[t];
     st.redundancy = redundancy[t];
-    st.variance_factor = redundancy[t] > 1e-6 ? chi2[t] / redundancy[t] : -1;
+    // A type whose edges the fit can satisfy exactly (a chain without loops
+    // leaves no redundancy) says nothing about its informations.
+    st.variance_factor = redundancy[t] >= kMinRedundancy ? chi2[t] / redundancy[t] : -1;
   }
 }
 

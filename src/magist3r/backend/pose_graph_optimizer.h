@@ -89,7 +89,8 @@ struct PoseGraphEdgeStats {
   // the edge's hat matrix: what a least-squares fit leaves of its degrees of
   // freedom), and the variance factor chi-square / redundancy: 1 when this
   // type's informations are right, k when they claim k times the certainty
-  // they have (scale them by 1 / k). -1: not computed.
+  // they have (scale them by 1 / k). -1: not computed, or the type has less
+  // than 7 degrees of redundancy (a chain the fit satisfies exactly).
   int inliers = 0;
   double chi2_inliers = 0;
   double redundancy = -1;

@@ -536,3 +536,29 @@ TEST(PoseGraphOptimizer, VarianceFactorsFindTheEdgeTypeWhoseInformationIsWrong) 
 
 }  // namespace
 }  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// A chain without loops is fitted exactly: no redundancy, no factor, and the
+// calibration leaves its informations alone. (On a generated office run, a
+// merge type with chi-square 5e-26 over a redundancy just above the old
+// threshold of 1e-6 had its informations multiplied by 1e9; this chain does
+// not reproduce that case, it checks the rule.)
+TEST(PoseGraphOptimizer, AChainWithoutRedundancyGetsNoVarianceFactor) {
+  SyntheticPoseGraphOptions o = SmallRing();
+  o.num_nodes = 30;
+  o.nodes_per_lap = 40;  // less than one lap: no loop edges
+  SyntheticPoseGraph s = MakeSyntheticPoseGraph(o);
+  PoseGraphOptions options;
+  const Matrix7d before = s.graph.edge(0).information;
+  const InformationCalibration c = CalibrateInformation(options, &s.graph);
+  ASSERT_EQ(c.last.edge_stats.size(), 1u);
+  EXPECT_EQ(c.last.edge_stats[0].variance_factor, -1);
+  EXPECT_EQ(c.factors[static_cast<int>(PoseGraphEdgeType::kIntraAgentMerge)], 1.0);
+  EXPECT_EQ(c.rounds, 1);
+  EXPECT_TRUE(s.graph.edge(0).information.isApprox(before));
+}
+
+}  // namespace
+}  // namespace magist3r
