@@ -10,6 +10,9 @@ file(GLOB _magist3r_cmd_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/c
 add_executable(magist3r main.cc ${_magist3r_cmd_sources})
 target_link_libraries(magist3r PRIVATE ${_magist3r_exe_deps} CLI11::CLI11 ${OpenCV_LIBS})
 set_target_properties(magist3r PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+if(TARGET magist3r_nn)
+  target_compile_definitions(magist3r PRIVATE MAGIST3R_HAVE_VGGT)
+endif()
 
 # `cmake --install build --prefix P`: the binary and the data it loads by default.
 install(TARGETS magist3r RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")

@@ -17,6 +17,8 @@
 #include "magist3r/util/timer.h"
 
 namespace magist3r::cli {
+
+#ifdef MAGIST3R_HAVE_VGGT
 namespace {
 
 struct VggtArgs {
@@ -141,5 +143,18 @@ void AddVggtCommand(CLI::App& app) {
   AddRunnerOptions(bcmd, bench->runner);
   bcmd->callback([bench] { RunBench(*bench); });
 }
+#else
+// Built without LibTorch (MAGIST3R_WITH_TORCH=OFF): the commands are there
+// and say so.
+void AddVggtCommand(CLI::App& app) {
+  for (const char* name : {"vggt", "vggt-bench"}) {
+    auto* cmd = app.add_subcommand(name, "VGGT (not available: built without LibTorch)");
+    cmd->allow_extras();
+    cmd->callback([name] {
+      ThrowError("magist3r ", name, ": this binary was built without LibTorch (MAGIST3R_WITH_TORCH=OFF)");
+    });
+  }
+}
+#endif
 
 }  // namespace magist3r::cli
