@@ -27,6 +27,9 @@ struct SimulateArgs {
   double focal = 0.0;
   unsigned long long seed = 0;
   double overlap = 0.3;
+  double view_overlap = 0.0;
+  bool allow_disconnected = false;
+  int covis_stride = 5;
   bool depth_noise = false;
   double exposure = -1.0;
   bool look_alike = false;
@@ -61,8 +64,18 @@ void AddSimulateCommand(CLI::App& app) {
   auto* o_hfov = cmd->add_option("--hfov", args->hfov, "Horizontal field of view (degrees)");
   auto* o_focal = cmd->add_option("--focal", args->focal, "Focal length in pixels (overrides --hfov)");
   cmd->add_option("--seed", args->seed, "Random seed (scene and trajectories)");
-  cmd->add_option("--overlap", args->overlap,
-                  "Fraction of each agent's walk on the route shared by all agents (0-1)");
+  auto* o_overlap = cmd->add_option(
+      "--overlap", args->overlap,
+      "Fraction of each agent's walk on the tour shared by all agents (0-1); not with --view-overlap");
+  auto* o_view = cmd->add_option(
+      "--view-overlap", args->view_overlap,
+      "Target share (0.05-0.95) of each agent's frames co-visible with a frame of another agent: the "
+      "agents follow stretches of each other's walks instead of the tour (0 = off)");
+  cmd->add_flag("--allow-disconnected", args->allow_disconnected,
+                "With --view-overlap, accept agents that cannot be linked through co-visible frames");
+  cmd->add_option("--covis-stride", args->covis_stride,
+                  "Every k-th frame is measured for co-visibility (overlap.json)")
+      ->capture_default_str();
   cmd->add_flag("--depth-noise", args->depth_noise, "RGB-D sensor noise on the written depth");
   auto* o_exposure = cmd->add_option("--exposure-variation", args->exposure,
                                      "Per-frame exposure change (std of log exposure, 0 = off)");
@@ -78,7 +91,7 @@ void AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--threads", args->threads, "Render threads (0 = all cores)");
   cmd->add_flag("--quiet", args->quiet, "No progress bar");
   cmd->callback([args, o_scene, o_preset, o_rooms, o_agents, o_width, o_height, o_hfov, o_focal,
-                 o_exposure] {
+                 o_exposure, o_overlap, o_view] {
     (void)o_scene;
     synthetic::SimulateOptions opt;
     if (o_preset->count() > 0) synthetic::ApplyPreset(args->preset, &opt);
@@ -98,7 +111,16 @@ void AddSimulateCommand(CLI::App& app) {
     opt.scene.corridors = !args->no_corridors;
     opt.trajectory.seed = args->seed;
     opt.trajectory.num_frames = args->frames;
+    MAGIST3R_REQUIRE(o_overlap->count() == 0 || o_view->count() == 0,
+                     "--overlap and --view-overlap: give one of them (--overlap sets the tour shared "
+                     "by all agents, --view-overlap replaces the tour by agents following each other)");
     opt.trajectory.overlap = args->overlap;
+    // Explicit options win over the preset: --overlap turns the preset's
+    // view overlap off.
+    if (o_view->count() > 0) opt.trajectory.view_overlap = args->view_overlap;
+    else if (o_overlap->count() > 0) opt.trajectory.view_overlap = 0;
+    opt.trajectory.allow_disconnected = args->allow_disconnected;
+    opt.trajectory.covisibility.frame_stride = args->covis_stride;
     opt.trajectory.fps = args->fps;
     opt.trajectory.speed = args->speed;
     opt.trajectory.return_to_start = !args->no_return;
@@ -116,9 +138,16 @@ void AddSimulateCommand(CLI::App& app) {
     std::printf("rendering %.1f frames/s (%.2f s wall), %.1f ms CPU per frame; total %.2f s\n",
                 s.render_seconds > 0 ? n / s.render_seconds : 0.0, s.render_seconds,
                 1000.0 * s.render_cpu_seconds / n, s.total_seconds);
+    const synthetic::CovisibilityReport& c = s.covisibility;
     for (int a = 0; a < s.num_agents; ++a)
-      std::printf("  agent_%d: %zu surface voxels, %.1f%% also seen by another agent\n", a,
-                  s.overlap.voxels[a], 100.0 * s.overlap.fraction[a]);
+      std::printf("  agent_%d: %zu surface voxels, %.1f%% also seen by another agent; %.1f%% of its "
+                  "frames co-visible with another agent's\n",
+                  a, s.overlap.voxels[a], 100.0 * s.overlap.fraction[a], 100.0 * c.share[a]);
+    std::string edges;
+    for (const auto& [i, j] : c.edges) edges += " " + std::to_string(i) + "-" + std::to_string(j);
+    std::printf("co-visibility graph: %s; %zu of %d agents linked to agent_0; edges:%s\n",
+                c.connected ? "connected" : "NOT connected", c.linked_to_first.size(), s.num_agents,
+                edges.empty() ? " none" : edges.c_str());
   });
 }
 

@@ -73,6 +73,10 @@ void ApplyPreset(const std::string& name, SimulateOptions* o) {
     o->trajectory.look_around_deg = 25;
     o->trajectory.roll_deg = 0.0;
     o->exposure_variation = 0.0;
+    // The two agents walk through the same room(s) and see the same places;
+    // assumed: about 40 % of each agent's frames co-visible with the other's
+    // (ReplicaMultiagent publishes no such figure; its agents share the room).
+    o->trajectory.view_overlap = 0.4;
   } else if (name == "aria-like") {
     // AriaMultiagent: 3 agents, 512x512 rectified, f = 280, head-worn
     // cameras (bobbing, looking around, auto exposure) in an apartment.
@@ -86,6 +90,10 @@ void ApplyPreset(const std::string& name, SimulateOptions* o) {
     o->trajectory.roll_deg = 3.0;
     o->trajectory.pitch_variation_deg = 8.0;
     o->exposure_variation = 0.15;
+    // The three agents live in one apartment and pass through each other's
+    // rooms; assumed: about a third of each agent's frames co-visible with
+    // another agent's (AriaMultiagent publishes no such figure).
+    o->trajectory.view_overlap = 0.35;
   } else {
     ThrowError("preset: unknown preset '", name, "' (known: replica-like, aria-like)");
   }
@@ -122,7 +130,17 @@ json ParametersToJson(const SimulateOptions& o) {
                      {"max_yaw_rate_deg", t.max_yaw_rate_deg},
                      {"clearance", t.clearance},
                      {"return_to_start", t.return_to_start},
+                     {"view_overlap", t.view_overlap},
+                     {"view_overlap_tolerance", t.view_overlap_tolerance},
+                     {"max_attempts", t.max_attempts},
+                     {"allow_disconnected", t.allow_disconnected},
                      {"seed", t.seed}};
+  const CovisibilityOptions& c = t.covisibility;
+  p["covisibility"] = {{"frame_stride", c.frame_stride},       {"grid_width", c.grid_width},
+                       {"sample_step", c.sample_step},         {"min_overlap", c.min_overlap},
+                       {"depth_tolerance", c.depth_tolerance}, {"max_depth", c.max_depth},
+                       {"max_view_angle_deg", c.max_view_angle_deg},
+                       {"max_scale_ratio", c.max_scale_ratio}};
   const RenderOptions& r = o.render;
   p["render"] = {{"supersample", r.supersample}, {"shadows", r.shadows},
                  {"ambient", r.ambient},         {"specular_exponent", r.specular_exponent},
@@ -296,7 +314,12 @@ json DescribeScene(const Scene& scene, const std::vector<AgentTrajectory>& trajs
     agents.push_back({{"name", AgentName(static_cast<int>(a))},
                       {"frames", trajs[a].world_from_cam.size()},
                       {"home_rooms", home},
-                      {"shared_route_from_frame", trajs[a].shared_from_frame}});
+                      {"shared_route_from_frame", trajs[a].shared_from_frame},
+                      {"follows", trajs[a].follows_agent < 0
+                                      ? json(nullptr)
+                                      : json{{"agent", AgentName(trajs[a].follows_agent)},
+                                             {"from_frame", trajs[a].follow_from_frame},
+                                             {"to_frame", trajs[a].follow_to_frame}}}});
   }
   d["agents"] = agents;
   return d;
@@ -365,6 +388,42 @@ void WritePreview(const Renderer& renderer, const SimulateOptions& o,
 }
 
 }  // namespace
+
+json CovisibilityToJson(const CovisibilityReport& r, const TrajectoryOptions& t) {
+  const CovisibilityOptions& c = t.covisibility;
+  json j;
+  j["definition"] = StrCat(
+      "every ", c.frame_stride, "th frame of every agent is measured; two frames of different agents "
+      "are co-visible when each sees (inside its image, in front of it, not occluded, from rays at most ",
+      c.max_view_angle_deg, " degrees and a distance ratio of ", c.max_scale_ratio,
+      " from the other's) at least ", c.min_overlap,
+      " of the surface points the other sees, sampled on a ", c.grid_width,
+      "-column depth grid from the ground truth (synthetic/covisibility.h)");
+  j["frame_stride"] = c.frame_stride;
+  j["min_overlap"] = c.min_overlap;
+  j["target_share"] = t.view_overlap > 0 ? json(t.view_overlap) : json(nullptr);
+  json names = json::array();
+  for (int a = 0; a < r.num_agents; ++a) names.push_back(AgentName(a));
+  j["agents"] = names;
+  j["frames"] = r.frames;
+  j["share"] = r.share;
+  j["share_definition"] =
+      "share[i]: share of agent i's measured frames with a co-visible frame of any other agent";
+  j["pair_frames"] = r.pairs;
+  j["pair_frames_definition"] = "pair_frames[i][j]: co-visible frame pairs of agents i and j";
+  j["pair_share"] = r.pair_share;
+  j["pair_share_definition"] =
+      "pair_share[i][j]: share of agent i's measured frames with a co-visible frame of agent j";
+  json edges = json::array();
+  for (const auto& [a, b] : r.edges) edges.push_back({AgentName(a), AgentName(b)});
+  json linked = json::array();
+  for (int a : r.linked_to_first) linked.push_back(AgentName(a));
+  j["graph"] = {{"edges", edges},
+                {"connected", r.connected},
+                {"component", r.component},
+                {"linked_to_first", linked}};
+  return j;
+}
 
 int GroundTruthPixelStride(const PinholeCamera& camera) {
   return std::max(1, static_cast<int>(camera.fx / 300.0));
@@ -439,9 +498,15 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   const bool same = CheckOutputFolder(out_dir, parameters);
   // Everything that can fail on the input runs before anything is written.
   const Scene scene = GenerateScene(o.scene);
-  const std::vector<AgentTrajectory> trajs = GenerateTrajectories(scene, o.trajectory);
   const PinholeCamera cam = o.Camera();
   const Renderer renderer(scene);
+  CovisibilityReport covis;
+  const std::vector<AgentTrajectory> trajs = GenerateTrajectories(renderer, o.trajectory, cam, &covis);
+  if (o.trajectory.view_overlap <= 0) {
+    std::vector<std::vector<Rigid3d>> poses;
+    for (const AgentTrajectory& t : trajs) poses.push_back(t.world_from_cam);
+    covis = ComputeCovisibility(renderer, cam, poses, o.trajectory.covisibility);
+  }
   if (same) {
     MAGIST3R_LOG(INFO) << out_dir << ": same parameters as before; regenerating";
   }
@@ -551,6 +616,8 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   ov["fraction"] = summary.overlap.fraction;
   ov["pairwise"] = summary.overlap.pairwise;
   ov["voxels"] = summary.overlap.voxels;
+  ov["covisibility"] = CovisibilityToJson(covis, o.trajectory);
+  summary.covisibility = covis;
   WriteText(dir / "overlap.json", ov.dump(2) + "\n");
 
   WriteMap(renderer, trajs, dir / "map.png", o.render.num_threads);

@@ -12,7 +12,16 @@
 //                                frame back-projected, voxel-averaged, coloured
 //   DIR/overlap.json             per agent the fraction of its observed surface
 //                                voxels that another agent observed too, and the
-//                                pairwise matrix
+//                                pairwise matrix; under "covisibility" the
+//                                agents' co-visible frames (covisibility.h):
+//                                per agent the share of its measured frames
+//                                with a co-visible frame of another agent
+//                                ("share"), per pair the co-visible frame pairs
+//                                ("pair_frames") and shares ("pair_share"), and
+//                                the co-visibility graph ("graph": "edges",
+//                                "connected", "component" per agent,
+//                                "linked_to_first": the agents joined to
+//                                agent_0 through co-visible frames)
 //   DIR/map.png                  top-down map with the agents' paths
 //   DIR/preview.png              two agents' views of one place (RGB | depth)
 //
@@ -26,6 +35,7 @@
 #include <nlohmann/json.hpp>
 
 #include "magist3r/geometry/camera.h"
+#include "magist3r/synthetic/covisibility.h"
 #include "magist3r/synthetic/renderer.h"
 #include "magist3r/synthetic/scene.h"
 #include "magist3r/synthetic/trajectory.h"
@@ -49,7 +59,8 @@ struct SimulateOptions {
   // Per-frame exposure change: standard deviation of the natural log of the
   // exposure factor, which drifts smoothly over time (0 = fixed exposure).
   double exposure_variation = 0.0;
-  // Every k-th frame of every agent goes into gt_points.ply and overlap.json.
+  // Every k-th frame of every agent goes into gt_points.ply and the voxel
+  // figures of overlap.json (co-visibility: trajectory.covisibility).
   int gt_frame_stride = 10;
   // Voxel sizes (metres) of gt_points.ply and of the overlap figures.
   double gt_voxel = 0.01;
@@ -67,6 +78,7 @@ struct SimulateOptions {
 // Sets the options of a preset: "replica-like" (2 agents, 1200x680, f=600,
 // a single room; with more --rooms the multi-room variant) or "aria-like"
 // (3 agents, 512x512, f=280, 3 rooms, head-worn motion, exposure changes).
+// Both make the agents meet (trajectory.view_overlap, see simulate.cc).
 // Throws magist3r::Error naming the known presets for any other name.
 void ApplyPreset(const std::string& name, SimulateOptions* options);
 std::vector<std::string> PresetNames();
@@ -100,6 +112,9 @@ VoxelSet ObservedVoxels(const Renderer& renderer, const PinholeCamera& camera,
 // the focal length (1 for f < 600).
 int GroundTruthPixelStride(const PinholeCamera& camera);
 
+// overlap.json's "covisibility" section.
+nlohmann::json CovisibilityToJson(const CovisibilityReport& report, const TrajectoryOptions& options);
+
 struct SimulateSummary {
   int num_agents = 0;
   int frames_per_agent = 0;
@@ -108,6 +123,7 @@ struct SimulateSummary {
   double render_cpu_seconds = 0;  // CPU time of all threads while rendering
   double total_seconds = 0;
   OverlapReport overlap;
+  CovisibilityReport covisibility;
 };
 
 // Checks `out_dir` (see CheckOutputFolder), generates the scene and the

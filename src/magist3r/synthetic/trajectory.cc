@@ -7,6 +7,7 @@
 #include "magist3r/synthetic/floor_grid.h"
 #include "magist3r/synthetic/random.h"
 #include "magist3r/util/check.h"
+#include "magist3r/util/logging.h"
 
 namespace magist3r::synthetic {
 
@@ -36,6 +37,13 @@ void TrajectoryOptions::Check() const {
   MAGIST3R_REQUIRE(max_yaw_rate_deg > 0, "max_yaw_rate_deg: must be positive");
   MAGIST3R_REQUIRE(clearance >= 0.1 && clearance <= 0.4,
                    "clearance: expected 0.1 to 0.4 m, got ", clearance);
+  MAGIST3R_REQUIRE(view_overlap == 0 || (view_overlap >= 0.05 && view_overlap <= 0.95),
+                   "view_overlap: expected 0 (off) or 0.05 to 0.95, got ", view_overlap);
+  MAGIST3R_REQUIRE(view_overlap_tolerance > 0 && view_overlap_tolerance <= 0.5,
+                   "view_overlap_tolerance: expected (0, 0.5], got ", view_overlap_tolerance);
+  MAGIST3R_REQUIRE(max_attempts >= 1 && max_attempts <= 50,
+                   "max_attempts: expected 1 to 50, got ", max_attempts);
+  covisibility.Check();
 }
 
 Rigid3d CameraPose(const Vector3d& position, double yaw, double pitch, double roll) {
@@ -68,6 +76,8 @@ class Planner {
         plan_clear_(clearance + 0.12) {}
 
   const FloorGrid& grid() const { return grid_; }
+  // Whether a plan may start or end at `p`.
+  bool CanPlanAt(const Vector2d& p) const { return Walkable(grid_.CellOf(p)); }
 
   // A random point of `region` with room to stand and turn.
   bool RandomPoint(const Region& region, Rng& rng, Vector2d* out) const {
@@ -292,19 +302,21 @@ struct RouteBuilder {
   }
 };
 
-}  // namespace
+// The rooms in breadth-first order over the doors and every agent's home
+// rooms (see the header); draws one number from `rng`.
+struct Homes {
+  std::vector<int> order;
+  std::vector<std::vector<int>> home;
+  std::vector<std::vector<int>> adjacent;  // regions joined by a door or an open edge
+};
 
-std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
-                                                  const TrajectoryOptions& options) {
-  options.Check();
+Homes AssignHomes(const Scene& scene, const TrajectoryOptions& options, Rng& rng) {
   const std::vector<int> rooms = scene.RoomRegions();
   const int num_rooms = static_cast<int>(rooms.size());
   MAGIST3R_REQUIRE(options.num_agents <= 2 * num_rooms, "agents: ", options.num_agents,
                    " agents need at least ", (options.num_agents + 1) / 2,
                    " rooms (each room is home to at most 2 agents), but the scene has ",
                    num_rooms, " (raise --rooms or lower --agents)");
-  Rng rng(HashCombine(options.seed, 0x7a11));
-  const Planner planner(scene, options.clearance);
 
   // Rooms in breadth-first order over doors (and open edges between office
   // zones) from a random room, so that consecutive rooms are neighbours.
@@ -353,6 +365,18 @@ std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
   } else {
     for (int a = 0; a < num_agents; ++a) home[a].push_back(order[a % num_rooms]);
   }
+  return {order, home, adjacent};
+}
+
+// The walks of the shared tour (view_overlap = 0).
+std::vector<AgentTrajectory> GenerateTourWalks(const Scene& scene, const TrajectoryOptions& options) {
+  const int num_rooms = scene.NumRooms();
+  const int num_agents = options.num_agents;
+  Rng rng(HashCombine(options.seed, 0x7a11));
+  const Homes homes = AssignHomes(scene, options, rng);
+  const std::vector<int>& order = homes.order;
+  const std::vector<std::vector<int>>& home = homes.home;
+  const Planner planner(scene, options.clearance);
 
   // The shared route: a closed tour through the rooms in that order. Each
   // agent joins it in its own first home room and walks round it.
@@ -545,4 +569,456 @@ std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
   return out;
 }
 
+// ---------------------------------------------------------------------------
+// Meetings (view_overlap > 0).
+
+// What later agents need of an earlier agent's walk.
+struct Walk {
+  std::vector<Vector2d> path;  // dense path
+  std::vector<double> s;       // arc length of every path point
+  std::vector<double> frames;  // arc length at every frame (increasing)
+  std::vector<double> yaw;     // camera yaw at every frame (unwrapped)
+  std::vector<char> claimed;   // frames on a followed stretch (as follower or followed)
+};
+
+std::vector<double> ArcLengths(const std::vector<Vector2d>& path) {
+  std::vector<double> s(path.size(), 0.0);
+  for (std::size_t i = 1; i < path.size(); ++i) s[i] = s[i - 1] + (path[i] - path[i - 1]).norm();
+  return s;
+}
+
+// The camera yaw of `w` where it passed arc length `arc`.
+double YawAt(const Walk& w, double arc) {
+  const auto it = std::upper_bound(w.frames.begin(), w.frames.end(), arc);
+  if (it == w.frames.begin()) return w.yaw.front();
+  if (it == w.frames.end()) return w.yaw.back();
+  const std::size_t i = static_cast<std::size_t>(it - w.frames.begin());
+  const double t = (arc - w.frames[i - 1]) / std::max(1e-9, w.frames[i] - w.frames[i - 1]);
+  return w.yaw[i - 1] + t * (w.yaw[i] - w.yaw[i - 1]);
+}
+
+// Adds goals in `rooms` to the route, mostly staying in the current room and
+// preferring goals ahead, until it is `until` metres long; with `back_to`,
+// heads there when the remaining length only allows that, and stops.
+void Wander(RouteBuilder& route, const Scene& scene, const std::vector<int>& rooms, Rng& rng,
+            double until, const Vector2d* back_to, int* current_room) {
+  int failures = 0;
+  while (route.length < until && failures < 200) {
+    if (rooms.size() > 1 && rng.Bernoulli(0.35))
+      *current_room = rooms[rng.UniformInt(0, static_cast<int>(rooms.size()) - 1)];
+    const Vector2d here = route.polyline.back();
+    const Vector2d heading = route.polyline.size() > 1
+                                 ? Vector2d(here - route.polyline[route.polyline.size() - 2])
+                                 : Vector2d(1, 0);
+    Vector2d goal;
+    bool found = false;
+    double best = 1e9;
+    for (int k = 0; k < 6; ++k) {
+      Vector2d g;
+      if (!route.planner.RandomPoint(scene.regions[*current_room], rng, &g)) continue;
+      const Vector2d d = g - here;
+      if (d.norm() < 1.2) continue;
+      const double turn =
+          std::acos(std::clamp(d.normalized().dot(heading.normalized()), -1.0, 1.0));
+      const double score = turn + rng.Uniform(0.0, 1.0);
+      if (score < best) {
+        best = score;
+        goal = g;
+        found = true;
+      }
+    }
+    if (!found) {
+      ++failures;
+      continue;
+    }
+    if (back_to != nullptr && route.polyline.size() > 1) {
+      const double leg = route.LegLength(goal);
+      if (leg >= 0 && route.length + leg + (goal - *back_to).norm() * 1.2 > until) {
+        route.GoTo(*back_to);
+        return;
+      }
+    }
+    if (!route.GoTo(goal)) ++failures;
+  }
+}
+
+// About how far an agent walks in its frames (slower at the start, in turns
+// and near furniture than the mean speed).
+double ExpectedWalkLength(const TrajectoryOptions& o) { return 0.7 * o.num_frames * o.speed / o.fps; }
+
+// The stretch of an earlier agent's walk that an agent follows.
+struct Stretch {
+  int partner = -1;
+  double s0 = 0, s1 = 0;  // arc lengths on the partner's path
+  double travel = 0;      // planned walk from the agent's start to it (m)
+};
+
+// Frames of `w` whose arc length lies in [s0, s1]: [first, last) indices.
+std::pair<std::size_t, std::size_t> FramesIn(const Walk& w, double s0, double s1) {
+  const auto b = std::lower_bound(w.frames.begin(), w.frames.end(), s0);
+  const auto e = std::upper_bound(w.frames.begin(), w.frames.end(), s1);
+  return {static_cast<std::size_t>(b - w.frames.begin()), static_cast<std::size_t>(e - w.frames.begin())};
+}
+
+// Picks the stretch (about `length` metres) of an earlier walk for an agent
+// whose home is at `home`: near it (the planned way), and bringing the
+// partner's followed frames towards `target_frames` (weighted by `weight`
+// of the partner): a partner at its target is best followed where others
+// already follow it. Partner -1 if no stretch is reachable; `travel` is the
+// planned way from `home`.
+Stretch PickStretch(const Planner& planner, const std::vector<Walk>& walks, const Vector2d& home,
+                    double length, double target_frames, double frame_length,
+                    const std::vector<double>& weight, Rng& rng) {
+  struct Candidate {
+    double score;
+    Stretch stretch;
+  };
+  std::vector<Candidate> candidates;
+  for (std::size_t p = 0; p < walks.size(); ++p) {
+    const Walk& w = walks[p];
+    if (w.frames.empty()) continue;
+    const double walked = w.frames.back();
+    const double len = std::min(length, walked);
+    std::vector<int> prefix(w.claimed.size() + 1, 0);
+    for (std::size_t f = 0; f < w.claimed.size(); ++f) prefix[f + 1] = prefix[f] + w.claimed[f];
+    const double claimed = prefix.back();
+    for (double s0 = 0; s0 + len <= walked + 1e-9; s0 += 0.25) {
+      const Vector2d p0 = PointAt(w.path, w.s, s0), p1 = PointAt(w.path, w.s, s0 + len);
+      if (!planner.CanPlanAt(p0) || !planner.CanPlanAt(p1)) continue;
+      const auto [b, e] = FramesIn(w, s0, s0 + len);
+      const double added = static_cast<double>(e - b) - (prefix[e] - prefix[b]);
+      const double towards = std::abs(claimed + added - target_frames) - std::abs(claimed - target_frames);
+      Candidate c;
+      c.stretch.partner = static_cast<int>(p);
+      c.stretch.s0 = s0;
+      c.stretch.s1 = s0 + len;
+      c.score = 2.0 * weight[p] * towards * frame_length + rng.Uniform(0.0, 0.3);
+      c.stretch.travel = (p0 - home).norm();
+      candidates.push_back(c);
+    }
+  }
+  auto order = [](const Candidate& x, const Candidate& y) {
+    return x.score + x.stretch.travel < y.score + y.stretch.travel;
+  };
+  std::sort(candidates.begin(), candidates.end(), order);
+  Stretch best;
+  double best_cost = 1e300;
+  const RouteBuilder probe{planner, {home}, 0.0};
+  for (std::size_t k = 0; k < std::min<std::size_t>(8, candidates.size()); ++k) {
+    const Candidate& c = candidates[k];
+    const Walk& w = walks[c.stretch.partner];
+    const double leg = probe.LegLength(PointAt(w.path, w.s, c.stretch.s0));
+    if (leg < 0 || c.score + leg >= best_cost) continue;
+    best_cost = c.score + leg;
+    best = c.stretch;
+    best.travel = leg;
+  }
+  return best;
+}
+
+struct MeetingWalk {
+  AgentTrajectory trajectory;
+  Walk walk;
+};
+// The walk of one agent: from `start`, first (if follow.partner >= 0) to the
+// partner's stretch (wandering at home first when `at_home` and there is time)
+// and along it, then wandering through its home rooms (and back towards the
+// start).
+MeetingWalk MakeMeetingWalk(const Scene& scene, const Planner& planner, const TrajectoryOptions& options,
+                            const std::vector<int>& home, const Vector2d& start, bool at_home,
+                            const Stretch& follow, const std::vector<Walk>& walks, Rng& arng) {
+  const double frame_length = options.speed / options.fps;
+  const double target_length = options.num_frames * frame_length * 1.15 + 1.0;
+  // Separate streams for the parts, so that a longer or shorter stretch
+  // changes the rest of the walk little.
+  Rng pre_rng = arng.Fork(1), post_rng = arng.Fork(3),
+      extend_rng = arng.Fork(4), motion_rng = arng.Fork(5);
+  int current_room = home[0];
+  const Vector2d* back_to = options.return_to_start ? &start : nullptr;
+  std::vector<Vector2d> fixed;  // the dense path up to the current planned part
+  double fixed_length = 0;
+  auto append = [](std::vector<Vector2d>* path, const std::vector<Vector2d>& part) {
+    for (const Vector2d& p : part)
+      if (path->empty() || (p - path->back()).norm() > 1e-9) path->push_back(p);
+  };
+  RouteBuilder cur{planner, {start}, 0.0};
+  double w0 = 1e300, w1 = -1e300;  // the stretch on this agent's path (arc lengths)
+  if (follow.partner >= 0) {
+    const Walk& w = walks[follow.partner];
+    const double spare = ExpectedWalkLength(options) - follow.travel - (follow.s1 - follow.s0);
+    const double before = spare > 2.0 && at_home ? (spare - 1.0) * pre_rng.Uniform(0.0, 0.5) : 0.0;
+    const Vector2d p0 = PointAt(w.path, w.s, follow.s0);
+    if (before > 0) Wander(cur, scene, home, pre_rng, before, nullptr, &current_room);
+    if (!cur.GoTo(p0)) {
+      cur.polyline = {start};
+      cur.length = 0;
+      cur.GoTo(p0);  // reachable: PickStretch planned it
+    }
+    cur.polyline.back() = p0;
+    append(&fixed, planner.Smooth(cur.polyline));
+    fixed_length = ArcLengths(fixed).back();
+    w0 = fixed_length;
+    std::vector<Vector2d> stretch{p0};
+    for (std::size_t i = 0; i < w.path.size(); ++i)
+      if (w.s[i] > follow.s0 && w.s[i] < follow.s1) stretch.push_back(w.path[i]);
+    stretch.push_back(PointAt(w.path, w.s, follow.s1));
+    append(&fixed, stretch);
+    fixed_length = ArcLengths(fixed).back();
+    w1 = fixed_length;
+    cur.polyline = {stretch.back()};
+    cur.length = 0;
+  }
+  Wander(cur, scene, home, post_rng, target_length - fixed_length, back_to, &current_room);
+
+  std::vector<Vector2d> path;
+  std::vector<double> frames;
+  const double phase = motion_rng.Uniform(0, 2 * M_PI), period = motion_rng.Uniform(6, 10);
+  for (int extend = 0; extend < 50; ++extend) {
+    path = fixed;
+    append(&path, planner.Smooth(cur.polyline));
+    if (path.size() >= 2) {
+      frames = TimeParameterize(path, options, phase, period, options.num_frames);
+      if (static_cast<int>(frames.size()) >= options.num_frames) break;
+    }
+    Vector2d goal;
+    for (int k = 0; k < 20; ++k) {
+      const int r = home[extend_rng.UniformInt(0, static_cast<int>(home.size()) - 1)];
+      if (planner.RandomPoint(scene.regions[r], extend_rng, &goal) &&
+          (goal - cur.polyline.back()).norm() > 1.2 && cur.GoTo(goal))
+        break;
+    }
+  }
+  MAGIST3R_REQUIRE(static_cast<int>(frames.size()) >= options.num_frames, "scene: an agent starting in ",
+                   scene.regions[home[0]].name, " could not make a walk of ", options.num_frames,
+                   " frames");
+  frames.resize(options.num_frames);
+  const std::vector<double> s = ArcLengths(path);
+
+  MeetingWalk out;
+  AgentTrajectory& traj = out.trajectory;
+  traj.home_rooms = home;
+  const double deg = M_PI / 180.0;
+  Rng& m = motion_rng;
+  const double t1 = m.Uniform(5, 8), t2 = m.Uniform(2.5, 4), t3 = m.Uniform(4, 7), t4 = m.Uniform(3, 6);
+  const double p1 = m.Uniform(0, 2 * M_PI), p2 = m.Uniform(0, 2 * M_PI), p3 = m.Uniform(0, 2 * M_PI),
+               p4 = m.Uniform(0, 2 * M_PI);
+  const double max_step = options.max_yaw_rate_deg * deg / options.fps;
+  double yaw = 0;
+  traj.world_from_cam.reserve(options.num_frames);
+  out.walk.yaw.reserve(options.num_frames);
+  for (int f = 0; f < options.num_frames; ++f) {
+    const double t = f / options.fps;
+    const Vector2d p = PointAt(path, s, frames[f]);
+    const double look = options.look_around_deg * deg *
+                        (0.65 * std::sin(2 * M_PI * t / t1 + p1) + 0.35 * std::sin(2 * M_PI * t / t2 + p2));
+    double target;
+    if (frames[f] >= w0 && frames[f] <= w1) {
+      // Look where the partner looked there, plus a little of one's own looking around.
+      target = YawAt(walks[follow.partner], follow.s0 + (frames[f] - w0)) + 0.3 * look;
+      if (traj.follow_from_frame < 0) traj.follow_from_frame = f;
+      traj.follow_to_frame = f;
+    } else {
+      Vector2d ahead = PointAt(path, s, frames[f] + 0.6) - p;
+      if (ahead.norm() < 1e-3) ahead = p - PointAt(path, s, frames[f] - 0.6);
+      target = std::atan2(ahead.y(), ahead.x()) + look;
+    }
+    if (f == 0) {
+      yaw = target;
+    } else {
+      const double d = WrapAngle(target - yaw);
+      yaw += std::clamp(0.2 * d, -max_step, max_step);
+    }
+    const double pitch =
+        (options.pitch_deg + options.pitch_variation_deg * std::sin(2 * M_PI * t / t3 + p3)) * deg;
+    const double roll = options.roll_deg * deg * std::sin(2 * M_PI * t / t4 + p4);
+    const double speed_now = f > 0 ? (frames[f] - frames[f - 1]) * options.fps : 0.0;
+    const double z = options.camera_height +
+                     options.bob_amplitude * std::min(1.0, speed_now / options.speed) *
+                         std::sin(2 * M_PI * options.step_frequency * t);
+    traj.world_from_cam.push_back(CameraPose(Vector3d(p.x(), p.y(), z), yaw, pitch, roll));
+    out.walk.yaw.push_back(yaw);
+  }
+  if (traj.follow_from_frame >= 0) {
+    traj.follows_agent = follow.partner;
+    traj.shared_from_frame = traj.follow_from_frame;
+  }
+  out.walk.path = std::move(path);
+  out.walk.s = s;
+  out.walk.frames = std::move(frames);
+  return out;
+}
+
+// Where an agent starts: at `home` if its way to the stretch and the stretch
+// fit in its walk, else on that way, as near to home as they allow. Updates
+// follow->travel.
+Vector2d MeetingStart(const Planner& planner, const std::vector<Walk>& walks, const Vector2d& home,
+                      double budget, Stretch* follow) {
+  const Walk& w = walks[follow->partner];
+  const double allowed = std::max(1.0, budget - (follow->s1 - follow->s0));
+  if (follow->travel <= allowed) return home;
+  const std::vector<Vector2d> way = planner.Plan(home, PointAt(w.path, w.s, follow->s0));
+  if (way.size() < 2) return home;
+  const std::vector<double> s = ArcLengths(way);
+  for (double at = std::max(0.0, s.back() - allowed); at < s.back(); at += 0.05) {
+    const Vector2d p = PointAt(way, s, at);
+    if (!planner.CanPlanAt(p)) continue;
+    follow->travel = s.back() - at;
+    return p;
+  }
+  return home;
+}
+
+// One attempt: the walks of every agent, in order; agent a follows about
+// share[a] of a walk.
+std::vector<AgentTrajectory> MeetingWalksOnce(const Scene& scene, const Planner& planner,
+                                              const TrajectoryOptions& options, const Homes& homes,
+                                              const std::vector<double>& share,
+                                              const std::vector<double>& weight, std::uint64_t stream) {
+  const int n = options.num_agents;
+  const double walk_length = ExpectedWalkLength(options);
+  const double frame_length = options.speed / options.fps;
+  Rng rng(HashCombine(HashCombine(options.seed, 0x3ee7), stream));
+  std::vector<AgentTrajectory> out;
+  std::vector<Walk> walks;
+  std::vector<Vector2d> homes_at;
+  for (int a = 0; a < n; ++a) {
+    Rng arng = rng.Fork(100 + a);
+    Rng start_rng = arng.Fork(1), pick_rng = arng.Fork(2), walk_rng = arng.Fork(3);
+    const std::vector<int>& home = homes.home[a];
+    // Home: a place in the first home room, far from the other agents'
+    // homes, from which the agent can walk somewhere.
+    Vector2d at_home = Vector2d::Zero();
+    bool have_home = false;
+    for (int attempt = 0; attempt < 20 && !have_home; ++attempt) {
+      double best = -1;
+      for (int k = 0; k < 12; ++k) {
+        Vector2d p;
+        if (!planner.RandomPoint(scene.regions[home[0]], start_rng, &p)) continue;
+        double d = 1e9;
+        for (const Vector2d& q : homes_at) d = std::min(d, (p - q).norm());
+        if (d > best) {
+          best = d;
+          at_home = p;
+        }
+      }
+      MAGIST3R_REQUIRE(best >= 0, "scene: no free floor to start agent ", a, " in ",
+                       scene.regions[home[0]].name);
+      Vector2d goal;
+      const RouteBuilder probe{planner, {at_home}, 0.0};
+      for (int k = 0; k < 10 && !have_home; ++k)
+        have_home = planner.RandomPoint(scene.regions[home[0]], start_rng, &goal) && probe.LegLength(goal) > 0;
+    }
+    MAGIST3R_REQUIRE(have_home, "scene: agent ", a, " cannot walk anywhere from its start in ",
+                     scene.regions[home[0]].name);
+    homes_at.push_back(at_home);
+    Stretch follow;
+    if (a > 0)
+      follow = PickStretch(planner, walks, at_home, std::max(0.6, share[a] * walk_length),
+                           options.view_overlap * options.num_frames, frame_length, weight, pick_rng);
+    // Walk; if the stretch was not reached within the frames, start nearer to it.
+    MeetingWalk m;
+    for (double budget = 0.8 * walk_length;; budget *= 0.6) {
+      Stretch f = follow;
+      const Vector2d start = f.partner >= 0 ? MeetingStart(planner, walks, at_home, budget, &f) : at_home;
+      Rng r = walk_rng;
+      m = MakeMeetingWalk(scene, planner, options, home, start, start == at_home, f, walks, r);
+      if (follow.partner < 0 || m.trajectory.follows_agent >= 0 || budget < 1.0) break;
+    }
+    m.walk.claimed.assign(options.num_frames, 0);
+    const AgentTrajectory& t = m.trajectory;
+    if (t.follows_agent >= 0) {
+      for (int f = t.follow_from_frame; f <= t.follow_to_frame; ++f) m.walk.claimed[f] = 1;
+      // The partner's frames on the part of the stretch this agent walked.
+      Walk& w = walks[t.follows_agent];
+      const double walked = m.walk.frames[t.follow_to_frame] - m.walk.frames[t.follow_from_frame];
+      const auto [b, e] = FramesIn(w, follow.s0, follow.s0 + walked);
+      for (std::size_t f = b; f < e; ++f) w.claimed[f] = 1;
+    }
+    walks.push_back(std::move(m.walk));
+    out.push_back(std::move(m.trajectory));
+  }
+  return out;
+}
+
+std::vector<std::vector<Rigid3d>> Poses(const std::vector<AgentTrajectory>& trajs) {
+  std::vector<std::vector<Rigid3d>> poses;
+  for (const AgentTrajectory& t : trajs) poses.push_back(t.world_from_cam);
+  return poses;
+}
+
+std::vector<AgentTrajectory> GenerateMeetingWalks(const Renderer& renderer, const TrajectoryOptions& options,
+                                                  const PinholeCamera& camera, CovisibilityReport* report) {
+  const Scene& scene = renderer.scene();
+  const int n = options.num_agents;
+  Rng rng(HashCombine(options.seed, 0x7a11));
+  const Homes homes = AssignHomes(scene, options, rng);
+  const Planner planner(scene, options.clearance);
+  const double target = options.view_overlap, tol = options.view_overlap_tolerance;
+  // The share of its walk each agent follows, and how much later agents
+  // care about each agent's followed share.
+  // Frames near a stretch are co-visible too: start with a shorter one.
+  std::vector<double> share(n, 0.6 * target), weight(n, 1.0);
+  std::vector<AgentTrajectory> best;
+  CovisibilityReport best_report;
+  bool best_connected = false;
+  double best_error = 1e300;
+  std::uint64_t stream = 0;
+  for (int attempt = 0; attempt < options.max_attempts; ++attempt) {
+    std::vector<AgentTrajectory> trajs = MeetingWalksOnce(scene, planner, options, homes, share, weight, stream);
+    CovisibilityReport r = ComputeCovisibility(renderer, camera, Poses(trajs), options.covisibility);
+    double error = 0;
+    for (int a = 0; a < n; ++a) error = std::max(error, std::abs(r.share[a] - target));
+    MAGIST3R_LOG(INFO) << "view overlap attempt " << attempt + 1 << ": largest deviation from "
+                       << target << " is " << error << (r.connected ? "" : ", graph not connected");
+    for (int a = 0; a < n; ++a)
+      MAGIST3R_LOG(DEBUG) << "  agent " << a << ": share " << r.share[a] << ", follows agent "
+                          << trajs[a].follows_agent << " in frames " << trajs[a].follow_from_frame << "-"
+                          << trajs[a].follow_to_frame << " (asked " << share[a] << "), weight " << weight[a];
+    const bool better = (r.connected && !best_connected) ||
+                        (r.connected == best_connected && error < best_error);
+    if (better) {
+      best = trajs;
+      best_report = r;
+      best_connected = r.connected;
+      best_error = error;
+    }
+    if (r.connected && error <= tol) break;
+    // Lengthen or shorten the followed stretches by the ratio of target to
+    // achieved share; make later agents mind the shares of agents off target.
+    for (int a = 0; a < n; ++a) {
+      if (std::abs(r.share[a] - target) <= tol) continue;
+      if (a > 0)
+        share[a] = std::clamp(share[a] * std::pow(std::clamp(target / std::max(r.share[a], 0.05), 0.4, 2.5), 0.7),
+                              0.02, 0.9);
+      weight[a] *= 2;
+    }
+    if (!r.connected) ++stream;  // and draw anew
+  }
+  if (!best_connected && !options.allow_disconnected) {
+    std::string parts;
+    for (int a = 0; a < n; ++a)
+      parts += StrCat(a == 0 ? "" : ", ", "agent_", a, ": component ", best_report.component[a]);
+    ThrowError("view_overlap: the agents' co-visibility graph is not connected after ",
+               options.max_attempts, " attempts (", parts,
+               "); raise the view overlap or the frames, or allow it (--allow-disconnected)");
+  }
+  if (report != nullptr) *report = best_report;
+  return best;
+}
+}  // namespace
+
+std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene, const TrajectoryOptions& options) {
+  options.Check();
+  if (options.view_overlap <= 0) return GenerateTourWalks(scene, options);
+  const Renderer renderer(scene);
+  return GenerateMeetingWalks(renderer, options, PinholeCamera::FromFov(640, 360, M_PI / 2), nullptr);
+}
+
+std::vector<AgentTrajectory> GenerateTrajectories(const Renderer& renderer, const TrajectoryOptions& options,
+                                                  const PinholeCamera& camera, CovisibilityReport* report) {
+  options.Check();
+  if (options.view_overlap <= 0) return GenerateTourWalks(renderer.scene(), options);
+  camera.Check("camera");
+  return GenerateMeetingWalks(renderer, options, camera, report);
+}
 }  // namespace magist3r::synthetic

@@ -14,6 +14,29 @@
 // on the tour. With `return_to_start` the walk heads back to where it began
 // (a loop).
 //
+// Meetings (view_overlap > 0). Instead of the shared tour, the walks are made
+// so that a chosen share of every agent's frames is co-visible with a frame of
+// another agent (covisibility.h defines co-visible). Agents are walked in
+// order; every agent after the first picks an earlier agent (its partner) and
+// a stretch of the partner's walk near its own home room, walks there, and
+// follows that stretch in the same direction, looking where the partner looked
+// there (plus a third of its own looking around), then goes on wandering
+// through its home rooms (and back towards its start with return_to_start).
+// A partner's stretch is chosen so that the partner's followed share also
+// comes near the target: later agents prefer stretches other agents already
+// follow. Each agent follows one agent, so the co-visibility graph is a tree
+// by construction (plus whatever the agents see of each other by chance).
+// The generator then measures the co-visibility of all agents from the ground
+// truth, lengthens or shortens each agent's stretch by the ratio of target to
+// achieved share, and generates again, up to max_attempts times; it keeps the
+// first attempt whose graph is connected with every agent's share within
+// view_overlap_tolerance of the target, else the best one (connected first,
+// then the smallest largest deviation). Every attempt is a function of the
+// seed. With a disconnected graph at the end it throws, unless
+// allow_disconnected. Agents in the same room also see each other's places by
+// chance, so in a single room the achieved share can exceed the target.
+// `overlap` is not used in this mode.
+//
 // Poses are `world_from_cam` (camera-to-world) with OpenCV camera axes (x
 // right, y down, z forward) in the scene's z-up world frame.
 #pragma once
@@ -23,7 +46,10 @@
 
 #include <Eigen/Core>
 
+#include "magist3r/geometry/camera.h"
 #include "magist3r/geometry/rigid3d.h"
+#include "magist3r/synthetic/covisibility.h"
+#include "magist3r/synthetic/renderer.h"
 #include "magist3r/synthetic/scene.h"
 
 namespace magist3r::synthetic {
@@ -37,8 +63,20 @@ struct TrajectoryOptions {
   // Mean walking speed in m/s and the relative amplitude of slow changes.
   double speed = 1.0;
   double speed_variation = 0.15;
-  // Fraction (0-1) of each agent's walk on the route shared by all agents.
+  // Fraction (0-1) of each agent's walk on the route shared by all agents
+  // (the tour); not used when view_overlap > 0.
   double overlap = 0.3;
+  // Target share of each agent's measured frames that have a co-visible frame
+  // of another agent, in [0.05, 0.95]; 0 = off (the tour of `overlap`).
+  double view_overlap = 0.0;
+  // How far from view_overlap an agent's achieved share may be before another
+  // attempt is made, and how many attempts at most.
+  double view_overlap_tolerance = 0.1;
+  int max_attempts = 8;
+  // Accept a co-visibility graph that is not connected (view_overlap > 0).
+  bool allow_disconnected = false;
+  // How co-visibility is measured (by the generator and for overlap.json).
+  CovisibilityOptions covisibility;
   // Camera height above the floor (m) and its vertical bob while walking.
   double camera_height = 1.5;
   double bob_amplitude = 0.01;
@@ -63,13 +101,28 @@ struct TrajectoryOptions {
 struct AgentTrajectory {
   std::vector<Rigid3d> world_from_cam;  // one pose per frame
   std::vector<int> home_rooms;          // region indices the agent explores alone
-  int shared_from_frame = -1;           // first frame on the shared route, -1 if none
+  // First frame on the shared route (the tour, or the followed stretch with
+  // view_overlap), -1 if none.
+  int shared_from_frame = -1;
+  // view_overlap: the agent whose stretch this one follows (-1: none) and the
+  // frames of this agent on it, [follow_from_frame, follow_to_frame].
+  int follows_agent = -1;
+  int follow_from_frame = -1, follow_to_frame = -1;
 };
 
 // Throws magist3r::Error for bad options, more than 2 agents per room, or a scene
-// whose rooms cannot be walked through.
+// whose rooms cannot be walked through; with view_overlap > 0 also when the
+// co-visibility graph stays disconnected (unless allow_disconnected).
+// Co-visibility is measured for `camera` (only its field of view and aspect
+// matter; the first form uses 640x360 with a 90 degree horizontal field of
+// view); `report`, if given, receives the co-visibility of the walks returned
+// (measured with view_overlap > 0 only, else left alone).
 std::vector<AgentTrajectory> GenerateTrajectories(const Scene& scene,
                                                   const TrajectoryOptions& options);
+std::vector<AgentTrajectory> GenerateTrajectories(const Renderer& renderer,
+                                                  const TrajectoryOptions& options,
+                                                  const PinholeCamera& camera,
+                                                  CovisibilityReport* report = nullptr);
 
 // A camera at `position` looking along heading `yaw` (radians from +x towards
 // +y), pitched up by `pitch` and rolled by `roll` (radians), as world_from_cam.
