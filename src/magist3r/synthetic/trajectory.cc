@@ -916,14 +916,23 @@ std::vector<AgentTrajectory> MeetingWalksOnce(const Scene& scene, const Planner&
       follow = PickStretch(planner, walks, at_home, std::max(0.6, share[a] * walk_length),
                            options.view_overlap * options.num_frames, frame_length, weight, pick_rng);
     // Walk; if the stretch was not reached within the frames, start nearer to it.
+    // A start on the way that leads nowhere else (between furniture) falls
+    // back to the home without the stretch.
     MeetingWalk m;
-    for (double budget = 0.8 * walk_length;; budget *= 0.6) {
+    bool walked = false;
+    for (double budget = 0.8 * walk_length; follow.partner >= 0; budget *= 0.6) {
       Stretch f = follow;
-      const Vector2d start = f.partner >= 0 ? MeetingStart(planner, walks, at_home, budget, &f) : at_home;
+      const Vector2d start = MeetingStart(planner, walks, at_home, budget, &f);
       Rng r = walk_rng;
-      m = MakeMeetingWalk(scene, planner, options, home, start, start == at_home, f, walks, r);
-      if (follow.partner < 0 || m.trajectory.follows_agent >= 0 || budget < 1.0) break;
+      try {
+        m = MakeMeetingWalk(scene, planner, options, home, start, start == at_home, f, walks, r);
+        walked = true;
+      } catch (const Error&) {
+        walked = false;
+      }
+      if ((walked && m.trajectory.follows_agent >= 0) || budget < 1.0) break;
     }
+    if (!walked) m = MakeMeetingWalk(scene, planner, options, home, at_home, true, Stretch{}, walks, walk_rng);
     m.walk.claimed.assign(options.num_frames, 0);
     const AgentTrajectory& t = m.trajectory;
     if (t.follows_agent >= 0) {
@@ -963,8 +972,17 @@ std::vector<AgentTrajectory> GenerateMeetingWalks(const Renderer& renderer, cons
   bool best_connected = false;
   double best_error = 1e300;
   std::uint64_t stream = 0;
+  std::string last_error;
   for (int attempt = 0; attempt < options.max_attempts; ++attempt) {
-    std::vector<AgentTrajectory> trajs = MeetingWalksOnce(scene, planner, options, homes, share, weight, stream);
+    std::vector<AgentTrajectory> trajs;
+    try {
+      trajs = MeetingWalksOnce(scene, planner, options, homes, share, weight, stream);
+    } catch (const Error& e) {  // a walk that got stuck: draw anew
+      MAGIST3R_LOG(INFO) << "view overlap attempt " << attempt + 1 << ": " << e.what();
+      last_error = e.what();
+      ++stream;
+      continue;
+    }
     CovisibilityReport r = ComputeCovisibility(renderer, camera, Poses(trajs), options.covisibility);
     double error = 0;
     for (int a = 0; a < n; ++a) error = std::max(error, std::abs(r.share[a] - target));
@@ -985,6 +1003,7 @@ std::vector<AgentTrajectory> GenerateMeetingWalks(const Renderer& renderer, cons
     if (r.connected && error <= tol) break;
     // Lengthen or shorten the followed stretches by the ratio of target to
     // achieved share; make later agents mind the shares of agents off target.
+    // An attempt no better than the best so far also draws the walks anew.
     for (int a = 0; a < n; ++a) {
       if (std::abs(r.share[a] - target) <= tol) continue;
       if (a > 0)
@@ -992,8 +1011,9 @@ std::vector<AgentTrajectory> GenerateMeetingWalks(const Renderer& renderer, cons
                               0.02, 0.9);
       weight[a] *= 2;
     }
-    if (!r.connected) ++stream;  // and draw anew
+    if (!better) ++stream;  // no better than before: draw anew too
   }
+  MAGIST3R_REQUIRE(!best.empty(), last_error);
   if (!best_connected && !options.allow_disconnected) {
     std::string parts;
     for (int a = 0; a < n; ++a)
