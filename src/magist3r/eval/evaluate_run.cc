@@ -324,6 +324,57 @@ double CloudSpacing(const std::vector<Eigen::Vector3f>& points) {
 
 }  // namespace
 
+LinkableBound ComputeLinkableBound(const std::string& dataset_root, const std::string& world_agent,
+                                   std::vector<AgentCoverage>* coverage, int team_covered_frames) {
+  LinkableBound b;
+  b.world_agent = world_agent;
+  std::error_code ec;
+  const fs::path path = fs::path(dataset_root) / "overlap.json";
+  if (dataset_root.empty() || !fs::is_regular_file(path, ec)) {
+    b.note = "the dataset has no overlap.json (co-visibility of its agents not known)";
+    return b;
+  }
+  nlohmann::json j;
+  try {
+    std::ifstream in(path, std::ios::binary);
+    j = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    ThrowError(path.string(), ": not valid JSON (", e.what(), ")");
+  }
+  const nlohmann::json* graph = nullptr;
+  if (j.is_object() && j.contains("covisibility") && j["covisibility"].is_object() &&
+      j["covisibility"].contains("graph"))
+    graph = &j["covisibility"]["graph"];
+  if (graph == nullptr) {
+    b.note = StrCat(path.string(), " has no covisibility.graph (written before co-visibility was measured)");
+    return b;
+  }
+  const auto linked = graph->find("linked_to_first");
+  MAGIST3R_REQUIRE(graph->is_object() && linked != graph->end() && linked->is_array(), path.string(),
+                   ": covisibility.graph.linked_to_first must be an array of agent names");
+  std::set<std::string> names;
+  for (const auto& n : *linked) {
+    MAGIST3R_REQUIRE(n.is_string(), path.string(), ": covisibility.graph.linked_to_first must hold agent names, got ",
+                     n.dump());
+    names.insert(n.get<std::string>());
+  }
+  MAGIST3R_REQUIRE(names.count(world_agent) > 0, path.string(), ": covisibility.graph.linked_to_first does not name ",
+                   "the world agent '", world_agent, "' (an overlap.json of another dataset?)");
+  b.known = true;
+  b.source = path.string();
+  int team_frames = 0;
+  for (AgentCoverage& c : *coverage) {
+    team_frames += c.evaluated_frames;
+    c.linkable = names.count(c.agent) > 0;
+    if (!c.linkable) continue;
+    b.linkable_agents.push_back(c.agent);
+    b.linkable_frames += c.evaluated_frames;
+  }
+  b.bound = team_frames > 0 ? static_cast<double>(b.linkable_frames) / team_frames : 0;
+  b.coverage_of_bound = b.linkable_frames > 0 ? static_cast<double>(team_covered_frames) / b.linkable_frames : 0;
+  return b;
+}
+
 EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const EvalOptions& options) {
   options.Check();
   std::error_code ec;
@@ -419,6 +470,8 @@ EvalResult EvaluateRun(const Dataset& gt, const std::string& run_dir, const Eval
   result.team_coverage = result.team_evaluated_frames > 0
                              ? static_cast<double>(result.team_covered_frames) / result.team_evaluated_frames
                              : 0;
+  result.linkable = ComputeLinkableBound(gt.root, gt.agents.front()->name(), &result.coverage,
+                                         result.team_covered_frames);
   for (const auto& entry : fs::directory_iterator(run_dir, ec)) {
     const std::string name = entry.path().filename().string();
     if (entry.path().extension() == ".tum" && !expected.count(name)) {
@@ -527,6 +580,15 @@ std::string CoverageSummaryLine(const EvalResult& r) {
   std::snprintf(cov, sizeof(cov), " over %d of %zu agents, coverage %.1f %% (%d/%d frames)", in_world,
                 r.coverage.size(), 100 * r.team_coverage, r.team_covered_frames, r.team_evaluated_frames);
   std::string s = std::string(buf) + cov;
+  if (r.linkable.known) {
+    char bound[160];
+    std::snprintf(bound, sizeof(bound), ", linkable bound %.1f %% (%zu of %zu agents co-visible with %s), %.1f %% of the bound",
+                  100 * r.linkable.bound, r.linkable.linkable_agents.size(), r.coverage.size(),
+                  r.linkable.world_agent.c_str(), 100 * r.linkable.coverage_of_bound);
+    s += bound;
+  } else {
+    s += ", linkable bound unknown";
+  }
   if (!apart.empty()) s += "; not in the world frame: " + apart;
   return s;
 }

@@ -17,6 +17,14 @@
 //    the world frame; an agent without a world trajectory (never linked, file
 //    missing or unreadable) has coverage 0 and a warning, never a silent drop;
 //    the team's coverage is over the frames of all agents together;
+//  - the linkable bound: the agents joined to the world agent (the dataset's
+//    first agent, agent_0) through co-visible frames in the ground truth, read
+//    from DATASET/overlap.json's covisibility.graph.linked_to_first (written
+//    by `magist3r simulate`, see synthetic/covisibility.h); the bound is the
+//    share of the team's evaluated frames that belong to linkable agents (no
+//    run can link more from co-visibility alone), and coverage is also given
+//    relative to it. Without that file (or section) the bound is unknown and
+//    said so, never guessed;
 //  - parts left apart (<agent>.componentK.tum across agents,
 //    <agent>.segmentK.tum, an <agent>.tum outside the world frame) are scored
 //    each with its own alignment as extra rows, never as the headline.
@@ -92,6 +100,24 @@ struct AgentCoverage {
   // "" when in the world frame; otherwise why not ("never linked to the world
   // frame", "missing trajectory FILE", the error reading it, ...).
   std::string note;
+  // Joined to the world agent through co-visible frames in the ground truth
+  // (meaningful only when EvalResult::linkable.known).
+  bool linkable = false;
+};
+
+// The agents a run could place in the world frame at best: those joined to
+// the world agent through co-visible ground-truth frames.
+struct LinkableBound {
+  bool known = false;
+  std::string source;  // the overlap.json read ("" when unknown)
+  std::string note;    // why unknown ("" when known)
+  std::string world_agent;                  // the dataset's first agent
+  std::vector<std::string> linkable_agents;  // scored agents in the world agent's component
+  int linkable_frames = 0;  // evaluated frames of the linkable scored agents
+  double bound = 0;         // linkable_frames / team evaluated frames
+  // Team coverage relative to the bound: covered frames / linkable_frames
+  // (above 1 when the run places agents the ground truth cannot link).
+  double coverage_of_bound = 0;
 };
 
 // A part of the run outside the world frame, scored with its own alignment.
@@ -116,6 +142,7 @@ struct EvalResult {
   std::vector<AgentCoverage> coverage;
   int team_evaluated_frames = 0, team_covered_frames = 0;
   double team_coverage = 0;
+  LinkableBound linkable;
   std::vector<PartMetrics> parts;
   std::vector<AgentPlotData> plots;
   std::optional<ReconstructionMetrics> reconstruction;
@@ -151,8 +178,16 @@ std::string AgentTrajectoryPath(const std::string& run_dir, const std::string& a
 std::string FindRunCloud(const std::string& run_dir);
 
 // One line for the terminal: "joint ATE X cm over A of N agents, coverage
-// C % (covered/evaluated frames)" plus the agents left out.
+// C % (covered/evaluated frames), linkable bound B % (L of N agents), C/B %
+// of the bound" (or "linkable bound unknown") plus the agents left out.
 std::string CoverageSummaryLine(const EvalResult& result);
+
+// The linkable bound of `coverage` (the scored agents, in ground-truth order)
+// for dataset folder `dataset_root` whose first agent is `world_agent`:
+// unknown without DATASET/overlap.json or its covisibility.graph. Throws
+// magist3r::Error naming the file for invalid JSON or a malformed graph.
+LinkableBound ComputeLinkableBound(const std::string& dataset_root, const std::string& world_agent,
+                                   std::vector<AgentCoverage>* coverage, int team_covered_frames);
 
 // Loads the run, evaluates, and returns everything the reports need. An agent
 // whose trajectory is missing, empty, unreadable or matches too few

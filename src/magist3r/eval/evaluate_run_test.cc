@@ -607,3 +607,87 @@ TEST(EvaluateRun, MalformedRunJsonNamesTheFile) {
 
 }  // namespace
 }  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// The linkable bound: agent_b is deliberately not co-visible with agent_a (the
+// world agent) in the dataset's overlap.json; agent_a alone is linkable.
+TEST(EvaluateRun, LinkableBoundFromTheDatasetsCovisibilityGraph) {
+  const Fixture fx = MakeFixture("linkable");
+  const auto dataset = OpenDataset(fx.scene.string());
+  const std::string run = fx.run.string();
+  WriteEstimate(AgentTrajectoryPath(run, "agent_a"), dataset->Agent("agent_a"), fx.est_poses[0]);
+  EvalOptions opt = FastOptions();
+  opt.evaluate_reconstruction = false;
+  const fs::path overlap = fx.scene / "overlap.json";
+
+  // No overlap.json: the bound is unknown, and said so.
+  {
+    const EvalResult r = EvaluateRun(*dataset, run, opt);
+    EXPECT_FALSE(r.linkable.known);
+    EXPECT_NE(CoverageSummaryLine(r).find("linkable bound unknown"), std::string::npos) << CoverageSummaryLine(r);
+    const auto j = MetricsToJson(r);
+    EXPECT_EQ(j["coverage"]["linkable_bound"]["known"], false);
+    EXPECT_TRUE(j["coverage"]["linkable_bound"]["bound"].is_null());
+    EXPECT_TRUE(j["coverage"]["agents"][0]["linkable"].is_null());
+    EXPECT_NE(MetricsMarkdown(r).find("Linkable bound unknown"), std::string::npos);
+  }
+  // An overlap.json from before co-visibility was measured: unknown too.
+  { std::ofstream(overlap) << R"({"fraction": [0.5, 0.5]})"; }
+  EXPECT_FALSE(EvaluateRun(*dataset, run, opt).linkable.known);
+
+  // agent_a (16 frames) is linkable, agent_b (10 frames) is not.
+  {
+    std::ofstream(overlap) << R"({"covisibility": {"graph": {"edges": [], "connected": false,
+        "component": [0, 1], "linked_to_first": ["agent_a"]}}})";
+  }
+  {
+    const EvalResult r = EvaluateRun(*dataset, run, opt);
+    ASSERT_TRUE(r.linkable.known);
+    EXPECT_EQ(r.linkable.world_agent, "agent_a");
+    EXPECT_EQ(r.linkable.linkable_agents, std::vector<std::string>{"agent_a"});
+    EXPECT_EQ(r.linkable.linkable_frames, 16);
+    EXPECT_NEAR(r.linkable.bound, 16.0 / 26.0, 1e-12);
+    EXPECT_NEAR(r.team_coverage, 16.0 / 26.0, 1e-12);
+    // The run placed every linkable frame: all of the bound.
+    EXPECT_NEAR(r.linkable.coverage_of_bound, 1.0, 1e-12);
+    EXPECT_TRUE(r.coverage[0].linkable);
+    EXPECT_FALSE(r.coverage[1].linkable);
+    const std::string line = CoverageSummaryLine(r);
+    EXPECT_NE(line.find("coverage 61.5 %"), std::string::npos) << line;
+    EXPECT_NE(line.find("linkable bound 61.5 % (1 of 2 agents co-visible with agent_a), 100.0 % of the bound"),
+              std::string::npos)
+        << line;
+    const auto j = MetricsToJson(r);
+    const auto& b = j["coverage"]["linkable_bound"];
+    EXPECT_EQ(b["known"], true);
+    EXPECT_EQ(b["agents"], nlohmann::json::array({"agent_a"}));
+    EXPECT_NEAR(b["bound"].get<double>(), 16.0 / 26.0, 1e-12);
+    EXPECT_NEAR(b["coverage_of_bound"].get<double>(), 1.0, 1e-12);
+    EXPECT_EQ(j["coverage"]["agents"][1]["linkable"], false);
+    const std::string md = MetricsMarkdown(r);
+    EXPECT_NE(md.find("1 of 2 agents, 61.5% of the frames; coverage relative to the bound **100.0%**"),
+              std::string::npos)
+        << md;
+    EXPECT_NE(ReportHtml(r).find("coverage relative to the bound <b>100.0%</b>"), std::string::npos);
+  }
+  // Both linkable: the bound is every frame, coverage of it the plain coverage.
+  { std::ofstream(overlap) << R"({"covisibility": {"graph": {"linked_to_first": ["agent_a", "agent_b"]}}})"; }
+  {
+    const EvalResult r = EvaluateRun(*dataset, run, opt);
+    EXPECT_NEAR(r.linkable.bound, 1.0, 1e-12);
+    EXPECT_NEAR(r.linkable.coverage_of_bound, 16.0 / 26.0, 1e-12);
+  }
+  // Malformed: an error naming the file.
+  { std::ofstream(overlap) << R"({"covisibility": {"graph": {"linked_to_first": "agent_a"}}})"; }
+  EXPECT_NE(Message([&] { EvaluateRun(*dataset, run, opt); }).find(overlap.string()), std::string::npos);
+  { std::ofstream(overlap) << R"({"covisibility": {"graph": {"linked_to_first": ["agent_b"]}}})"; }
+  EXPECT_NE(Message([&] { EvaluateRun(*dataset, run, opt); }).find("world agent"), std::string::npos);
+  { std::ofstream(overlap) << "{"; }
+  EXPECT_NE(Message([&] { EvaluateRun(*dataset, run, opt); }).find(overlap.string()), std::string::npos);
+  fs::remove_all(fx.root);
+}
+
+}  // namespace
+}  // namespace magist3r

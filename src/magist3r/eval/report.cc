@@ -220,10 +220,32 @@ nlohmann::ordered_json MetricsToJson(const EvalResult& r) {
   cov["evaluated_frames"] = r.team_evaluated_frames;
   cov["definition"] =
       "share of each agent's evaluated frames (every window frame) that the run places in the world frame";
+  const LinkableBound& lb = r.linkable;
+  nlohmann::ordered_json bound;
+  bound["known"] = lb.known;
+  bound["definition"] =
+      "agents joined to the world agent through co-visible ground-truth frames (the dataset's overlap.json "
+      "covisibility graph); bound: their share of the evaluated frames; coverage_of_bound: covered frames / "
+      "their evaluated frames";
+  bound["world_agent"] = lb.world_agent;
+  if (lb.known) {
+    bound["source"] = lb.source;
+    bound["agents"] = lb.linkable_agents;
+    bound["linkable_frames"] = lb.linkable_frames;
+    bound["bound"] = lb.bound;
+    bound["coverage_of_bound"] = lb.coverage_of_bound;
+  } else {
+    bound["bound"] = nullptr;
+    bound["coverage_of_bound"] = nullptr;
+    bound["note"] = lb.note;
+  }
+  cov["linkable_bound"] = bound;
   cov["agents"] = nlohmann::ordered_json::array();
   for (const AgentCoverage& c : r.coverage)
     cov["agents"].push_back(nlohmann::ordered_json{{"name", c.agent},
                                                    {"in_world", c.note.empty()},
+                                                   {"linkable", lb.known ? nlohmann::ordered_json(c.linkable)
+                                                                         : nlohmann::ordered_json(nullptr)},
                                                    {"coverage", c.coverage},
                                                    {"covered_frames", c.covered_frames},
                                                    {"evaluated_frames", c.evaluated_frames},
@@ -297,13 +319,23 @@ std::string MetricsMarkdown(const EvalResult& r) {
     << ", RPE delta " << t.rpe_delta << ".\n\n";
   o << "**Team: " << CoverageSummaryLine(r) << ".**\n\n";
   o << "## Coverage (frames placed in the world frame)\n\n";
-  o << "| agent | evaluated frames | in the world frame | coverage | note |\n";
-  o << "| --- | ---: | ---: | ---: | --- |\n";
+  const LinkableBound& lb = r.linkable;
+  o << "| agent | evaluated frames | in the world frame | coverage | linkable | note |\n";
+  o << "| --- | ---: | ---: | ---: | --- | --- |\n";
   for (const AgentCoverage& c : r.coverage)
     o << "| " << c.agent << " | " << c.evaluated_frames << " | " << c.covered_frames << " | "
-      << Fmt(100 * c.coverage, 1) << "% | " << (c.note.empty() ? "" : c.note) << " |\n";
+      << Fmt(100 * c.coverage, 1) << "% | " << (lb.known ? (c.linkable ? "yes" : "no") : "?") << " | "
+      << (c.note.empty() ? "" : c.note) << " |\n";
   o << "| **team** | " << r.team_evaluated_frames << " | " << r.team_covered_frames << " | **"
-    << Fmt(100 * r.team_coverage, 1) << "%** | |\n\n";
+    << Fmt(100 * r.team_coverage, 1) << "%** | | |\n\n";
+  if (lb.known)
+    o << "Linkable bound (agents joined to " << lb.world_agent
+      << " through co-visible ground-truth frames, from `" << lb.source << "`): " << lb.linkable_agents.size()
+      << " of " << r.coverage.size() << " agents, " << Fmt(100 * lb.bound, 1)
+      << "% of the frames; coverage relative to the bound **" << Fmt(100 * lb.coverage_of_bound, 1)
+      << "%** (plain coverage " << Fmt(100 * r.team_coverage, 1) << "%).\n\n";
+  else
+    o << "Linkable bound unknown: " << lb.note << ".\n\n";
   o << "## Trajectories in the world frame (cm, degrees)\n\n";
   o << "| agent | poses | ATE RMSE | ATE mean | ATE max | ATE RMSE (joint align) | RPE trans RMSE | "
        "RPE rot RMSE (deg) | scale |\n";
@@ -393,13 +425,23 @@ std::string ReportHtml(const EvalResult& r) {
   // Tables, from the same numbers as metrics.md.
   const TrajectoryMetrics& t = r.trajectory;
   o << "<p><b>Team: " << Escape(CoverageSummaryLine(r)) << ".</b></p>\n";
+  const LinkableBound& lb = r.linkable;
   o << "<h2>Coverage</h2>\n<table><tr><th>agent</th><th>evaluated frames</th><th>in the world frame</th>"
-       "<th>coverage</th><th>note</th></tr>\n";
+       "<th>coverage</th><th>linkable</th><th>note</th></tr>\n";
   for (const AgentCoverage& c : r.coverage)
     o << "<tr><td>" << Escape(c.agent) << "</td><td>" << c.evaluated_frames << "</td><td>" << c.covered_frames
-      << "</td><td>" << Fmt(100 * c.coverage, 1) << "%</td><td>" << Escape(c.note) << "</td></tr>\n";
+      << "</td><td>" << Fmt(100 * c.coverage, 1) << "%</td><td>"
+      << (lb.known ? (c.linkable ? "yes" : "no") : "?") << "</td><td>" << Escape(c.note) << "</td></tr>\n";
   o << "<tr><td><b>team</b></td><td>" << r.team_evaluated_frames << "</td><td>" << r.team_covered_frames
-    << "</td><td><b>" << Fmt(100 * r.team_coverage, 1) << "%</b></td><td></td></tr></table>\n";
+    << "</td><td><b>" << Fmt(100 * r.team_coverage, 1) << "%</b></td><td></td><td></td></tr></table>\n";
+  if (lb.known)
+    o << "<p>Linkable bound (agents joined to " << Escape(lb.world_agent)
+      << " through co-visible ground-truth frames, from <code>" << Escape(lb.source) << "</code>): "
+      << lb.linkable_agents.size() << " of " << r.coverage.size() << " agents, " << Fmt(100 * lb.bound, 1)
+      << "% of the frames; coverage relative to the bound <b>" << Fmt(100 * lb.coverage_of_bound, 1)
+      << "%</b> (plain coverage " << Fmt(100 * r.team_coverage, 1) << "%).</p>\n";
+  else
+    o << "<p>Linkable bound unknown: " << Escape(lb.note) << ".</p>\n";
   o << "<h2>Trajectories</h2>\n<table><tr><th>agent</th><th>poses</th><th>ATE RMSE (cm)</th>"
        "<th>ATE RMSE, joint alignment (cm)</th><th>RPE trans RMSE (cm)</th><th>RPE rot RMSE "
        "(deg)</th><th>scale</th></tr>\n";
