@@ -20,7 +20,9 @@
 #   full   5 scenes x 3 source seeds, 600 frames, the presets' resolutions
 #          (replica-like at half size), every configuration
 # Scene types: replica-like (1 room, 2 agents), aria-like (3 rooms, 3 agents),
-# apartment4 (4 rooms, 4 agents), office8 (office, 4 zones, 8 agents).
+# apartment4 (4 rooms, 4 agents), office8 (office, 4 zones, 8 agents); every
+# one with --view-overlap (0.4, aria-like 0.35) so that the agents meet: the
+# generator keeps their co-visibility graph connected (overlap.json).
 # Configurations: points, joint, ricp (full tier), points without the pose
 # graph, each agent alone then RICP (the paper's baseline), single agent
 # (--no-fusion: every agent in its own frame, scored with its own alignment).
@@ -80,17 +82,17 @@ simulate() {  # type seed dir
   case "$t" in
     replica)
       if [ "$TIER" = quick ]; then size=(--width 256 --height 144 --focal 128); else size=(--width 600 --height 340 --focal 300); fi
-      "$BIN" simulate --preset replica-like "${size[@]}" --frames $FRAMES --overlap 0.6 --seed "$seed" --quiet --out "$dir" ;;
+      "$BIN" simulate --preset replica-like "${size[@]}" --frames $FRAMES --view-overlap 0.4 --seed "$seed" --quiet --out "$dir" ;;
     aria)
       if [ "$TIER" = quick ]; then size=(--width 192 --height 192 --focal 105); fi
-      "$BIN" simulate --preset aria-like "${size[@]}" --frames $FRAMES --overlap 0.6 --seed "$seed" --quiet --out "$dir" ;;
+      "$BIN" simulate --preset aria-like "${size[@]}" --frames $FRAMES --view-overlap 0.35 --seed "$seed" --quiet --out "$dir" ;;
     apartment4)
       if [ "$TIER" = quick ]; then size=(--width 256 --height 144); else size=(--width 512 --height 288); fi
-      "$BIN" simulate --scene apartment --rooms 4 --agents 4 "${size[@]}" --frames $FRAMES --overlap 0.6 \
+      "$BIN" simulate --scene apartment --rooms 4 --agents 4 "${size[@]}" --frames $FRAMES --view-overlap 0.4 \
         --seed "$seed" --quiet --out "$dir" ;;
     office8)
       if [ "$TIER" = quick ]; then size=(--width 256 --height 144); else size=(--width 512 --height 288); fi
-      "$BIN" simulate --scene office --rooms 4 --agents 8 "${size[@]}" --frames $FRAMES --overlap 0.6 \
+      "$BIN" simulate --scene office --rooms 4 --agents 8 "${size[@]}" --frames $FRAMES --view-overlap 0.4 \
         --seed "$seed" --quiet --out "$dir" ;;
   esac >"$dir.sim.log" 2>&1
 }
@@ -129,6 +131,8 @@ try:
     row["coverage"] = m["coverage"]["team"]
     row["agents"] = len(m["coverage"]["agents"])
     row["agents_in_world"] = sum(1 for a in m["coverage"]["agents"] if a["in_world"])
+    # The share of frames of agents the ground truth links to agent_0 (None: unknown).
+    row["linkable_bound"] = (m["coverage"].get("linkable_bound") or {}).get("bound")
     row["joint_ate_cm"] = m["joint"]["ate_rmse_cm"] if m.get("joint") else None
     row["per_agent_ate_cm"] = [a["ate_rmse_cm"] for a in m["agents"]]
     # Parts outside the world frame, each with its own alignment (for the
