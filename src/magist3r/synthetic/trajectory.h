@@ -17,25 +17,31 @@
 // Meetings (view_overlap > 0). Instead of the shared tour, the walks are made
 // so that a chosen share of every agent's frames is co-visible with a frame of
 // another agent (covisibility.h defines co-visible). Agents are walked in
-// order; every agent after the first picks an earlier agent (its partner) and
-// a stretch of the partner's walk near its own home room, walks there, and
-// follows that stretch in the same direction, looking where the partner looked
-// there (plus a third of its own looking around), then goes on wandering
-// through its home rooms (and back towards its start with return_to_start).
-// A partner's stretch is chosen so that the partner's followed share also
-// comes near the target: later agents prefer stretches other agents already
-// follow. Each agent follows one agent, so the co-visibility graph is a tree
-// by construction (plus whatever the agents see of each other by chance).
-// The generator then measures the co-visibility of all agents from the ground
+// order; every agent after the first picks a stretch of an earlier agent's
+// walk (its partner's) near its home (by the planned way there), walks there
+// and follows the stretch in the same direction, looking where the partner
+// looked there (plus a third of its own looking around), then wanders through
+// its home rooms (and back towards its start with return_to_start). Stretches
+// are chosen so that the partner's followed frames come near the target: an
+// agent followed enough is best followed where others already follow it.
+// When the way and the stretch do not fit in the agent's frames, the agent
+// starts on that way instead of at home (short walks: it may start outside
+// its home rooms). Each agent follows one earlier agent, so the co-visibility
+// graph is a tree by construction, plus what the agents see of each other by
+// chance.
+// The generator measures the co-visibility of all agents from the ground
 // truth, lengthens or shortens each agent's stretch by the ratio of target to
-// achieved share, and generates again, up to max_attempts times; it keeps the
-// first attempt whose graph is connected with every agent's share within
-// view_overlap_tolerance of the target, else the best one (connected first,
-// then the smallest largest deviation). Every attempt is a function of the
-// seed. With a disconnected graph at the end it throws, unless
-// allow_disconnected. Agents in the same room also see each other's places by
-// chance, so in a single room the achieved share can exceed the target.
-// `overlap` is not used in this mode.
+// achieved share, and generates again, up to max_attempts times (an attempt no
+// better than the best so far, or one whose walk got stuck, also draws the
+// walks anew); it keeps the first attempt whose graph is connected with every
+// agent's share within view_overlap_tolerance of the target, else the best
+// one (connected first, then the smallest largest deviation). Every attempt
+// is a function of the seed. A disconnected graph at the end is an error,
+// unless allow_disconnected. The control is coarse: the generator can add
+// co-visibility, not take away what agents see of each other by chance, and
+// agents that meet see more of each other's places than the stretch they
+// share, so achieved shares tend to lie above the target (in one room or an
+// open office well above). `overlap` is not used in this mode.
 //
 // Poses are `world_from_cam` (camera-to-world) with OpenCV camera axes (x
 // right, y down, z forward) in the scene's z-up world frame.
