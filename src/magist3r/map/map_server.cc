@@ -12,23 +12,6 @@
 
 namespace magist3r {
 
-SubmapMessage MakeSubmapMessage(const AgentMap& map, int index) {
-  SubmapMessage m;
-  m.agent = map.agent();
-  // Only what the server uses travels: the keyframe's dense data (retrieval,
-  // verification, the free-space check, joint alignment), not every frame's.
-  m.submap = map.submap(index);
-  m.submap.DropDenseExceptKeyframe();
-  m.agent_from_submap = map.WorldFromSubmap(index);
-  for (const SubmapEdge& e : map.edges()) {
-    if (e.source == index) {
-      m.has_edge_to_previous = true;
-      m.edge_to_previous = e;
-    }
-  }
-  return m;
-}
-
 LoopDetectorOptions DefaultServerLoopOptions() {
   LoopDetectorOptions o;
   o.verification.min_inliers = 15;
@@ -41,6 +24,7 @@ void MapServerOptions::Check() const {
   merger.Check();
   linker.Check();
   free_space.Check();
+  scheduler.Check();
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
 }
 
@@ -60,13 +44,28 @@ std::string MapServerReport::Summary() const {
     s += buf;
   }
   if (optimizations > 0 && !last_optimization.edge_stats.empty()) {
-    s += "  pose graph calibration (chi-square per degree of freedom):";
+    s += "  pose graph calibration (variance factor = chi-square / redundancy of the inlier edges, 1 = "
+         "calibrated):";
     for (const PoseGraphEdgeStats& st : last_optimization.edge_stats) {
-      std::snprintf(buf, sizeof(buf), " %s %.2f", PoseGraphEdgeTypeName(st.type), st.chi2_per_dof_after);
+      if (st.variance_factor > 0)
+        std::snprintf(buf, sizeof(buf), " %s %.2f (%d edges)", PoseGraphEdgeTypeName(st.type), st.variance_factor,
+                      st.inliers);
+      else
+        std::snprintf(buf, sizeof(buf), " %s n/a", PoseGraphEdgeTypeName(st.type));
       s += buf;
     }
-    std::snprintf(buf, sizeof(buf), " (calibrated: about %.2f)\n", last_optimization.expected_chi2_per_dof);
-    s += buf;
+    s += "\n";
+    if (calibration_rounds > 0) {
+      s += "  informations recalibrated (--calibrate-information) in ";
+      s += std::to_string(calibration_rounds) + " rounds, divided by:";
+      for (int t = 0; t < kNumPoseGraphEdgeTypes; ++t) {
+        if (information_factors[t] <= 0) continue;
+        std::snprintf(buf, sizeof(buf), " %s %.2f", PoseGraphEdgeTypeName(static_cast<PoseGraphEdgeType>(t)),
+                      information_factors[t]);
+        s += buf;
+      }
+      s += "\n";
+    }
   }
   if (joint_windows > 0) {
     std::snprintf(buf, sizeof(buf), "  joint merge: %d joint windows predicted (%.2f s)\n",
@@ -89,7 +88,8 @@ MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const Glob
                      JointPredictor joint)
     : options_(options),
       validator_(options.free_space),
-      linker_(options.linker, &graph_) {
+      linker_(options.linker, &graph_),
+      scheduler_(options.scheduler) {
   options_.Check();
   merger_ = CreateLoopMerger(options_.merge, options_.merger, std::move(joint));
   detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
@@ -99,26 +99,12 @@ MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const Glob
 
 MapServer::~MapServer() {
   if (thread_.joinable()) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      finishing_ = true;
-    }
-    cv_.notify_all();
+    scheduler_.Close();
     thread_.join();
   }
 }
 
-void MapServer::RegisterAgent(const std::string& agent) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    MAGIST3R_REQUIRE(!agent.empty(), "map server: an agent needs a name");
-    MAGIST3R_REQUIRE(!submitted_.count(agent), "agent '", agent, "' is registered twice");
-    MAGIST3R_REQUIRE(!finishing_, "map server: agent '", agent, "' registers after Finish");
-    agent_order_.push_back(agent);
-    submitted_[agent] = 0;
-  }
-  cv_.notify_one();
-}
+void MapServer::RegisterAgent(const std::string& agent) { scheduler_.Register(agent); }
 
 namespace {
 
@@ -130,6 +116,11 @@ bool Finite(const Sim3d& T) {
 }  // namespace
 
 void MapServer::Submit(SubmapMessage message) {
+  CheckMessage(message);
+  scheduler_.Push(std::move(message));
+}
+
+void MapServer::CheckMessage(const SubmapMessage& message) const {
   // Everything about the message that does not need the server's state is
   // checked here, in the caller's thread: remote input is refused with an
   // error, never aborts the server.
@@ -145,6 +136,31 @@ void MapServer::Submit(SubmapMessage message) {
                        message.submap.keyframe < static_cast<int>(message.submap.frames.size()),
                    "map server: submap ", id, " of agent '", a, "': field submap.keyframe ",
                    message.submap.keyframe, " is not one of its ", message.submap.frames.size(), " frames");
+  if (message.features) {
+    const KeyframeFeatures& f = *message.features;
+    MAGIST3R_REQUIRE(f.orb.descriptors.size() == f.orb.keypoints.size() && f.points.size() == f.orb.keypoints.size(),
+                     "map server: submap ", id, " of agent '", a, "': field features has ", f.orb.keypoints.size(),
+                     " keypoints but ", f.orb.descriptors.size(), " descriptors and ", f.points.size(), " points");
+    MAGIST3R_REQUIRE(message.descriptor.dimension == detector_->descriptor().dimension() &&
+                         (message.descriptor.indices.empty() ||
+                          message.descriptor.indices.size() == message.descriptor.values.size()),
+                     "map server: submap ", id, " of agent '", a, "': field descriptor has dimension ",
+                     message.descriptor.dimension, ", the server's descriptor '", detector_->descriptor().name(),
+                     "' has ", detector_->descriptor().dimension(), " (another vocabulary?)");
+    for (std::uint32_t i : message.descriptor.indices)
+      MAGIST3R_REQUIRE(static_cast<int>(i) < message.descriptor.dimension, "map server: submap ", id,
+                       " of agent '", a, "': field descriptor has index ", i, " outside its dimension");
+  } else {
+    const DenseFrame* kf = message.submap.Dense(message.submap.Keyframe().frame);
+    MAGIST3R_REQUIRE(kf != nullptr && !kf->rgb.empty() && !kf->point_map.empty(), "map server: submap ", id,
+                     " of agent '", a, "': field features is absent and the keyframe has no colour and point map "
+                     "to compute them from");
+  }
+  if (options_.merge == MergeStrategy::kJoint) {
+    const DenseFrame* kf = message.submap.Dense(message.submap.Keyframe().frame);
+    MAGIST3R_REQUIRE(kf != nullptr && !kf->point_map.empty(), "map server: submap ", id, " of agent '", a,
+                     "': field submap.dense lacks the keyframe's point map, which the joint merge needs");
+  }
   if (message.has_edge_to_previous) {
     const SubmapEdge& e = message.edge_to_previous;
     MAGIST3R_REQUIRE(e.source == id && e.target == id - 1, "map server: submap ", id, " of agent '", a,
@@ -153,72 +169,45 @@ void MapServer::Submit(SubmapMessage message) {
     MAGIST3R_REQUIRE(Finite(e.target_from_source) && e.information.allFinite(), "map server: submap ", id,
                      " of agent '", a, "': field edge_to_previous is not finite");
   }
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    const auto it = submitted_.find(a);
-    MAGIST3R_REQUIRE(it != submitted_.end(), "map server: submap from unregistered agent '", a, "'");
-    MAGIST3R_REQUIRE(!finishing_ && !done_agents_.count(a), "map server: submap ", id, " of agent '", a,
-                     "' after the agent finished");
-    MAGIST3R_REQUIRE(id == it->second, "map server: agent '", a, "' sent submap ", id, " but the next is ",
-                     it->second, id < it->second ? " (a duplicate)" : " (out of order)");
-    it->second++;
-    const auto bytes = static_cast<std::int64_t>(message.submap.MemoryBytes());
-    bytes_received_ += bytes;
-    max_submap_bytes_ = std::max(max_submap_bytes_, bytes);
-    inbox_[a].push_back(std::move(message));
-  }
-  cv_.notify_one();
 }
 
-void MapServer::FinishAgent(const std::string& agent) {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    done_agents_.insert(agent);
-  }
-  cv_.notify_one();
+bool MapServer::TrySubmit(SubmapMessage& message) {
+  CheckMessage(message);
+  return scheduler_.TryPush(message);
 }
+
+MessageOptions MapServer::MessageNeeds() const {
+  MessageOptions o;
+  o.descriptor = detector_->shared_descriptor();
+  o.orb = options_.loop.orb;
+  o.keyframe_dense = options_.merge == MergeStrategy::kJoint;
+  return o;
+}
+
+void MapServer::FinishAgent(const std::string& agent) { scheduler_.FinishAgent(agent); }
 
 void MapServer::Loop() {
   for (;;) {
-    SubmapMessage message;
-    {
-      std::unique_lock<std::mutex> lock(mutex_);
-      // The agent whose turn it is: fewest processed submaps among the agents
-      // that may still send some; wait for its next submap.
-      const std::string* next = nullptr;
-      bool all_exhausted = false;
-      cv_.wait(lock, [&] {
-        next = nullptr;
-        all_exhausted = true;
-        for (const std::string& a : agent_order_) {
-          const bool done = finishing_ || done_agents_.count(a);
-          const auto it = inbox_.find(a);
-          const bool empty = it == inbox_.end() || it->second.empty();
-          if (done && empty) continue;
-          all_exhausted = false;
-          if (next == nullptr || processed_[a] < processed_[*next]) next = &a;
-        }
-        // Every agent done and drained: stop only once Finish() says so (an
-        // agent may still be about to register; the thread starts before).
-        if (all_exhausted) return finishing_;
-        const auto it = inbox_.find(*next);
-        return it != inbox_.end() && !it->second.empty();
-      });
-      // Agents that joined since: the server thread's own copies.
-      for (std::size_t i = server_agents_.size(); i < agent_order_.size(); ++i) {
-        server_agents_.push_back(agent_order_[i]);
-        maps_.emplace(agent_order_[i], AgentMap(agent_order_[i]));
-      }
-      if (world_agent_.empty() && !agent_order_.empty()) world_agent_ = agent_order_.front();
-      if (all_exhausted) return;
-      std::deque<SubmapMessage>& box = inbox_[*next];
-      message = std::move(box.front());
-      box.pop_front();
-      processed_[*next]++;
-    }
-    if (error_) continue;  // drain after an error
+    std::optional<std::pair<SubmapMessage, ScheduleEntry>> next;
     try {
-      Process(std::move(message));
+      next = scheduler_.Next();
+    } catch (...) {
+      // A replayed order that cannot be followed: stop serving.
+      if (!error_) error_ = std::current_exception();
+      return;
+    }
+    if (!next) return;
+    // Agents that joined since: the server thread's own copies.
+    const std::vector<std::string> agents = scheduler_.agents();
+    for (std::size_t i = server_agents_.size(); i < agents.size(); ++i) {
+      server_agents_.push_back(agents[i]);
+      maps_.emplace(agents[i], AgentMap(agents[i]));
+    }
+    if (world_agent_.empty() && !server_agents_.empty()) world_agent_ = server_agents_.front();
+    if (error_) continue;  // drain after an error
+    clock_ = next->second.clock;
+    try {
+      Process(std::move(next->first));
     } catch (...) {
       error_ = std::current_exception();
     }
@@ -227,22 +216,19 @@ void MapServer::Loop() {
 
 void MapServer::Finish() {
   if (thread_.joinable()) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      finishing_ = true;
-    }
-    cv_.notify_all();
+    scheduler_.Close();
     thread_.join();
   }
   if (error_) std::rethrow_exception(error_);
-  if (options_.optimize && graph_.NumEdges() > 0 && since_optimization_ > 0) Optimize();
+  // The final optimisation, with the calibration report (each edge type's
+  // variance factor) and, when asked, the informations recalibrated.
+  if (options_.optimize && graph_.NumEdges() > 0) Optimize(/*final=*/true);
   UpdateComponents();
   Publish();
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    report_.bytes_received = bytes_received_;
-    report_.max_submap_bytes = max_submap_bytes_;
-  }
+  report_.bytes_received = scheduler_.bytes_received();
+  report_.max_submap_bytes = scheduler_.max_message_bytes();
+  report_.order = scheduler_.log();
+  report_.blocked_submits = scheduler_.blocked_pushes();
 }
 
 void MapServer::Publish() {
@@ -262,6 +248,7 @@ void MapServer::Publish() {
   ++publications_;
   for (auto& [agent, p] : snapshot) {
     p.version = publications_;
+    p.clock = clock_;
     published_[agent] = std::move(p);
   }
 }
@@ -348,6 +335,8 @@ void MapServer::Process(SubmapMessage message) {
   MAGIST3R_CHECK(local == map.NumSubmaps(), "agent ", message.agent, " sent submap ", local, " after ",
                  map.NumSubmaps(), " (Submit orders them)");
   const bool metric = message.submap.metric_scale;
+  DescriptorVector descriptor = std::move(message.descriptor);
+  std::shared_ptr<const KeyframeFeatures> features = std::move(message.features);
 
   // 1. Node and intra-agent edge.
   Sim3d world_from_node;
@@ -380,7 +369,9 @@ void MapServer::Process(SubmapMessage message) {
 
   // 2.-4. Loops.
   Timer t;
-  const std::vector<DetectedLoop> detected = detector_->Process(map.submap(local));
+  const std::vector<DetectedLoop> detected =
+      features ? detector_->Process(message.agent, local, std::move(descriptor), std::move(features))
+               : detector_->Process(map.submap(local));
   report_.detection_seconds += t.Seconds();
   bool new_loop = false;
   for (const DetectedLoop& d : detected) {
@@ -444,9 +435,22 @@ void MapServer::Process(SubmapMessage message) {
   Publish();
 }
 
-void MapServer::Optimize() {
+void MapServer::Optimize(bool final) {
   Timer t;
-  report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);
+  if (final) {
+    PoseGraphOptions o = options_.pose_graph;
+    o.calibration_report = true;
+    if (options_.calibrate_information) {
+      const InformationCalibration c = CalibrateInformation(o, &graph_);
+      report_.information_factors = c.factors;
+      report_.calibration_rounds = c.rounds;
+      report_.last_optimization = c.last;
+    } else {
+      report_.last_optimization = OptimizePoseGraph(o, &graph_);
+    }
+  } else {
+    report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);
+  }
   report_.optimizations++;
   report_.optimization_seconds += t.Seconds();
   since_optimization_ = 0;

@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/frontend/simulated_source.h"
-#include "magist3r/frontend/testing_scene.h"
+#include "magist3r/testing/testing_scene.h"
 #include "magist3r/geometry/umeyama.h"
 #include "magist3r/map/agent_pipeline.h"
 #include "magist3r/map/map_server.h"
@@ -371,6 +371,141 @@ TEST(MapServer, PublishesEachAgentsPosesWhileRunning) {
     EXPECT_LT((last.world_from_submap[s].translation - map.WorldFromSubmap(s).translation).norm(), 1e-12);
   EXPECT_GT(server.report().bytes_received, 0);
   EXPECT_GE(server.report().bytes_received, server.report().max_submap_bytes);
+}
+
+// A silent agent (registered, sending nothing, not finished) does not stall
+// the others: the server waits for it once (max_wait_seconds), then goes on.
+// The order is logged with the logical clock, and a second server given that
+// log reproduces the run exactly although the messages arrive the other way
+// round.
+TEST(MapServer, ASilentAgentDoesNotStallTheOthersAndTheLoggedOrderReplays) {
+  const auto seqs = TwoBoxRoomAgents();
+  const std::vector<SubmapMessage> ma = MessagesOf(*seqs[0]), mb = MessagesOf(*seqs[1]);
+  ASSERT_GE(ma.size(), 3u);
+  MapServerOptions o;
+  o.scheduler.max_wait_seconds = 0.2;
+  MapServer first(o);
+  first.RegisterAgent("agent_a");
+  first.RegisterAgent("agent_b");
+  for (const SubmapMessage& m : ma) first.Submit(m);
+  PublishedPoses p;
+  for (int i = 0; i < 400 && p.world_from_submap.size() < ma.size(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    p = first.Poses("agent_a");
+  }
+  ASSERT_EQ(p.world_from_submap.size(), ma.size()) << "agent_b's silence stalled agent_a";
+  EXPECT_EQ(p.clock, static_cast<std::int64_t>(ma.size()) - 1);
+  for (const SubmapMessage& m : mb) first.Submit(m);
+  first.FinishAgent("agent_a");
+  first.FinishAgent("agent_b");
+  first.Finish();
+  const std::vector<ScheduleEntry>& order = first.report().order;
+  ASSERT_EQ(order.size(), ma.size() + mb.size());
+  int timeouts = 0;
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(order[i].clock, static_cast<std::int64_t>(i));
+    EXPECT_EQ(order[i].agent, i < ma.size() ? "agent_a" : "agent_b") << i;
+    timeouts += order[i].reason == ServeReason::kTimeout;
+  }
+  EXPECT_EQ(timeouts, 1);
+
+  MapServerOptions r = o;
+  for (const ScheduleEntry& e : order) r.scheduler.replay.emplace_back(e.agent, e.submap);
+  MapServer replay(r);
+  replay.RegisterAgent("agent_a");
+  replay.RegisterAgent("agent_b");
+  for (const SubmapMessage& m : mb) replay.Submit(m);  // the other way round
+  for (const SubmapMessage& m : ma) replay.Submit(m);
+  replay.FinishAgent("agent_a");
+  replay.FinishAgent("agent_b");
+  replay.Finish();
+  ASSERT_EQ(replay.report().order.size(), order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(replay.report().order[i].agent, order[i].agent);
+    EXPECT_EQ(replay.report().order[i].submap, order[i].submap);
+  }
+  EXPECT_EQ(replay.report().accepted_inter, first.report().accepted_inter);
+  for (const std::string agent : {"agent_a", "agent_b"}) {
+    const AgentMap& x = first.agent_map(agent);
+    const AgentMap& y = replay.agent_map(agent);
+    ASSERT_EQ(x.NumSubmaps(), y.NumSubmaps());
+    for (int i = 0; i < x.NumSubmaps(); ++i) {
+      EXPECT_EQ(first.ComponentOf(agent, i), replay.ComponentOf(agent, i));
+      EXPECT_LT((x.WorldFromSubmap(i).translation - y.WorldFromSubmap(i).translation).norm(), 1e-9)
+          << agent << " submap " << i;
+    }
+  }
+}
+
+// The agent computes the keyframe's descriptor and features (MessageNeeds):
+// the server does no image work, the keyframe's colour, confidence and point
+// map stay home, and the run is the same as with features computed on the
+// server.
+TEST(MapServer, FeaturesComputedByTheAgentGiveTheSameRunWithSmallerMessages) {
+  const auto seqs = TwoBoxRoomAgents();
+  auto messages_of = [](const AgentSequence& seq, const MessageOptions* needs) {
+    SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+    so.width = 0;
+    SimulatedSource source(so);
+    AgentPipeline pipeline(seq, source, Options());
+    std::vector<SubmapMessage> out;
+    pipeline.SetSubmapCallback([&](const AgentMap& map, int index) {
+      out.push_back(needs ? MakeSubmapMessage(map, index, *needs) : MakeSubmapMessage(map, index));
+    });
+    pipeline.Run();
+    return out;
+  };
+  MapServer on_server(MapServerOptions{}), on_agent(MapServerOptions{});
+  const MessageOptions needs = on_agent.MessageNeeds();
+  ASSERT_NE(needs.descriptor, nullptr);
+  EXPECT_FALSE(needs.keyframe_dense);
+  std::size_t bytes_server = 0, bytes_agent = 0;
+  for (MapServer* server : {&on_server, &on_agent}) {
+    for (const auto& s : seqs) server->RegisterAgent(s->name());
+    for (const auto& s : seqs) {
+      for (SubmapMessage& m : messages_of(*s, server == &on_agent ? &needs : nullptr)) {
+        if (server == &on_agent) {
+          EXPECT_NE(m.features, nullptr);
+          const DenseFrame* kf = m.submap.Dense(m.submap.Keyframe().frame);
+          ASSERT_NE(kf, nullptr);
+          EXPECT_FALSE(kf->depth.empty());
+          EXPECT_TRUE(kf->rgb.empty() && kf->point_map.empty() && kf->confidence.empty());
+        }
+        (server == &on_agent ? bytes_agent : bytes_server) += MessageBytes(m);
+        server->Submit(std::move(m));
+      }
+      server->FinishAgent(s->name());
+    }
+    server->Finish();
+  }
+  EXPECT_LT(bytes_agent, bytes_server / 2);
+  EXPECT_EQ(on_agent.report().bytes_received, static_cast<std::int64_t>(bytes_agent));
+  ASSERT_GT(on_server.report().accepted_inter, 0);
+  EXPECT_EQ(on_agent.report().candidates, on_server.report().candidates);
+  EXPECT_EQ(on_agent.report().accepted_inter, on_server.report().accepted_inter);
+  for (const auto& s : seqs) {
+    const AgentMap& x = on_server.agent_map(s->name());
+    const AgentMap& y = on_agent.agent_map(s->name());
+    ASSERT_EQ(x.NumSubmaps(), y.NumSubmaps());
+    for (int i = 0; i < x.NumSubmaps(); ++i)
+      EXPECT_LT((x.WorldFromSubmap(i).translation - y.WorldFromSubmap(i).translation).norm(), 1e-9);
+  }
+
+  // A message with neither features nor the keyframe data to compute them,
+  // or with a descriptor of another vocabulary, is refused naming the field.
+  MapServer server(MapServerOptions{});
+  server.RegisterAgent(seqs[0]->name());
+  std::vector<SubmapMessage> m = messages_of(*seqs[0], &needs);
+  SubmapMessage bad = m[0];
+  bad.features = nullptr;
+  ExpectRefused(server, bad, "field features is absent");
+  bad = m[0];
+  bad.descriptor.dimension = 7;
+  ExpectRefused(server, bad, "field descriptor has dimension 7");
+  server.Submit(m[0]);
+  server.FinishAgent(seqs[0]->name());
+  server.Finish();
+  EXPECT_EQ(server.report().submaps, 1);
 }
 
 TEST(MapServer, BadOptionsAndUnknownAgents) {

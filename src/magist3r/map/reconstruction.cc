@@ -158,8 +158,10 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     jobs[i].pipeline = std::make_unique<AgentPipeline>(*seqs[i], *jobs[i].source, popt);
     if (result.server) {
       MapServer* server = result.server.get();
-      jobs[i].pipeline->SetSubmapCallback(
-          [server](const AgentMap& map, int index) { server->Submit(MakeSubmapMessage(map, index)); });
+      // The keyframe's features are computed here, in the agent's thread.
+      jobs[i].pipeline->SetSubmapCallback([server, needs = server->MessageNeeds()](const AgentMap& map, int index) {
+        server->Submit(MakeSubmapMessage(map, index, needs));
+      });
     }
     total_windows += jobs[i].pipeline->NumWindows();
   }
@@ -289,10 +291,26 @@ nlohmann::json ServerJson(const MapServer& server) {
   nlohmann::json calibration = nlohmann::json::object();
   if (r.optimizations > 0) {
     calibration["expected"] = r.last_optimization.expected_chi2_per_dof;
-    for (const PoseGraphEdgeStats& st : r.last_optimization.edge_stats)
+    for (const PoseGraphEdgeStats& st : r.last_optimization.edge_stats) {
       calibration[PoseGraphEdgeTypeName(st.type)] = st.chi2_per_dof_after;
+      // chi-square over redundancy of the inlier edges: 1 when calibrated.
+      calibration["variance_factor"][PoseGraphEdgeTypeName(st.type)] = st.variance_factor;
+      calibration["inliers"][PoseGraphEdgeTypeName(st.type)] = st.inliers;
+    }
+    if (r.calibration_rounds > 0) {
+      for (int t = 0; t < kNumPoseGraphEdgeTypes; ++t)
+        calibration["information_divided_by"][PoseGraphEdgeTypeName(static_cast<PoseGraphEdgeType>(t))] =
+            r.information_factors[t];
+      calibration["calibration_rounds"] = r.calibration_rounds;
+    }
   }
+  // The logical clock's log: the order the server served the submaps in
+  // (replay it with --replay-order) and why each was served then.
+  nlohmann::json order = nlohmann::json::array();
+  for (const ScheduleEntry& e : r.order) order.push_back({e.agent, e.submap, ServeReasonName(e.reason)});
   return {{"submaps", r.submaps},
+          {"order", order},
+          {"blocked_submits", r.blocked_submits},
           {"pose_graph_chi2_per_dof", calibration},
           {"rejected_loops", r.rejected_loops},
           {"bytes_received", r.bytes_received},

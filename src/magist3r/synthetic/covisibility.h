@@ -16,7 +16,7 @@
 // (1 + depth_tolerance) plus 2 cm. The view overlap of A and B is the smaller
 // of the two shares: of A's samples that B sees, and of B's that A sees. Two
 // frames are co-visible when their view overlap is at least `min_overlap`.
-// This is the view overlap the loop evaluation (loop/loop_evaluation.h) uses
+// This is the view overlap the loop evaluation (eval/loop_evaluation.h) uses
 // for a true loop, on a coarse grid so that 32 agents x 600 frames take
 // seconds, made stricter for frames that a place recognizer links reliably:
 // half of the samples (not 0.3), seen from rays within 30 degrees and
