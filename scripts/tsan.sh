@@ -11,5 +11,7 @@ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMAGIST3R_TSA
   -DMAGIST3R_WITH_TORCH=OFF -DMAGIST3R_FUZZ=OFF >/dev/null
 cmake --build "$BUILD" -j"$(nproc)"
 # halt_on_error: the first race fails the test that met it.
+# Third-party OpenMP parallelism off (uninstrumented runtimes; tsan.supp).
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/scripts/tsan.supp ${TSAN_OPTIONS:-}"
 ctest --test-dir "$BUILD" -R "${1:-map|frontend|e2e}" --output-on-failure -j1 --timeout 3000
