@@ -42,3 +42,7 @@ find_package(CLI11 REQUIRED)
 magist3r_test(vggt_cli_test
   SOURCES ../exe/vggt_cli_test.cc ../exe/cmd_vggt.cc
   DEPS magist3r_nn CLI11::CLI11)
+if(TARGET vggt_cli_test)
+  # cmd_vggt.cc holds the real commands only where the networks are built.
+  target_compile_definitions(vggt_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
+endif()
