@@ -33,6 +33,13 @@ RunOptions MildRunOptions() {
   so.difficulty_gain = 0;
   so.outlier_fraction = 0.004;
   so.distortion_amplitude = 0.02;
+  // Lock-step serving: the bounds below hold for the order in which agents
+  // that keep pace are served, whatever the machine's load. Under
+  // ThreadSanitizer (10x slower) the default 10 s wait for a lagging agent
+  // fired and the look-alike scene, served in another order, linked falsely
+  // (254 cm): the order matters to linking, and the scheduler's own tests
+  // cover the bounded wait.
+  opt.server.scheduler.max_wait_seconds = -1;
   return opt;
 }
 
