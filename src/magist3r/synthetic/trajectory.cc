@@ -300,6 +300,29 @@ struct RouteBuilder {
     for (std::size_t i = 1; i < leg.size(); ++i) l += (leg[i] - leg[i - 1]).norm();
     return l;
   }
+  // Of a few random goals in `region`, the one most nearly ahead (people
+  // rarely turn back), with a random tie-break; false if none was found.
+  bool PickGoalAhead(const Region& region, Rng& rng, Vector2d* goal) const {
+    const Vector2d here = polyline.back();
+    const Vector2d heading =
+        polyline.size() > 1 ? Vector2d(here - polyline[polyline.size() - 2]) : Vector2d(1, 0);
+    bool found = false;
+    double best = 1e9;
+    for (int k = 0; k < 6; ++k) {
+      Vector2d g;
+      if (!planner.RandomPoint(region, rng, &g)) continue;
+      const Vector2d d = g - here;
+      if (d.norm() < 1.2) continue;
+      const double turn = std::acos(std::clamp(d.normalized().dot(heading.normalized()), -1.0, 1.0));
+      const double score = turn + rng.Uniform(0.0, 1.0);
+      if (score < best) {
+        best = score;
+        *goal = g;
+        found = true;
+      }
+    }
+    return found;
+  }
 };
 
 // The rooms in breadth-first order over the doors and every agent's home
@@ -459,28 +482,7 @@ std::vector<AgentTrajectory> GenerateTourWalks(const Scene& scene, const Traject
         // Mostly stay in the current home room, sometimes move to another.
         if (home[a].size() > 1 && arng.Bernoulli(0.35))
           current_room = home[a][arng.UniformInt(0, static_cast<int>(home[a].size()) - 1)];
-        // Of a few candidates, prefer one ahead (people rarely turn back).
-        const Vector2d here = route.polyline.back();
-        const Vector2d heading =
-            route.polyline.size() > 1 ? Vector2d(here - route.polyline[route.polyline.size() - 2])
-                                      : Vector2d(1, 0);
-        bool found = false;
-        double best = 1e9;
-        for (int k = 0; k < 6; ++k) {
-          Vector2d g;
-          if (!planner.RandomPoint(scene.regions[current_room], arng, &g)) continue;
-          const Vector2d d = g - here;
-          if (d.norm() < 1.2) continue;
-          const double turn = std::acos(std::clamp(
-              d.normalized().dot(heading.normalized()), -1.0, 1.0));
-          const double score = turn + arng.Uniform(0.0, 1.0);
-          if (score < best) {
-            best = score;
-            goal = g;
-            found = true;
-          }
-        }
-        if (!found) {
+        if (!route.PickGoalAhead(scene.regions[current_room], arng, &goal)) {
           ++failures;
           continue;
         }
@@ -606,28 +608,8 @@ void Wander(RouteBuilder& route, const Scene& scene, const std::vector<int>& roo
   while (route.length < until && failures < 200) {
     if (rooms.size() > 1 && rng.Bernoulli(0.35))
       *current_room = rooms[rng.UniformInt(0, static_cast<int>(rooms.size()) - 1)];
-    const Vector2d here = route.polyline.back();
-    const Vector2d heading = route.polyline.size() > 1
-                                 ? Vector2d(here - route.polyline[route.polyline.size() - 2])
-                                 : Vector2d(1, 0);
     Vector2d goal;
-    bool found = false;
-    double best = 1e9;
-    for (int k = 0; k < 6; ++k) {
-      Vector2d g;
-      if (!route.planner.RandomPoint(scene.regions[*current_room], rng, &g)) continue;
-      const Vector2d d = g - here;
-      if (d.norm() < 1.2) continue;
-      const double turn =
-          std::acos(std::clamp(d.normalized().dot(heading.normalized()), -1.0, 1.0));
-      const double score = turn + rng.Uniform(0.0, 1.0);
-      if (score < best) {
-        best = score;
-        goal = g;
-        found = true;
-      }
-    }
-    if (!found) {
+    if (!route.PickGoalAhead(scene.regions[*current_room], rng, &goal)) {
       ++failures;
       continue;
     }
