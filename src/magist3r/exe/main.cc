@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "magist3r 0.1.0");
   magist3r::cli::AddInfoCommand(app);
   magist3r::cli::AddVggtCommand(app);
+  magist3r::cli::AddSaladCommand(app);
   magist3r::cli::AddVocabularyCommand(app);
   magist3r::cli::AddEvalCommand(app);
   magist3r::cli::AddSimulateCommand(app);

@@ -1,5 +1,6 @@
 # LibTorch networks. The only folder that includes torch headers; the public
-# API (vggt/vggt_runner.h, vggt/vggt_config.h, vggt/preprocess.h) is torch-free,
+# API (vggt/vggt_runner.h, vggt/vggt_config.h, vggt/preprocess.h,
+# salad/salad_runner.h, salad/salad_config.h, salad/salad_weights.h) is torch-free,
 # so torch is linked privately.
 if(NOT MAGIST3R_WITH_TORCH)
   return()
@@ -19,6 +20,10 @@ magist3r_library(nn
     vggt/weights.cc
     vggt/preprocess.cc
     vggt/vggt_runner.cc
+    salad/salad_config.cc
+    salad/salad_weights.cc
+    salad/salad_model.cc
+    salad/salad_runner.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
 # torch/torch.h is most of the compile time: one precompiled header for the folder.
@@ -36,6 +41,15 @@ if(TARGET vggt_test)
   target_precompile_headers(vggt_test PRIVATE <torch/torch.h>)
 endif()
 
+magist3r_test(salad_test
+  SOURCES
+    salad/salad_config_test.cc
+    salad/salad_parity_test.cc
+  DEPS magist3r_nn ${TORCH_LIBRARIES})
+if(TARGET salad_test)
+  target_precompile_headers(salad_test PRIVATE <torch/torch.h>)
+endif()
+
 # `magist3r vggt` (exe/cmd_vggt.cc) on the dev vectors, without the rest of
 # the binary (exe/CMakeLists.txt globs cmd_*.cc into the magist3r binary).
 find_package(CLI11 REQUIRED)
@@ -45,4 +59,12 @@ magist3r_test(vggt_cli_test
 if(TARGET vggt_cli_test)
   # cmd_vggt.cc holds the real commands only where the networks are built.
   target_compile_definitions(vggt_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
+endif()
+
+# `magist3r salad` (exe/cmd_salad.cc) on the dev vectors.
+magist3r_test(salad_cli_test
+  SOURCES ../exe/salad_cli_test.cc ../exe/cmd_salad.cc
+  DEPS magist3r_nn CLI11::CLI11)
+if(TARGET salad_cli_test)
+  target_compile_definitions(salad_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
 endif()

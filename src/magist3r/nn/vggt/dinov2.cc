@@ -43,14 +43,34 @@ torch::Tensor DinoV2Impl::InterpolatePosEmbed(int64_t grid_h, int64_t grid_w) {
   torch::Tensor pe = pos_embed.to(torch::kFloat32);
   torch::Tensor cls = pe.narrow(1, 0, 1);
   torch::Tensor patch = pe.narrow(1, 1, n).reshape({1, m, m, dim}).permute({0, 3, 1, 2});
-  // F.interpolate(mode="bicubic", antialias=True, size=(h, w)), align_corners=False.
-  patch = at::_upsample_bicubic2d_aa(patch, {grid_h, grid_w}, /*align_corners=*/false, c10::nullopt,
-                                     c10::nullopt);
+  if (interpolate_offset != 0.0) {
+    // F.interpolate(scale_factor=(sy, sx)): the output size is floor(M * s),
+    // and the kernel maps coordinates by 1 / s rather than M / size.
+    const double sy = (static_cast<double>(grid_h) + interpolate_offset) / static_cast<double>(m);
+    const double sx = (static_cast<double>(grid_w) + interpolate_offset) / static_cast<double>(m);
+    const int64_t out_h = static_cast<int64_t>(std::floor(static_cast<double>(m) * sy));
+    const int64_t out_w = static_cast<int64_t>(std::floor(static_cast<double>(m) * sx));
+    MAGIST3R_CHECK(out_h == grid_h && out_w == grid_w, "position-embedding interpolation gave ", out_h, "x", out_w,
+                   " for a ", grid_h, "x", grid_w, " grid");
+    patch = interpolate_antialias
+                ? at::_upsample_bicubic2d_aa(patch, {grid_h, grid_w}, /*align_corners=*/false, sy, sx)
+                : at::upsample_bicubic2d(patch, {grid_h, grid_w}, /*align_corners=*/false, sy, sx);
+  } else {
+    // F.interpolate(mode="bicubic", size=(h, w)), align_corners=False.
+    patch = interpolate_antialias
+                ? at::_upsample_bicubic2d_aa(patch, {grid_h, grid_w}, false, c10::nullopt, c10::nullopt)
+                : at::upsample_bicubic2d(patch, {grid_h, grid_w}, false, c10::nullopt, c10::nullopt);
+  }
   patch = patch.permute({0, 2, 3, 1}).reshape({1, grid_h * grid_w, dim});
   return torch::cat({cls, patch}, 1).to(pos_embed.scalar_type());
 }
 
 torch::Tensor DinoV2Impl::forward(const torch::Tensor& images, const AttentionContext& ctx) {
+  torch::Tensor x = ForwardTokens(images, ctx);
+  return x.narrow(1, 1 + num_register_tokens, x.size(1) - 1 - num_register_tokens);
+}
+
+torch::Tensor DinoV2Impl::ForwardTokens(const torch::Tensor& images, const AttentionContext& ctx) {
   const int64_t b = images.size(0);
   const int64_t gh = images.size(2) / patch_size, gw = images.size(3) / patch_size;
   torch::Tensor x = patch_embed(images);
@@ -62,8 +82,7 @@ torch::Tensor DinoV2Impl::forward(const torch::Tensor& images, const AttentionCo
   AttentionContext plain = ctx;
   plain.rope = nullptr;
   for (auto& block : block_list) x = block(x, plain);
-  x = norm(x);
-  return x.narrow(1, 1 + num_register_tokens, x.size(1) - 1 - num_register_tokens);
+  return norm(x);
 }
 
 }  // namespace magist3r::vggt

@@ -1,6 +1,9 @@
-// The DINOv2-with-registers ViT used as VGGT's patch embedding (reference:
-// vggt/layers/vision_transformer.py, interpolate_antialias=True,
-// interpolate_offset=0, init_values=1.0, LayerNorm eps 1e-6).
+// The DINOv2 ViT (reference: DinoVisionTransformer, init_values=1.0,
+// LayerNorm eps 1e-6), as VGGT's patch embedding (with registers,
+// vggt/layers/vision_transformer.py: interpolate_antialias=True,
+// interpolate_offset=0, the defaults here) and as SALAD's backbone
+// (facebookresearch/dinov2's hub `dinov2_vitb14`: no registers,
+// interpolate_antialias=False, interpolate_offset=0.1).
 #pragma once
 
 #include <vector>
@@ -27,9 +30,19 @@ class DinoV2Impl : public torch::nn::Module {
   // Normalised images [B, 3, H, W] -> normalised patch tokens [B, H/p * W/p, C]
   // (x_norm_patchtokens of the reference).
   torch::Tensor forward(const torch::Tensor& images, const AttentionContext& ctx);
-  // The position embedding for an h x w patch grid: [1, 1 + h*w, C]
-  // (bicubic with antialias unless the grid is the nominal square one).
+  // Every token after the final norm: [B, 1 + registers + H/p * W/p, C]
+  // (class token first, then the registers, then the patches).
+  torch::Tensor ForwardTokens(const torch::Tensor& images, const AttentionContext& ctx);
+  // The position embedding for an h x w patch grid: [1, 1 + h*w, C]. Bicubic,
+  // with antialias if interpolate_antialias; to the size h x w
+  // (interpolate_offset 0) or, as the reference's "historical kludge", by the
+  // scale factors (h + offset) / M and (w + offset) / M of an M x M grid
+  // (which the kernel then uses for its coordinates). No interpolation for
+  // the nominal square grid.
   torch::Tensor InterpolatePosEmbed(int64_t grid_h, int64_t grid_w);
+
+  bool interpolate_antialias = true;
+  double interpolate_offset = 0.0;
 
   torch::Tensor cls_token, pos_embed, register_tokens, mask_token;
   PatchEmbedConv patch_embed{nullptr};

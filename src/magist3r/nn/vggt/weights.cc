@@ -40,7 +40,8 @@ std::string DetectWeightPrefix(const SafetensorsFile& file) {
              "scripts/convert_vggt_checkpoint.py");
 }
 
-void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix) {
+void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix,
+                 const std::string& what, const std::string& help) {
   torch::NoGradGuard no_grad;
   auto params = module.named_parameters(/*recurse=*/true);
   std::vector<std::string> missing, mis_shaped, unexpected;
@@ -66,12 +67,13 @@ void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const s
   }
   if (!missing.empty() || !mis_shaped.empty() || !unexpected.empty()) {
     std::ostringstream os;
-    os << "VGGT weights " << file.path() << " do not match the model configuration"
+    os << what << " weights " << file.path() << " do not match the model configuration"
        << (prefix.empty() ? "" : " (tensor prefix '" + prefix + "')") << ":";
     AppendList(os, "missing", missing);
     AppendList(os, "wrong shape", mis_shaped);
     AppendList(os, "unexpected", unexpected);
     os << "\n  (is the --config right for this checkpoint?)";
+    if (!help.empty()) os << "\n" << help;
     throw Error(os.str());
   }
   std::vector<std::string> non_finite;
@@ -88,7 +90,7 @@ void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const s
   }
   if (!non_finite.empty()) {
     std::ostringstream os;
-    os << "VGGT weights " << file.path() << " hold NaN or infinite values (a damaged or wrongly converted file):";
+    os << what << " weights " << file.path() << " hold NaN or infinite values (a damaged or wrongly converted file):";
     AppendList(os, "non-finite", non_finite);
     throw Error(os.str());
   }

@@ -24,8 +24,10 @@ std::string DetectWeightPrefix(const SafetensorsFile& file);
 
 // Copies every parameter from `file` (tensor `prefix` + name). Tensors that do
 // not start with `prefix` are not looked at. Throws magist3r::Error listing
-// the missing, mis-shaped and unexpected tensors.
-void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix);
+// the missing, mis-shaped and unexpected tensors; `what` names the network in
+// the messages and `help` (if any) ends them (where to get the right file).
+void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix,
+                 const std::string& what = "VGGT", const std::string& help = "");
 
 // Deterministic random values for benchmarks: N(0, 0.02) for weights,
 // 0 for biases, 1 for norm weights, 0.01 for layer scales.
