@@ -35,7 +35,22 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio features2
 # Imported targets are visible only below the folder that finds them, and the
 # magist3r binary links every layer: find the shared ones here.
 find_package(Open3D REQUIRED)
+# FindSuiteSparse (run by find_package(Ceres)) would prefer ATLAS for BLAS too
+# (see below): the generic libblas.so is the BLAS the system selects.
+set(BLA_VENDOR Generic)
 find_package(Ceres REQUIRED)
+# Debian's Ceres::ceres lists the ATLAS libraries of the machine it was built
+# on (libf77blas.so, libatlas.so) next to the generic libblas.so. Linked into a
+# binary, libf77blas.so.3 wins the sgemm_ lookup over the libblas.so.3 that
+# LibTorch and SuiteSparse use (OpenBLAS after scripts/setup.sh), so every
+# torch matmul ran on ATLAS: SALAD took 2.1x the time of the same LibTorch
+# from Python. Ceres needs only the reference BLAS/LAPACK interface, which the
+# generic libblas.so / liblapack.so give: drop the ATLAS-specific ones.
+if(TARGET Ceres::ceres)
+  get_target_property(_ceres_libs Ceres::ceres INTERFACE_LINK_LIBRARIES)
+  list(FILTER _ceres_libs EXCLUDE REGEX "/lib(f77blas|atlas|cblas)\\.so")
+  set_target_properties(Ceres::ceres PROPERTIES INTERFACE_LINK_LIBRARIES "${_ceres_libs}")
+endif()
 if(MAGIST3R_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)

@@ -231,15 +231,52 @@ def write_safetensors(path, tensors, metadata):
             f.write(data)
 
 
+def bench(args):
+    import resource
+    import time
+    here = os.path.dirname(os.path.abspath(__file__))
+    with open(os.path.join(here, "..", "data", "vggt", "vggt_1b.json")) as f:
+        config = json.load(f)["config"]
+    with open(args.bench) as f:
+        doc = json.load(f)
+    config.update(doc.get("config", doc))
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    model = build_model(config).eval()
+    n = sum(p.numel() for p in model.parameters())
+    images = torch.rand((args.frames, 3, 392, 518), generator=torch.Generator().manual_seed(0))
+    best = float("inf")
+    with torch.no_grad():
+        for r in range(args.repeat):
+            start = time.perf_counter()
+            model(images)
+            s = time.perf_counter() - start
+            best = min(best, s)
+            print(f"  run {r + 1}: {s:.2f} s")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"reference VGGT (torch {torch.__version__}, {args.threads} threads, {n:,} parameters, {args.frames} x "
+          f"518x392): best {best:.2f} s per window; peak RSS {peak:.0f} MiB")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--reference", required=True, help="checkout of the reference VGGT (facebookresearch/vggt)")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "data", "vggt", "parity"))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--bench", metavar="CONFIG_JSON",
+                        help="only time the reference: a window of --frames random images at 518x392 through the "
+                             "configuration CONFIG_JSON (magist3r's VggtConfig fields over the released VGGT-1B's; "
+                             "random weights), as `magist3r vggt-bench --config CONFIG_JSON` does")
+    parser.add_argument("--frames", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
 
     sys.path.insert(0, os.path.abspath(args.reference))
     install_stand_ins()
+    if args.bench:
+        bench(args)
+        return
     from vggt.utils.geometry import unproject_depth_map_to_point_map
     from vggt.utils.load_fn import load_and_preprocess_images
     from vggt.utils.pose_enc import pose_encoding_to_extri_intri

@@ -153,7 +153,9 @@ void RequireFinite(const vggt::VggtOutput& out, const std::string& weights) {
 
 std::vector<VggtTensor> VggtRunner::RunRaw(const std::vector<float>& images, int s, int h, int w) {
   vggt::VggtOutput out = impl_->Run(ImagesTensor(images, s, h, w));
-  RequireFinite(out, impl_->options.weights);
+  // Random weights (benchmarks) give a field of view of ~0 and infinite
+  // intrinsics; only real weights are held to finite output.
+  if (!impl_->options.random_weights) RequireFinite(out, impl_->options.weights);
   return {ToVggtTensor("pose_enc", out.pose_enc),
           ToVggtTensor("depth", out.depth),
           ToVggtTensor("depth_conf", out.depth_conf),
@@ -171,7 +173,9 @@ VggtPrediction VggtRunner::Predict(const VggtInputBatch& batch) {
   const int s = batch.frames, h = batch.height, w = batch.width;
   Timer timer;
   vggt::VggtOutput out = impl_->Run(ImagesTensor(batch.data, s, h, w));
-  RequireFinite(out, impl_->options.weights);
+  // Random weights (benchmarks) give a field of view of ~0 and infinite
+  // intrinsics; only real weights are held to finite output.
+  if (!impl_->options.random_weights) RequireFinite(out, impl_->options.weights);
   VggtPrediction pred;
   auto cpu = [](const torch::Tensor& t) { return t.detach().to(torch::kCPU, torch::kFloat32).contiguous(); };
   const torch::Tensor depth = cpu(out.depth), depth_conf = cpu(out.depth_conf);
