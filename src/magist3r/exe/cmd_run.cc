@@ -265,6 +265,12 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--free-space-max-violation", o.server.free_space.max_violation,
                   "Link validation: largest share of points in another view's free space")
       ->capture_default_str();
+  cmd->add_option("--free-space-max-views", o.server.free_space.max_views,
+                  "Link validation: submaps per side nearest to the loop that take part")
+      ->capture_default_str();
+  cmd->add_option("--free-space-min-confidence-quantile", o.server.free_space.min_confidence_quantile,
+                  "Link validation: only points at or above this quantile of their submap's confidence (0 = all)")
+      ->capture_default_str();
   cmd->add_option("--tau-loop", o.server.loop.database.tau_loop, "Loop score threshold in [0, 1]")
       ->capture_default_str();
   cmd->add_option("--loop-inlier-threshold", o.server.loop.verification.inlier_threshold_relative,

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/map/link_validator.h"
+#include "magist3r/util/check.h"
 
 namespace magist3r {
 namespace {
@@ -210,6 +211,37 @@ TEST(LinkValidator, CostIsBoundedByTheViewsNearestTheLoop) {
   // others lie 5 m or more to the side, outside its image).
   EXPECT_TRUE(r.ok);
   EXPECT_LE(r.comparable, 2 * 4 * 192);
+}
+
+// A wall whose left half is confident and right; its right half, of low
+// confidence, floats 0.8 m in front (what a 3R model does with a surface it
+// sees poorly). Pooled, the right half contradicts the fixed wall; leaving out
+// the points below the submap's median confidence keeps only the left half.
+TEST(LinkValidator, LowConfidencePointsCanBeLeftOut) {
+  const Submap wall = Wall();
+  Submap poor = Wall();
+  const PinholeCamera& cam = poor.frames[0].camera;
+  poor.points.points.clear();
+  for (int v = 0; v < 24; v += 2)
+    for (int u = 0; u < 32; u += 2) {
+      const bool right = u >= 16;
+      poor.points.points.push_back(cam.Unproject(Eigen::Vector2d(u, v), right ? 1.2 : 2.0).cast<float>());
+      poor.points.confidence.push_back(right ? 1.5f : 5.0f);
+    }
+  const std::vector<LinkView> fixed{{&wall, Sim3d()}}, moved{{&poor, Sim3d()}};
+  LinkValidatorOptions o;
+  const LinkValidation all = LinkValidator(o).Validate(fixed, moved, Sim3d(), Eigen::Vector3d::Zero(),
+                                                      Eigen::Vector3d::Zero());
+  EXPECT_FALSE(all.ok);
+  EXPECT_GT(all.violation, 0.2);
+  o.min_confidence_quantile = 0.5;
+  const LinkValidation confident = LinkValidator(o).Validate(fixed, moved, Sim3d(), Eigen::Vector3d::Zero(),
+                                                            Eigen::Vector3d::Zero());
+  EXPECT_TRUE(confident.ok) << confident.violation;
+  EXPECT_LT(confident.violation, 0.05);
+  EXPECT_LT(confident.comparable, all.comparable);
+  o.min_confidence_quantile = 1.0;
+  EXPECT_THROW(LinkValidator{o}, Error);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 #include "magist3r/map/link_validator.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "magist3r/alignment/depth_consistency.h"
@@ -13,9 +15,11 @@ void LinkValidatorOptions::Check() const {
                    tolerance);
   MAGIST3R_REQUIRE(max_violation >= 0 && max_violation <= 1,
                    "--free-space-max-violation must be in [0, 1], got ", max_violation);
-  MAGIST3R_REQUIRE(max_views >= 1, "option free_space_max_views must be >= 1, got ", max_views);
+  MAGIST3R_REQUIRE(max_views >= 1, "--free-space-max-views must be >= 1, got ", max_views);
   MAGIST3R_REQUIRE(max_points_per_submap >= 1, "option free_space_max_points must be >= 1, got ",
                    max_points_per_submap);
+  MAGIST3R_REQUIRE(min_confidence_quantile >= 0 && min_confidence_quantile < 1,
+                   "--free-space-min-confidence-quantile must be in [0, 1), got ", min_confidence_quantile);
 }
 
 LinkValidator::LinkValidator(const LinkValidatorOptions& options) : options_(options) { options_.Check(); }
@@ -39,19 +43,34 @@ std::vector<LinkView> Nearest(const std::vector<LinkView>& views, const Eigen::V
   return out;
 }
 
+// The confidence below which a submap's points are left out: its
+// `quantile`-th confidence (-inf when every point takes part).
+float ConfidenceFloor(const PointCloud& cloud, double quantile) {
+  if (quantile <= 0 || !cloud.HasConfidence() || cloud.confidence.empty()) return -std::numeric_limits<float>::infinity();
+  std::vector<float> c = cloud.confidence;
+  const std::size_t k = std::min(c.size() - 1, static_cast<std::size_t>(quantile * static_cast<double>(c.size())));
+  std::nth_element(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(k), c.end());
+  return c[k];
+}
+
 DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views,
-                         double tolerance, int max_points) {
+                         double tolerance, int max_points, double quantile) {
+  std::vector<float> floors;
+  for (const LinkView& p : points) floors.push_back(ConfidenceFloor(p.submap->points, quantile));
   DepthConsistency c;
   for (const LinkView& v : views) {
     const DenseFrame* kf = v.submap->Dense(v.submap->Keyframe().frame);
     if (kf == nullptr || kf->depth.empty()) continue;
     const Sim3d cam_from_world = (v.world_from_submap * Sim3d(kf->submap_from_cam)).Inverse();
-    for (const LinkView& p : points) {
-      const PointCloud& cloud = p.submap->points;
-      const Sim3d to_cam = cam_from_world * p.world_from_submap;
+    for (std::size_t j = 0; j < points.size(); ++j) {
+      const PointCloud& cloud = points[j].submap->points;
+      const Sim3d to_cam = cam_from_world * points[j].world_from_submap;
+      const bool filter = std::isfinite(floors[j]);
       const std::size_t step = std::max<std::size_t>(1, cloud.size() / max_points);
-      for (std::size_t i = 0; i < cloud.size(); i += step)
+      for (std::size_t i = 0; i < cloud.size(); i += step) {
+        if (filter && cloud.confidence[i] < floors[j]) continue;
         c.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), kf->camera, kf->depth, tolerance));
+      }
     }
   }
   return c;
@@ -64,8 +83,9 @@ LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const
                                        const Eigen::Vector3d& moved_anchor) const {
   const std::vector<LinkView> f = Nearest(fixed, fixed_anchor, options_.max_views, Sim3d());
   const std::vector<LinkView> m = Nearest(moved, moved_anchor, options_.max_views, T);
-  DepthConsistency c = Project(m, f, options_.tolerance, options_.max_points_per_submap);
-  c.Add(Project(f, m, options_.tolerance, options_.max_points_per_submap));
+  const double q = options_.min_confidence_quantile;
+  DepthConsistency c = Project(m, f, options_.tolerance, options_.max_points_per_submap, q);
+  c.Add(Project(f, m, options_.tolerance, options_.max_points_per_submap, q));
   LinkValidation out;
   out.views_fixed = static_cast<int>(f.size());
   out.views_moved = static_cast<int>(m.size());

@@ -27,6 +27,11 @@ struct LinkValidatorOptions {
   double max_violation = 0.15;
   int max_views = 16;
   int max_points_per_submap = 2000;
+  // Only points whose confidence is at least this quantile of their submap's
+  // confidences take part (0: every point). Low-confidence points are where a
+  // 3R model errs most (far surfaces, depth edges, grazing views), and they
+  // contradict a true link as often as a false one.
+  double min_confidence_quantile = 0.0;
   void Check() const;
 };
 
