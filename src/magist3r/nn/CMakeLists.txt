@@ -1,6 +1,8 @@
 # LibTorch networks. The only folder that includes torch headers; the public
 # API (vggt/vggt_runner.h, vggt/vggt_config.h, vggt/preprocess.h,
-# salad/salad_runner.h, salad/salad_config.h, salad/salad_weights.h) is torch-free,
+# salad/salad_runner.h, salad/salad_config.h, salad/salad_weights.h,
+# vggt_omega/vggt_omega_runner.h, vggt_omega/vggt_omega_config.h,
+# vggt_omega/vggt_omega_preprocess.h) is torch-free,
 # so torch is linked privately.
 if(NOT MAGIST3R_WITH_TORCH)
   return()
@@ -24,6 +26,10 @@ magist3r_library(nn
     salad/salad_weights.cc
     salad/salad_model.cc
     salad/salad_runner.cc
+    vggt_omega/vggt_omega_config.cc
+    vggt_omega/vggt_omega_model.cc
+    vggt_omega/vggt_omega_preprocess.cc
+    vggt_omega/vggt_omega_runner.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
 # torch/torch.h is most of the compile time: one precompiled header for the folder.
@@ -50,6 +56,16 @@ if(TARGET salad_test)
   target_precompile_headers(salad_test PRIVATE <torch/torch.h>)
 endif()
 
+magist3r_test(vggt_omega_test
+  SOURCES
+    vggt_omega/vggt_omega_config_test.cc
+    vggt_omega/vggt_omega_test.cc
+    vggt_omega/vggt_omega_preprocess_test.cc
+  DEPS magist3r_nn ${TORCH_LIBRARIES} ${OpenCV_LIBS})
+if(TARGET vggt_omega_test)
+  target_precompile_headers(vggt_omega_test PRIVATE <torch/torch.h>)
+endif()
+
 # `magist3r vggt` (exe/cmd_vggt.cc) on the dev vectors, without the rest of
 # the binary (exe/CMakeLists.txt globs cmd_*.cc into the magist3r binary).
 find_package(CLI11 REQUIRED)
@@ -67,4 +83,12 @@ magist3r_test(salad_cli_test
   DEPS magist3r_nn CLI11::CLI11)
 if(TARGET salad_cli_test)
   target_compile_definitions(salad_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
+endif()
+
+# `magist3r vggt-omega` (exe/cmd_vggt_omega.cc) on the dev vectors.
+magist3r_test(vggt_omega_cli_test
+  SOURCES ../exe/vggt_omega_cli_test.cc ../exe/cmd_vggt_omega.cc
+  DEPS magist3r_nn CLI11::CLI11 ${OpenCV_LIBS})
+if(TARGET vggt_omega_cli_test)
+  target_compile_definitions(vggt_omega_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
 endif()
