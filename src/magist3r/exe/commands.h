@@ -11,6 +11,7 @@ namespace magist3r::cli {
 void AddInfoCommand(CLI::App& app);
 void AddVggtCommand(CLI::App& app);
 void AddSaladCommand(CLI::App& app);
+void AddVggtOmegaCommand(CLI::App& app);
 void AddVocabularyCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 void AddSimulateCommand(CLI::App& app);
