@@ -61,16 +61,24 @@ void AddRunnerOptions(CLI::App* cmd, VggtOmegaRunnerOptions& o) {
 double Mib(std::int64_t bytes) { return static_cast<double>(bytes) / (1 << 20); }
 
 // An image file as 8-bit 1, 3 or 4 channels in RGB(A) order (alpha kept: the
-// reference composites RGBA on white).
+// reference composites RGBA on white). Decoded by OpenCV, not PIL: PNG is
+// byte-identical; JPEG decoders may differ by a level here and there (not
+// tested); a palette PNG with transparency comes out as RGBA here and is
+// composited, where PIL's "P" mode would drop the transparency.
 Image<std::uint8_t> ReadImageWithAlpha(const std::string& path) {
   MAGIST3R_REQUIRE(std::filesystem::is_regular_file(path), "--preprocess: image file not found: ", path);
   cv::Mat m = cv::imread(path, cv::IMREAD_UNCHANGED);
   MAGIST3R_REQUIRE(!m.empty(), "--preprocess: ", path, " is not an image OpenCV can decode");
   MAGIST3R_REQUIRE(m.depth() == CV_8U, "--preprocess: ", path, " has ", m.elemSize1() * 8,
                    "-bit channels; only 8-bit images are supported");
+  if (m.channels() == 2) {  // grey + alpha: PIL's convert("RGB") drops the alpha (no compositing)
+    cv::Mat grey;
+    cv::extractChannel(m, grey, 0);
+    m = grey;
+  }
   const int ch = m.channels();
   MAGIST3R_REQUIRE(ch == 1 || ch == 3 || ch == 4, "--preprocess: ", path, " has ", ch,
-                   " channels; 1, 3 or 4 are supported");
+                   " channels; 1 to 4 are supported");
   cv::Mat rgb;
   if (ch == 3) {
     cv::cvtColor(m, rgb, cv::COLOR_BGR2RGB);
