@@ -13,6 +13,7 @@
 #include <CLI/CLI.hpp>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/network_cli.h"
 #include "magist3r/io/safetensors.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
@@ -48,31 +49,16 @@ void AddRunnerOptions(CLI::App* cmd, SaladRunnerOptions& o) {
   cmd->add_option("--batch", o.batch_size, "Images per forward pass (0 = all)")->capture_default_str();
 }
 
-double Mib(std::int64_t bytes) { return static_cast<double>(bytes) / (1 << 20); }
-
 void RunSalad(const SaladArgs& args) {
   auto input = SafetensorsFile::Open(args.input);
-  std::vector<std::string> cases;
-  for (const auto& name : input->Names()) {
-    const std::string prefix = "in.", suffix = ".images";
-    if (name.size() > prefix.size() + suffix.size() && name.compare(0, prefix.size(), prefix) == 0 &&
-        name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-      cases.push_back(name.substr(prefix.size(), name.size() - prefix.size() - suffix.size()));
-  }
-  MAGIST3R_REQUIRE(!cases.empty(), args.input, ": no 'in.<case>.images' tensors");
+  const std::vector<std::string> cases = ImageCases(*input, args.input);
   auto runner = SaladRunner::Create(args.runner);
   SafetensorsWriter writer;
   writer.SetMetadata("config", runner->config().ToJson());
   writer.SetMetadata("weights", args.runner.weights);
   for (const auto& c : cases) {
     const std::string name = "in." + c + ".images";
-    const TensorView& images = input->Get(name);
-    MAGIST3R_REQUIRE(images.shape.size() == 4 && images.shape[1] == 3, args.input, ": '", name,
-                     "' must be [N, 3, H, W], got ", ShapeToString(images.shape));
-    MAGIST3R_REQUIRE(images.shape[0] >= 1 && images.shape[0] <= 4096 && images.shape[2] >= 1 &&
-                         images.shape[2] <= 8192 && images.shape[3] >= 1 && images.shape[3] <= 8192,
-                     args.input, ": '", name, "' has shape ", ShapeToString(images.shape),
-                     "; must be within [1..4096, 3, 1..8192, 1..8192]");
+    const TensorView& images = CaseImages(*input, args.input, c, 4096, "N");
     std::vector<float> data = images.ToFloat();
     for (std::size_t i = 0; i < data.size(); ++i) {
       MAGIST3R_REQUIRE(std::isfinite(data[i]) && data[i] >= -1e-3f && data[i] <= 1.001f, args.input, ": '", name,
@@ -91,37 +77,24 @@ void RunSalad(const SaladArgs& args) {
 }
 
 void RunSaladBench(const SaladBenchArgs& args) {
-  MAGIST3R_REQUIRE(args.images > 0 && args.images <= 4096, "--images must be in [1, 4096], got ", args.images);
-  MAGIST3R_REQUIRE(args.height > 0 && args.height <= 8192, "--height must be in [1, 8192], got ", args.height);
-  MAGIST3R_REQUIRE(args.width > 0 && args.width <= 8192, "--width must be in [1, 8192], got ", args.width);
-  MAGIST3R_REQUIRE(args.repeat > 0 && args.repeat <= 10000, "--repeat must be in [1, 10000], got ", args.repeat);
+  CheckBenchSizes("--images", args.images, args.height, args.width, args.repeat);
   SaladRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
   auto runner = SaladRunner::Create(o);
   const double load_s = load_timer.Seconds();
   const std::int64_t rss_model = CurrentRssBytes();
-  std::mt19937 rng(0);
-  std::uniform_real_distribution<float> uni(0.0f, 1.0f);
-  std::vector<float> images(static_cast<std::size_t>(args.images) * 3 * args.height * args.width);
-  for (auto& v : images) v = uni(rng);
+  const std::vector<float> images = RandomImages(args.images, args.height, args.width);
   std::printf("salad-bench: %s weights, %lld parameters, device %s, %d images %dx%d -> %d px, descriptor %d\n",
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.images, args.width, args.height, runner->config().resolution,
               runner->aggregator_sizes().descriptor_dim());
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
-  double best = 1e30, total = 0;
-  for (int r = 0; r < args.repeat; ++r) {
-    Timer timer;
-    runner->Run(images, args.images, args.height, args.width);
-    const double s = timer.Seconds();
-    best = std::min(best, s);
-    total += s;
-    std::printf("  run %d: %.2f s (%.1f ms per image)\n", r + 1, s, 1000 * s / args.images);
-  }
+  const BenchRuns t = TimeRuns(
+      args.repeat, [&] { runner->Run(images, args.images, args.height, args.width); },
+      [&](double s) { return StrCat(s, " s (", 1000 * s / args.images, " ms per image)"); });
   std::printf("  best %.1f ms per image, mean %.1f ms; peak RSS %.0f MiB (model %.0f MiB)\n",
-              1000 * best / args.images, 1000 * total / args.repeat / args.images, Mib(PeakRssBytes()),
-              Mib(rss_model));
+              1000 * t.best / args.images, 1000 * t.mean / args.images, Mib(PeakRssBytes()), Mib(rss_model));
 }
 
 }  // namespace

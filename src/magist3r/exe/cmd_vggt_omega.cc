@@ -20,6 +20,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "magist3r/exe/network_cli.h"
 #include "magist3r/io/safetensors.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_runner.h"
 #include "magist3r/util/timer.h"
@@ -57,8 +58,6 @@ void AddRunnerOptions(CLI::App* cmd, VggtOmegaRunnerOptions& o) {
       ->capture_default_str();
   cmd->add_option("--attention-mib", o.attention_chunk_mib, "Attention-score budget in MiB")->capture_default_str();
 }
-
-double Mib(std::int64_t bytes) { return static_cast<double>(bytes) / (1 << 20); }
 
 // An image file as 8-bit 1, 3 or 4 channels in RGB(A) order (alpha kept: the
 // reference composites RGBA on white). Decoded by OpenCV, not PIL: PNG is
@@ -117,26 +116,13 @@ void RunOmega(const OmegaArgs& args) {
   if (!args.preprocess.empty()) return RunPreprocess(args);
   MAGIST3R_REQUIRE(!args.input.empty(), "vggt-omega: --input is required (or --preprocess FILES...)");
   auto input = SafetensorsFile::Open(args.input);
-  std::vector<std::string> cases;
-  for (const auto& name : input->Names()) {
-    const std::string prefix = "in.", suffix = ".images";
-    if (name.size() > prefix.size() + suffix.size() && name.compare(0, prefix.size(), prefix) == 0 &&
-        name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-      cases.push_back(name.substr(prefix.size(), name.size() - prefix.size() - suffix.size()));
-  }
-  MAGIST3R_REQUIRE(!cases.empty(), args.input, ": no 'in.<case>.images' tensors");
+  const std::vector<std::string> cases = ImageCases(*input, args.input);
   auto runner = VggtOmegaRunner::Create(args.runner);
   SafetensorsWriter writer;
   writer.SetMetadata("config", runner->config().ToJson());
   writer.SetMetadata("weights", args.runner.weights);
   for (const auto& c : cases) {
-    const TensorView& images = input->Get("in." + c + ".images");
-    MAGIST3R_REQUIRE(images.shape.size() == 4 && images.shape[1] == 3, args.input, ": 'in.", c,
-                     ".images' must be [S, 3, H, W], got ", ShapeToString(images.shape));
-    MAGIST3R_REQUIRE(images.shape[0] > 0 && images.shape[0] <= 1024 && images.shape[2] <= 8192 &&
-                         images.shape[3] <= 8192,
-                     args.input, ": 'in.", c, ".images' has shape ", ShapeToString(images.shape),
-                     "; at most [1024, 3, 8192, 8192]");
+    const TensorView& images = CaseImages(*input, args.input, c, 1024, "S");
     Timer timer;
     std::vector<VggtTensor> outputs;
     try {
@@ -154,35 +140,23 @@ void RunOmega(const OmegaArgs& args) {
 }
 
 void RunBench(const OmegaBenchArgs& args) {
-  MAGIST3R_REQUIRE(args.frames > 0 && args.frames <= 1024, "--frames must be in [1, 1024], got ", args.frames);
-  MAGIST3R_REQUIRE(args.height > 0 && args.height <= 8192, "--height must be in [1, 8192], got ", args.height);
-  MAGIST3R_REQUIRE(args.width > 0 && args.width <= 8192, "--width must be in [1, 8192], got ", args.width);
-  MAGIST3R_REQUIRE(args.repeat > 0 && args.repeat <= 10000, "--repeat must be in [1, 10000], got ", args.repeat);
+  CheckBenchSizes("--frames", args.frames, args.height, args.width, args.repeat);
   VggtOmegaRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
   auto runner = VggtOmegaRunner::Create(o);
   const double load_s = load_timer.Seconds();
   const std::int64_t rss_model = CurrentRssBytes();
-  std::mt19937 rng(0);
-  std::uniform_real_distribution<float> uni(0.0f, 1.0f);
-  std::vector<float> images(static_cast<std::size_t>(args.frames) * 3 * args.height * args.width);
-  for (auto& v : images) v = uni(rng);
+  const std::vector<float> images = RandomImages(args.frames, args.height, args.width);
   std::printf("vggt-omega-bench: %s weights, %lld parameters, device %s, %d frames %dx%d\n",
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.frames, args.width, args.height);
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
-  double best = 1e30, total = 0;
-  for (int r = 0; r < args.repeat; ++r) {
-    Timer timer;
-    runner->RunRaw(images, args.frames, args.height, args.width);
-    const double s = timer.Seconds();
-    best = std::min(best, s);
-    total += s;
-    std::printf("  run %d: %.2f s (%.3f frames/s)\n", r + 1, s, args.frames / s);
-  }
-  std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)\n", best,
-              total / args.repeat, args.frames / best, Mib(PeakRssBytes()), Mib(rss_model));
+  const BenchRuns t = TimeRuns(
+      args.repeat, [&] { runner->RunRaw(images, args.frames, args.height, args.width); },
+      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); });
+  std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)\n", t.best,
+              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model));
 }
 
 }  // namespace

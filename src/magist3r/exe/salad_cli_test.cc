@@ -94,7 +94,7 @@ TEST(SaladCli, BadInputNamesTheFileAndTensor) {
   EXPECT_THAT(ErrorOf({"salad", "--weights", kParity + "dev.safetensors", "--config", kParity + "dev.json",
                        "--input", empty, "--output", out}),
               AllOf(HasSubstr(empty), HasSubstr("no 'in.<case>.images' tensors")));
-  EXPECT_THAT(ErrorOf({"salad-bench", "--images", "0"}), HasSubstr("--images must be in [1, 4096]"));
+  EXPECT_THAT(ErrorOf({"salad-bench", "--images", "0"}), HasSubstr("--images must be in [1, 1024]"));
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 

@@ -70,7 +70,7 @@ endif()
 # the binary (exe/CMakeLists.txt globs cmd_*.cc into the magist3r binary).
 find_package(CLI11 REQUIRED)
 magist3r_test(vggt_cli_test
-  SOURCES ../exe/vggt_cli_test.cc ../exe/cmd_vggt.cc
+  SOURCES ../exe/vggt_cli_test.cc ../exe/cmd_vggt.cc ../exe/network_cli.cc
   DEPS magist3r_nn CLI11::CLI11)
 if(TARGET vggt_cli_test)
   # cmd_vggt.cc holds the real commands only where the networks are built.
@@ -79,7 +79,7 @@ endif()
 
 # `magist3r salad` (exe/cmd_salad.cc) on the dev vectors.
 magist3r_test(salad_cli_test
-  SOURCES ../exe/salad_cli_test.cc ../exe/cmd_salad.cc
+  SOURCES ../exe/salad_cli_test.cc ../exe/cmd_salad.cc ../exe/network_cli.cc
   DEPS magist3r_nn CLI11::CLI11)
 if(TARGET salad_cli_test)
   target_compile_definitions(salad_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
@@ -87,7 +87,7 @@ endif()
 
 # `magist3r vggt-omega` (exe/cmd_vggt_omega.cc) on the dev vectors.
 magist3r_test(vggt_omega_cli_test
-  SOURCES ../exe/vggt_omega_cli_test.cc ../exe/cmd_vggt_omega.cc
+  SOURCES ../exe/vggt_omega_cli_test.cc ../exe/cmd_vggt_omega.cc ../exe/network_cli.cc
   DEPS magist3r_nn CLI11::CLI11 ${OpenCV_LIBS})
 if(TARGET vggt_omega_cli_test)
   target_compile_definitions(vggt_omega_cli_test PRIVATE MAGIST3R_HAVE_VGGT)

@@ -13,6 +13,7 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/parity_testing.h"
 #include "magist3r/nn/salad/salad_model.h"
 #include "magist3r/nn/salad/salad_runner.h"
 #include "magist3r/nn/salad/salad_weights.h"
@@ -22,22 +23,16 @@
 namespace magist3r::salad {
 namespace {
 
+using nn_testing::ReadStateDictTsv;
+using nn_testing::RelativeError;
+using nn_testing::ShapeOnlyOptions;
+using nn_testing::ToTensor;
+
 using ::testing::HasSubstr;
 
 const std::string kData = std::string(MAGIST3R_SOURCE_DIR) + "/data/salad/";
 const std::string kParity = kData + "parity/";
 constexpr double kTolerance = 1e-4;
-
-torch::Tensor ToTensor(const TensorView& view) {
-  torch::Tensor t = torch::empty(view.shape, torch::kFloat32);
-  view.CopyToFloat(t.data_ptr<float>());
-  return t;
-}
-
-double RelativeError(const torch::Tensor& got, const torch::Tensor& want) {
-  const double denom = want.abs().max().item<double>();
-  return (got.to(torch::kFloat64) - want.to(torch::kFloat64)).abs().max().item<double>() / std::max(denom, 1e-30);
-}
 
 class SaladParity : public ::testing::Test {
  protected:
@@ -124,37 +119,10 @@ TEST_F(SaladParity, SinkhornMarginalsAreTheReferencesAfterItsLastColumnStep) {
   EXPECT_LT(plan.narrow(1, 0, 5).sum(1).max().item<double>(), 1.0);
 }
 
-// "name<TAB>(1, 2, 3)" lines.
-std::map<std::string, std::vector<int64_t>> ReadStateDictTsv(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  std::map<std::string, std::vector<int64_t>> out;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    const auto tab = line.find('\t');
-    std::string shape = line.substr(tab + 1);
-    for (char& ch : shape)
-      if (ch == '(' || ch == ')' || ch == ',') ch = ' ';
-    std::istringstream ss(shape);
-    std::vector<int64_t> dims;
-    int64_t d;
-    while (ss >> d) dims.push_back(d);
-    out[line.substr(0, tab)] = dims;
-  }
-  return out;
-}
-
 TEST(SaladStructure, ReleasedArchitectureMatchesTheStateDict) {
   const auto expected = ReadStateDictTsv(kData + "salad_state_dict.tsv");
   ASSERT_EQ(expected.size(), 188u);
-  torch::TensorOptions opts;
-  try {
-    torch::empty({1}, torch::TensorOptions().device(torch::kMeta));
-    opts = torch::TensorOptions().device(torch::kMeta);
-  } catch (const std::exception&) {
-  }
-  SaladModel model(SaladConfig{}, SaladAggregatorSizes{}, opts);
+  SaladModel model(SaladConfig{}, SaladAggregatorSizes{}, ShapeOnlyOptions());
   const auto params = vggt::ParameterShapes(*model);
   std::map<std::string, std::vector<int64_t>> got(params.begin(), params.end());
   ASSERT_EQ(got.size(), params.size());

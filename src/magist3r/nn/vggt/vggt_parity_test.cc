@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/parity_testing.h"
 #include "magist3r/nn/vggt/vggt_model.h"
 #include "magist3r/nn/vggt/weights.h"
 #include "magist3r/util/check.h"
@@ -16,23 +17,14 @@
 namespace magist3r::vggt {
 namespace {
 
+using nn_testing::RelativeError;
+using nn_testing::ToTensor;
+
 using ::testing::HasSubstr;
 
 // The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
 const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 constexpr double kTolerance = 1e-4;
-
-torch::Tensor ToTensor(const TensorView& view) {
-  torch::Tensor t = torch::empty(view.shape, torch::kFloat32);
-  view.CopyToFloat(t.data_ptr<float>());
-  return t;
-}
-
-double RelativeError(const torch::Tensor& got, const torch::Tensor& want) {
-  const double denom = want.abs().max().item<double>();
-  return (got.to(torch::kFloat64) - want.to(torch::kFloat64)).abs().max().item<double>() /
-         std::max(denom, 1e-30);
-}
 
 class VggtParity : public ::testing::Test {
  protected:

@@ -10,47 +10,18 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/parity_testing.h"
 #include "magist3r/nn/vggt/vggt_model.h"
 #include "magist3r/nn/vggt/weights.h"
 
 namespace magist3r::vggt {
 namespace {
 
+using nn_testing::ReadStateDictTsv;
+using nn_testing::ShapeOnlyOptions;
+
 const std::string kVggtData = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/";
 const std::string kParity = kVggtData + "parity/";
-
-// "name<TAB>(1, 2, 3)" lines; '#' comments.
-std::map<std::string, std::vector<int64_t>> ReadStateDictTsv(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  std::map<std::string, std::vector<int64_t>> out;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    const auto tab = line.find('\t');
-    EXPECT_NE(tab, std::string::npos) << line;
-    std::string shape = line.substr(tab + 1);
-    std::vector<int64_t> dims;
-    for (char& ch : shape)
-      if (ch == '(' || ch == ')' || ch == ',') ch = ' ';
-    std::istringstream ss(shape);
-    int64_t d;
-    while (ss >> d) dims.push_back(d);
-    out[line.substr(0, tab)] = dims;
-  }
-  return out;
-}
-
-torch::TensorOptions ShapeOnlyOptions() {
-  // The meta device allocates nothing; fall back to uninitialised CPU memory
-  // (never touched, so not resident) if this LibTorch lacks it.
-  try {
-    torch::empty({1}, torch::TensorOptions().device(torch::kMeta));
-    return torch::TensorOptions().device(torch::kMeta);
-  } catch (const std::exception&) {
-    return torch::TensorOptions();
-  }
-}
 
 TEST(VggtStructure, ReleasedModelMatchesTheStateDict) {
   const auto expected = ReadStateDictTsv(kVggtData + "vggt_1b_state_dict.tsv");

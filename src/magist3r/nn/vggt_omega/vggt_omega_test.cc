@@ -14,11 +14,17 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/parity_testing.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_model.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r::vggt_omega {
 namespace {
+
+using nn_testing::ReadStateDictTsv;
+using nn_testing::RelativeError;
+using nn_testing::ShapeOnlyOptions;
+using nn_testing::ToTensor;
 
 using ::testing::HasSubstr;
 using ::testing::Not;
@@ -26,48 +32,6 @@ using ::testing::Not;
 const std::string kData = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt_omega/";
 const std::string kParity = kData + "parity/";
 constexpr double kTolerance = 1e-4;
-
-torch::Tensor ToTensor(const TensorView& view) {
-  torch::Tensor t = torch::empty(view.shape, torch::kFloat32);
-  view.CopyToFloat(t.data_ptr<float>());
-  return t;
-}
-
-double RelativeError(const torch::Tensor& got, const torch::Tensor& want) {
-  const double denom = want.abs().max().item<double>();
-  return (got.to(torch::kFloat64) - want.to(torch::kFloat64)).abs().max().item<double>() / std::max(denom, 1e-30);
-}
-
-// "name<TAB>(1, 2, 3)" lines; '#' comments.
-std::map<std::string, std::vector<int64_t>> ReadStateDictTsv(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  std::map<std::string, std::vector<int64_t>> out;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    const auto tab = line.find('\t');
-    EXPECT_NE(tab, std::string::npos) << line;
-    std::string shape = line.substr(tab + 1);
-    for (char& ch : shape)
-      if (ch == '(' || ch == ')' || ch == ',') ch = ' ';
-    std::istringstream ss(shape);
-    std::vector<int64_t> dims;
-    int64_t d;
-    while (ss >> d) dims.push_back(d);
-    out[line.substr(0, tab)] = dims;
-  }
-  return out;
-}
-
-torch::TensorOptions ShapeOnlyOptions() {
-  try {
-    torch::empty({1}, torch::TensorOptions().device(torch::kMeta));
-    return torch::TensorOptions().device(torch::kMeta);
-  } catch (const std::exception&) {
-    return torch::TensorOptions();  // uninitialised CPU memory, never touched
-  }
-}
 
 TEST(VggtOmegaStructure, ReleasedModelMatchesTheStateDict) {
   const auto expected = ReadStateDictTsv(kData + "vggt_omega_1b_state_dict.tsv");
