@@ -12,6 +12,7 @@ find_package(Torch REQUIRED)
 
 magist3r_library(nn
   SOURCES
+    torch_runtime.cc
     vggt/vggt_config.cc
     vggt/layers.cc
     vggt/dinov2.cc

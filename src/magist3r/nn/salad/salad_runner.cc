@@ -9,6 +9,7 @@
 #include "magist3r/nn/salad/salad_model.h"
 #include "magist3r/nn/salad/salad_weights.h"
 #include "magist3r/nn/vggt/weights.h"
+#include "magist3r/nn/torch_runtime.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 
@@ -46,14 +47,7 @@ std::unique_ptr<SaladRunner> SaladRunner::Create(const SaladRunnerOptions& optio
   Impl& impl = *runner->impl_;
   impl.options = options;
   impl.config = options.config.empty() ? SaladConfig{} : SaladConfig::FromFile(options.config);
-  try {
-    impl.device = torch::Device(options.device);
-  } catch (const std::exception&) {
-    ThrowError("--device: unknown torch device \"", options.device, "\" (use \"cpu\", \"cuda\" or \"cuda:N\")");
-  }
-  MAGIST3R_REQUIRE(!impl.device.is_cuda() || torch::cuda::is_available(), "--device is \"", options.device,
-                   "\" but this LibTorch build has no usable CUDA device");
-  if (options.num_threads > 0) torch::set_num_threads(options.num_threads);
+  impl.device = nn::OpenDevice(options.device, options.num_threads);
 
   std::unique_ptr<SafetensorsFile> file;
   std::string prefix;
@@ -125,9 +119,7 @@ const SaladAggregatorSizes& SaladRunner::aggregator_sizes() const { return impl_
 std::string SaladRunner::device() const { return impl_->device.str(); }
 
 std::int64_t SaladRunner::num_parameters() const {
-  std::int64_t n = 0;
-  for (const auto& p : impl_->model->parameters()) n += p.numel();
-  return n;
+  return nn::NumParameters(*impl_->model);
 }
 
 }  // namespace magist3r

@@ -7,6 +7,7 @@
 
 #include "magist3r/io/safetensors.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_model.h"
+#include "magist3r/nn/torch_runtime.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -39,14 +40,7 @@ std::unique_ptr<VggtOmegaRunner> VggtOmegaRunner::Create(const VggtOmegaRunnerOp
   Impl& impl = *runner->impl_;
   impl.options = options;
   impl.config = options.config.empty() ? VggtOmegaConfig{} : VggtOmegaConfig::FromFile(options.config);
-  try {
-    impl.device = torch::Device(options.device);
-  } catch (const std::exception&) {
-    ThrowError("--device: unknown torch device \"", options.device, "\" (use \"cpu\", \"cuda\" or \"cuda:N\")");
-  }
-  MAGIST3R_REQUIRE(!impl.device.is_cuda() || torch::cuda::is_available(), "--device is \"", options.device,
-                   "\" but this LibTorch build has no usable CUDA device");
-  if (options.num_threads > 0) torch::set_num_threads(options.num_threads);
+  impl.device = nn::OpenDevice(options.device, options.num_threads);
   std::unique_ptr<SafetensorsFile> file;
   if (!options.random_weights) {
     MAGIST3R_REQUIRE(std::filesystem::exists(options.weights), "VGGT-Omega weights file not found: ",
@@ -68,9 +62,7 @@ const VggtOmegaConfig& VggtOmegaRunner::config() const { return impl_->config; }
 std::string VggtOmegaRunner::device() const { return impl_->device.str(); }
 
 std::int64_t VggtOmegaRunner::num_parameters() const {
-  std::int64_t n = 0;
-  for (const auto& p : impl_->model->parameters()) n += p.numel();
-  return n;
+  return nn::NumParameters(*impl_->model);
 }
 
 namespace {
