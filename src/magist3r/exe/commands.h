@@ -12,6 +12,7 @@ void AddInfoCommand(CLI::App& app);
 void AddVggtCommand(CLI::App& app);
 void AddSaladCommand(CLI::App& app);
 void AddVggtOmegaCommand(CLI::App& app);
+void AddMagmaCommand(CLI::App& app);
 void AddVocabularyCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 void AddSimulateCommand(CLI::App& app);

@@ -9,16 +9,20 @@
 
 namespace magist3r::cli {
 
-std::vector<std::string> ImageCases(const SafetensorsFile& file, const std::string& path) {
+std::vector<std::string> TensorCases(const SafetensorsFile& file, const std::string& path, const std::string& suffix) {
   std::vector<std::string> cases;
-  const std::string prefix = "in.", suffix = ".images";
+  const std::string prefix = "in.";
   for (const auto& name : file.Names()) {
     if (name.size() > prefix.size() + suffix.size() && name.compare(0, prefix.size(), prefix) == 0 &&
         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
       cases.push_back(name.substr(prefix.size(), name.size() - prefix.size() - suffix.size()));
   }
-  MAGIST3R_REQUIRE(!cases.empty(), path, ": no 'in.<case>.images' tensors");
+  MAGIST3R_REQUIRE(!cases.empty(), path, ": no 'in.<case>", suffix, "' tensors");
   return cases;
+}
+
+std::vector<std::string> ImageCases(const SafetensorsFile& file, const std::string& path) {
+  return TensorCases(file, path, ".images");
 }
 
 const TensorView& CaseImages(const SafetensorsFile& file, const std::string& path, const std::string& name,

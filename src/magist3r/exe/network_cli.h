@@ -12,8 +12,11 @@
 
 namespace magist3r::cli {
 
-// The <case> names of every "in.<case>.images" tensor of `file`, in file
-// order; throws naming `path` when there is none.
+// The <case> names of every "in.<case><suffix>" tensor of `file`, in file
+// order; throws naming `path` and the tensor pattern when there is none.
+std::vector<std::string> TensorCases(const SafetensorsFile& file, const std::string& path, const std::string& suffix);
+
+// TensorCases(file, path, ".images").
 std::vector<std::string> ImageCases(const SafetensorsFile& file, const std::string& path);
 
 // The case's images, checked to be [N, 3, H, W] with 1 <= N <= max_images and

@@ -2,7 +2,8 @@
 # API (vggt/vggt_runner.h, vggt/vggt_config.h, vggt/preprocess.h,
 # salad/salad_runner.h, salad/salad_config.h, salad/salad_weights.h,
 # vggt_omega/vggt_omega_runner.h, vggt_omega/vggt_omega_config.h,
-# vggt_omega/vggt_omega_preprocess.h) is torch-free,
+# vggt_omega/vggt_omega_preprocess.h, magma/magma_runner.h, magma/magma_config.h,
+# config_json.h) is torch-free,
 # so torch is linked privately.
 if(NOT MAGIST3R_WITH_TORCH)
   return()
@@ -13,6 +14,7 @@ find_package(Torch REQUIRED)
 magist3r_library(nn
   SOURCES
     torch_runtime.cc
+    config_json.cc
     vggt/vggt_config.cc
     vggt/layers.cc
     vggt/dinov2.cc
@@ -31,6 +33,9 @@ magist3r_library(nn
     vggt_omega/vggt_omega_model.cc
     vggt_omega/vggt_omega_preprocess.cc
     vggt_omega/vggt_omega_runner.cc
+    magma/magma_config.cc
+    magma/magma_model.cc
+    magma/magma_runner.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
 # torch/torch.h is most of the compile time: one precompiled header for the folder.
@@ -67,6 +72,13 @@ if(TARGET vggt_omega_test)
   target_precompile_headers(vggt_omega_test PRIVATE <torch/torch.h>)
 endif()
 
+magist3r_test(magma_test
+  SOURCES magma/magma_test.cc
+  DEPS magist3r_nn ${TORCH_LIBRARIES})
+if(TARGET magma_test)
+  target_precompile_headers(magma_test PRIVATE <torch/torch.h>)
+endif()
+
 # `magist3r vggt` (exe/cmd_vggt.cc) on the dev vectors, without the rest of
 # the binary (exe/CMakeLists.txt globs cmd_*.cc into the magist3r binary).
 find_package(CLI11 REQUIRED)
@@ -92,4 +104,12 @@ magist3r_test(vggt_omega_cli_test
   DEPS magist3r_nn CLI11::CLI11 ${OpenCV_LIBS})
 if(TARGET vggt_omega_cli_test)
   target_compile_definitions(vggt_omega_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
+endif()
+
+# `magist3r magma` (exe/cmd_magma.cc) on the dev vectors.
+magist3r_test(magma_cli_test
+  SOURCES ../exe/magma_cli_test.cc ../exe/cmd_magma.cc ../exe/network_cli.cc
+  DEPS magist3r_nn CLI11::CLI11)
+if(TARGET magma_cli_test)
+  target_compile_definitions(magma_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
 endif()

@@ -1,29 +1,13 @@
 #include "magist3r/nn/salad/salad_config.h"
 
 #include <cmath>
-#include <cstdint>
-#include <fstream>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "magist3r/nn/config_json.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
-namespace {
-
-int ReadInt(const nlohmann::json& v, const std::string& key, const std::string& source) {
-  MAGIST3R_REQUIRE(v.is_number_integer(), source, ": config field '", key,
-                   "' has the wrong type: must be an integer, got ", v.dump());
-  MAGIST3R_REQUIRE(!v.is_number_unsigned() || v.get<std::uint64_t>() <= (1u << 20), source, ": config field '",
-                   key, "' is out of range, got ", v.dump());
-  const long long x = v.get<long long>();
-  MAGIST3R_REQUIRE(x >= -(1 << 20) && x <= (1 << 20), source, ": config field '", key, "' is out of range, got ",
-                   v.dump());
-  return static_cast<int>(x);
-}
-
-}  // namespace
 
 void SaladConfig::Check() const {
   auto bounded = [](const char* name, int value, int lo, int hi) {
@@ -47,23 +31,15 @@ void SaladConfig::Check() const {
 }
 
 SaladConfig SaladConfig::FromJsonText(const std::string& text, const std::string& source) {
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    ThrowError(source, ": not valid JSON (", e.what(), ")");
-  }
-  MAGIST3R_REQUIRE(doc.is_object(), source, ": the SALAD config must be a JSON object");
-  const nlohmann::json& j = doc.contains("config") ? doc.at("config") : doc;
-  MAGIST3R_REQUIRE(j.is_object(), source, ": 'config' must be a JSON object");
+  const nlohmann::json j = nn::ParseConfigObject(text, source, "SALAD");
   SaladConfig c;
   for (const auto& [key, value] : j.items()) {
-    if (key == "img_size") c.img_size = ReadInt(value, key, source);
-    else if (key == "patch_size") c.patch_size = ReadInt(value, key, source);
-    else if (key == "embed_dim") c.embed_dim = ReadInt(value, key, source);
-    else if (key == "depth") c.depth = ReadInt(value, key, source);
-    else if (key == "num_heads") c.num_heads = ReadInt(value, key, source);
-    else if (key == "resolution") c.resolution = ReadInt(value, key, source);
+    if (key == "img_size") c.img_size = nn::ConfigInt(value, key, source);
+    else if (key == "patch_size") c.patch_size = nn::ConfigInt(value, key, source);
+    else if (key == "embed_dim") c.embed_dim = nn::ConfigInt(value, key, source);
+    else if (key == "depth") c.depth = nn::ConfigInt(value, key, source);
+    else if (key == "num_heads") c.num_heads = nn::ConfigInt(value, key, source);
+    else if (key == "resolution") c.resolution = nn::ConfigInt(value, key, source);
     else if (key == "mlp_ratio") {
       MAGIST3R_REQUIRE(value.is_number(), source, ": config field 'mlp_ratio' must be a number, got ", value.dump());
       c.mlp_ratio = value.get<double>();
@@ -82,11 +58,7 @@ SaladConfig SaladConfig::FromJsonText(const std::string& text, const std::string
 }
 
 SaladConfig SaladConfig::FromFile(const std::string& path) {
-  std::ifstream in(path);
-  MAGIST3R_REQUIRE(in.good(), "cannot read SALAD config ", path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return FromJsonText(ss.str(), path);
+  return FromJsonText(nn::ReadConfigFile(path, "SALAD"), path);
 }
 
 std::string SaladConfig::ToJson() const {

@@ -41,28 +41,34 @@ std::string DetectWeightPrefix(const SafetensorsFile& file) {
 }
 
 void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix,
-                 const std::string& what, const std::string& help) {
+                 const std::string& what, const std::string& help, const std::vector<std::string>& ignored) {
   torch::NoGradGuard no_grad;
-  auto params = module.named_parameters(/*recurse=*/true);
+  // The state_dict: parameters, then buffers (every buffer of the ported
+  // networks is a persistent one, e.g. VGGT-Omega's bias masks).
+  std::vector<std::pair<std::string, torch::Tensor>> params;
+  for (auto& item : module.named_parameters(/*recurse=*/true)) params.emplace_back(item.key(), item.value());
+  for (auto& item : module.named_buffers(/*recurse=*/true)) params.emplace_back(item.key(), item.value());
   std::vector<std::string> missing, mis_shaped, unexpected;
   std::set<std::string> known;
-  for (const auto& item : params) {
-    const std::string name = prefix + item.key();
+  for (const auto& [key, value] : params) {
+    const std::string name = prefix + key;
     known.insert(name);
     if (!file.Contains(name)) {
-      missing.push_back(item.key() + " " + ShapeToString(item.value().sizes().vec()));
+      missing.push_back(key + " " + ShapeToString(value.sizes().vec()));
       continue;
     }
     const TensorView& view = file.Get(name);
-    if (view.shape != item.value().sizes().vec()) {
-      mis_shaped.push_back(item.key() + ": file " + ShapeToString(view.shape) + ", model " +
-                           ShapeToString(item.value().sizes().vec()));
+    if (view.shape != value.sizes().vec()) {
+      mis_shaped.push_back(key + ": file " + ShapeToString(view.shape) + ", model " +
+                           ShapeToString(value.sizes().vec()));
     }
   }
   for (const auto& [name, view] : file.tensors()) {
     if (name.compare(0, prefix.size(), prefix) != 0 || known.count(name)) continue;
     const std::string local = name.substr(prefix.size());
-    if (local.rfind("track_head.", 0) == 0) continue;  // not ported, allowed
+    bool skip = false;
+    for (const std::string& p : ignored) skip = skip || local.rfind(p, 0) == 0;
+    if (skip) continue;  // not ported, allowed
     unexpected.push_back(local + " " + ShapeToString(view.shape));
   }
   if (!missing.empty() || !mis_shaped.empty() || !unexpected.empty()) {
@@ -77,15 +83,14 @@ void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const s
     throw Error(os.str());
   }
   std::vector<std::string> non_finite;
-  for (auto& item : params) {
-    torch::Tensor& param = item.value();
-    const TensorView& view = file.Get(prefix + item.key());
+  for (auto& [key, param] : params) {
+    const TensorView& view = file.Get(prefix + key);
     torch::Tensor cpu = torch::empty(param.sizes(), torch::TensorOptions().dtype(torch::kFloat32));
     view.CopyToFloat(cpu.data_ptr<float>());
     // NaN or infinite weights make every output NaN: refuse them here, naming
     // the tensor, rather than producing NaN trajectories later.
     const std::int64_t bad = cpu.numel() - torch::isfinite(cpu).sum().item<std::int64_t>();
-    if (bad > 0) non_finite.push_back(StrCat(prefix, item.key(), " (", bad, " of ", cpu.numel(), " values)"));
+    if (bad > 0) non_finite.push_back(StrCat(prefix, key, " (", bad, " of ", cpu.numel(), " values)"));
     param.copy_(cpu.to(param.options()));
   }
   if (!non_finite.empty()) {

@@ -6,6 +6,7 @@
 
 #include "magist3r/nn/vggt/dpt_head.h"
 #include "magist3r/nn/vggt/vggt_model.h"
+#include "magist3r/nn/vggt/weights.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r::vggt_omega {
@@ -32,14 +33,6 @@ torch::Tensor ApplyRope(const torch::Tensor& x, const Rope& rope) {
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-void AppendList(std::ostringstream& os, const char* title, const std::vector<std::string>& items) {
-  if (items.empty()) return;
-  constexpr std::size_t kMax = 40;
-  os << "\n  " << title << " (" << items.size() << "):";
-  for (std::size_t i = 0; i < items.size() && i < kMax; ++i) os << "\n    " << items[i];
-  if (items.size() > kMax) os << "\n    ... and " << items.size() - kMax << " more";
 }
 
 torch::Tensor ResizeBilinear(const torch::Tensor& x, int64_t h, int64_t w) {
@@ -482,55 +475,7 @@ std::string DetectWeightPrefix(const SafetensorsFile& file) {
 }
 
 void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const std::string& prefix) {
-  torch::NoGradGuard no_grad;
-  std::vector<std::pair<std::string, torch::Tensor>> entries;
-  for (auto& item : module.named_parameters(true)) entries.emplace_back(item.key(), item.value());
-  for (auto& item : module.named_buffers(true)) entries.emplace_back(item.key(), item.value());
-  std::vector<std::string> missing, mis_shaped, unexpected;
-  std::set<std::string> known;
-  for (const auto& [key, t] : entries) {
-    const std::string name = prefix + key;
-    known.insert(name);
-    if (!file.Contains(name)) {
-      missing.push_back(key + " " + ShapeToString(t.sizes().vec()));
-      continue;
-    }
-    const TensorView& view = file.Get(name);
-    if (view.shape != t.sizes().vec())
-      mis_shaped.push_back(key + ": file " + ShapeToString(view.shape) + ", model " + ShapeToString(t.sizes().vec()));
-  }
-  for (const auto& [name, view] : file.tensors()) {
-    if (name.compare(0, prefix.size(), prefix) != 0 || known.count(name)) continue;
-    const std::string local = name.substr(prefix.size());
-    if (local.rfind("text_alignment_head.", 0) == 0) continue;  // not ported, allowed
-    unexpected.push_back(local + " " + ShapeToString(view.shape));
-  }
-  if (!missing.empty() || !mis_shaped.empty() || !unexpected.empty()) {
-    std::ostringstream os;
-    os << "VGGT-Omega weights " << file.path() << " do not match the model configuration"
-       << (prefix.empty() ? "" : " (tensor prefix '" + prefix + "')") << ":";
-    AppendList(os, "missing", missing);
-    AppendList(os, "wrong shape", mis_shaped);
-    AppendList(os, "unexpected", unexpected);
-    os << "\n  (is the --config right for this checkpoint? " << WeightsHelp() << ")";
-    throw Error(os.str());
-  }
-  std::vector<std::string> non_finite;
-  for (auto& [key, t] : entries) {
-    const TensorView& view = file.Get(prefix + key);
-    torch::Tensor cpu = torch::empty(t.sizes(), torch::TensorOptions().dtype(torch::kFloat32));
-    view.CopyToFloat(cpu.data_ptr<float>());
-    const int64_t bad = cpu.numel() - torch::isfinite(cpu).sum().item<int64_t>();
-    if (bad > 0) non_finite.push_back(StrCat(prefix, key, " (", bad, " of ", cpu.numel(), " values)"));
-    t.copy_(cpu.to(t.options()));
-  }
-  if (!non_finite.empty()) {
-    std::ostringstream os;
-    os << "VGGT-Omega weights " << file.path()
-       << " hold NaN or infinite values (a damaged or wrongly converted file):";
-    AppendList(os, "non-finite", non_finite);
-    throw Error(os.str());
-  }
+  vggt::LoadWeights(module, file, prefix, "VGGT-Omega", WeightsHelp(), {"text_alignment_head."});
 }
 
 void RandomizeWeights(VggtOmegaModelImpl& model, uint64_t seed) {
