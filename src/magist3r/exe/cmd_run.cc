@@ -11,6 +11,7 @@
 #include "magist3r/eval/evaluate_run.h"
 #include "magist3r/eval/report.h"
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/official_run.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
 #include "magist3r/util/check.h"
@@ -35,6 +36,12 @@ struct RunArgs {
   std::vector<std::string> sim_sets;
   std::string merge = "points";  // parsed into options.server.merge
   std::string replay_order;      // a run.json (or run folder) whose server.order is replayed
+  // --preset official / --align magma: the official MAGiSt3R pipeline (exe/official_run.h).
+  std::string preset;
+  std::string magma_weights, magma_config;
+  bool magma_random_weights = false;
+  bool synthetic_tokens = false;
+  bool Official() const { return preset == "official" || options.pipeline.aligner_name == "magma"; }
 };
 
 // Options checked at the edge, with their ranges, before anything is opened.
@@ -61,7 +68,32 @@ void CheckRunArgs(const RunArgs& a) {
                    sc.max_wait_seconds);
   MAGIST3R_REQUIRE(sc.inbox_capacity >= 0 && sc.inbox_capacity <= 1000000,
                    "--inbox-capacity must be in [0, 1000000] (0: unbounded), got ", sc.inbox_capacity);
+  MAGIST3R_REQUIRE(a.preset.empty() || a.preset == "official", "--preset must be official (the MAGiSt3R "
+                   "release's pipeline: --align magma with recon.py's settings), got '", a.preset, "'");
+  if (a.Official()) {
+    // The other intra-agent aligners' options do not apply; the source's do.
+    o.source.Check();
+    return;
+  }
+  MAGIST3R_REQUIRE(a.magma_weights.empty() && a.magma_config.empty() && !a.magma_random_weights &&
+                       !a.synthetic_tokens,
+                   "--magma-weights, --magma-config, --magma-random-weights and --synthetic-tokens need --align "
+                   "magma (or --preset official)");
   o.Check();  // the remaining ranges (--overlap, --tau-loop, --orb-features, ...)
+}
+
+// With ground truth, the metrics and the HTML report right away.
+void EvaluateRunFolder(const Dataset& dataset, const std::string& out, const std::vector<std::string>& run_agents) {
+  EvalOptions eval;
+  // Every agent of the run is scored; one outside the world frame counts
+  // as uncovered.
+  for (const std::string& a : run_agents)
+    if (dataset.Agent(a).HasGroundTruth()) eval.agents.push_back(a);
+  if (eval.agents.empty()) return;
+  const EvalResult metrics = EvaluateRun(dataset, out, eval);
+  WriteEvalReports(metrics, out);
+  std::printf("%s%s\n  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(),
+              CoverageSummaryLine(metrics).c_str(), out.c_str());
 }
 
 // Everything after the output folder is checked: open, reconstruct, write,
@@ -77,6 +109,34 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
   std::vector<std::string> agents;
   for (const std::string& a : Split(args->agents, ','))
     if (!Trim(a).empty()) agents.push_back(Trim(a));
+  if (args->Official()) {
+    OfficialRunArgs oa;
+    oa.dataset = dataset.get();
+    oa.agents = agents;
+    oa.out = args->out;
+    oa.source = opt.source;
+    oa.stride = opt.pipeline.window.frame_stride;
+    oa.progress = !args->quiet;
+    oa.magma_weights = args->magma_weights;
+    oa.magma_config = args->magma_config;
+    oa.device = opt.source.vggt.device;
+    oa.magma_random_weights = args->magma_random_weights;
+    oa.synthetic_tokens = args->synthetic_tokens;
+    oa.options_json = {{"dataset", args->dataset}, {"format", dataset->format}, {"agents", args->agents},
+                       {"preset", args->preset},   {"align", "magma"},          {"source", opt.source.name},
+                       {"stride", oa.stride},      {"magma_weights", args->magma_weights},
+                       {"magma_config", args->magma_config}, {"magma_random_weights", args->magma_random_weights},
+                       {"synthetic_tokens", args->synthetic_tokens}, {"sim_preset", args->sim_preset}};
+    RemoveRunFiles(args->out, previous_run);
+    const std::vector<std::string> written = RunOfficialAgents(oa);
+    std::printf("magist3r run: %zu agent%s, official pipeline (MAGMA%s), source %s; outputs in %s\n", written.size(),
+                written.size() == 1 ? "" : "s", args->magma_random_weights ? " at random weights" : "",
+                opt.source.name.c_str(), args->out.c_str());
+    bool has_gt = false;
+    for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();
+    if (has_gt && !args->no_eval) EvaluateRunFolder(*dataset, args->out, written);
+    return;
+  }
   const RunResult result = ReconstructAgents(*dataset, agents, opt);
   const nlohmann::json options_json = {
       {"dataset", args->dataset},
@@ -115,21 +175,12 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
               opt.pipeline.aligner_name.c_str(), merge.c_str(),
               opt.fusion && !opt.server.optimize ? " (no pose graph)" : "",
               RunSummary(result).c_str(), args->out.c_str());
-  // With ground truth, the metrics and the HTML report right away.
   bool has_gt = false;
   for (const auto& a : dataset->agents) has_gt = has_gt || a->HasGroundTruth();
   if (has_gt && !args->no_eval) {
-    EvalOptions eval;
-    // Every agent of the run is scored; one outside the world frame counts
-    // as uncovered.
-    for (const AgentResult& a : result.agents)
-      if (dataset->Agent(a.agent).HasGroundTruth()) eval.agents.push_back(a.agent);
-    if (!eval.agents.empty()) {
-      const EvalResult metrics = EvaluateRun(*dataset, args->out, eval);
-      WriteEvalReports(metrics, args->out);
-      std::printf("%s%s\n  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(),
-                  CoverageSummaryLine(metrics).c_str(), args->out.c_str());
-    }
+    std::vector<std::string> run_agents;
+    for (const AgentResult& a : result.agents) run_agents.push_back(a.agent);
+    EvaluateRunFolder(*dataset, args->out, run_agents);
   }
 }
 
@@ -187,7 +238,22 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--source", o.source.name, "Point-map source: " + PointMapSourceNames())
       ->capture_default_str();
-  cmd->add_option("--align", o.pipeline.aligner_name, "Intra-agent merge: overlap or ricp")
+  cmd->add_option("--preset", args->preset,
+                  "official: the MAGiSt3R release's pipeline (recon.py: windows of 10 every 7, keyframes 0 and 4, "
+                  "references by SALAD, MAGMA, RANSAC Sim(3) and its gates, anchor and per-frame fallbacks, the "
+                  "window pose graph), each agent on its own; the same as --align magma");
+  cmd->add_option("--magma-weights", args->magma_weights,
+                  "--align magma: MAGMA weights (safetensors; convert magist3r.pth with "
+                  "scripts/convert_magma_checkpoint.py)");
+  cmd->add_option("--magma-config", args->magma_config, "--align magma: MAGMA configuration JSON (default: released)");
+  cmd->add_flag("--magma-random-weights", args->magma_random_weights,
+                "--align magma: random MAGMA weights (tests the pipeline's logic: MAGMA then registers nothing and "
+                "the fallbacks place the windows)");
+  cmd->add_flag("--synthetic-tokens", args->synthetic_tokens,
+                "--align magma with a source that computes no VGGT-Omega/SALAD tokens: random tokens and "
+                "descriptors (the pipeline's logic only)");
+  cmd->add_option("--align", o.pipeline.aligner_name,
+                  "Intra-agent merge: overlap, ricp, or magma (the official pipeline, see --preset)")
       ->capture_default_str();
   cmd->add_option("--stride", o.pipeline.window.frame_stride, "Take every s-th video frame")
       ->capture_default_str();

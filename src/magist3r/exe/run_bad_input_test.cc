@@ -49,6 +49,8 @@ void PreviousRun(const fs::path& root) {
   fs::copy(SharedRunOfTinyScene() / "run", root / "out", fs::copy_options::recursive);
 }
 
+const std::string kMagmaDev = std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/parity/dev.json";
+
 const std::vector<Row>& Rows() {
   static const std::vector<Row> rows = {
       // --- the output folder: never silently overwritten ---
@@ -79,6 +81,19 @@ const std::vector<Row>& Rows() {
          WriteFile((root / "scene/old_run.json").string(), R"({"server": {"submaps": 3}})");
        }, {"--replay-order", "SCENE/old_run.json", "--out", "OUT"}, 1, {"--replay-order", "old_run.json", "server.order"}},
       {"unknown source", nullptr, {"--source", "magic", "--out", "OUT"}, 1, {"--source", "magic"}},
+      // --- the official pipeline (--preset official, --align magma) ---
+      {"unknown preset", nullptr, {"--preset", "papr", "--out", "OUT"}, 1, {"--preset", "papr", "official"}},
+      {"align magma without weights", nullptr, {"--align", "magma", "--out", "OUT"}, 1,
+       {"--magma-weights", "convert_magma_checkpoint.py", "--magma-random-weights"}},
+      {"magma weights without align magma", nullptr, {"--magma-weights", "m.safetensors", "--out", "OUT"}, 1,
+       {"--magma-weights", "need --align magma"}},
+      {"magma weights missing", nullptr, {"--preset", "official", "--magma-weights", "SCENE/none.safetensors", "--out",
+                                          "OUT"}, 1, {"MAGMA weights file not found", "none.safetensors"}},
+      {"official on a source without tokens", nullptr, {"--preset", "official", "--magma-random-weights",
+       "--magma-config", kMagmaDev, "--width", "0", "--out", "OUT"}, 1, {"gives no 'vggt_tokens'", "--synthetic-tokens"}},
+      {"official with random MAGMA and synthetic tokens", nullptr, {"--preset", "official", "--magma-random-weights",
+       "--magma-config", kMagmaDev, "--synthetic-tokens", "--stride", "1", "--width", "0", "--sim-preset", "mild",
+       "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights)", "2 anchor", "joint ATE"}, {"*"}},
       // --- the dataset ---
       {"agent results is a file", [](const fs::path& root) {
          fs::remove_all(root / "scene/agent_1/results");

@@ -190,7 +190,7 @@ TEST(Normalisation, TopRatioMaskAndMultiviewScaleAsTheReference) {
   EXPECT_FALSE(m[1]);
   const std::vector<bool> half = TopRatioMask(v, 0.5);
   EXPECT_EQ(std::count(half.begin(), half.end(), true), 5);  // quantile(0.5) = 5.5
-  const std::vector<Eigen::Vector3d> a = {{3, 4, 0}, {0, 0, 100}}, b = {{0, 0, 1}};
+  const std::vector<Eigen::Vector3f> a = {{3, 4, 0}, {0, 0, 100}}, b = {{0, 0, 1}};
   const std::vector<bool> va = {true, false}, vb = {true};
   EXPECT_NEAR(MultiviewScale({&a, &b}, {&va, &vb}), 3.0, 1e-7);  // (5 + 1) / 2
 }

@@ -281,7 +281,7 @@ std::vector<bool> TopRatioMask(const std::vector<double>& values, double ratio) 
   return mask;
 }
 
-double MultiviewScale(const std::vector<const std::vector<Eigen::Vector3d>*>& points,
+double MultiviewScale(const std::vector<const std::vector<Eigen::Vector3f>*>& points,
                       const std::vector<const std::vector<bool>*>& valid) {
   MAGIST3R_CHECK(points.size() == valid.size(), "MultiviewScale sizes");
   double sum = 0, count = 0;

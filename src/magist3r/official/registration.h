@@ -120,7 +120,7 @@ std::vector<bool> TopRatioMask(const std::vector<double>& values, double ratio);
 
 // utils.get_multiview_scale: the mean distance to the origin of the valid
 // points of all views together (>= 1e-8).
-double MultiviewScale(const std::vector<const std::vector<Eigen::Vector3d>*>& points,
+double MultiviewScale(const std::vector<const std::vector<Eigen::Vector3f>*>& points,
                       const std::vector<const std::vector<bool>*>& valid);
 
 }  // namespace magist3r::official

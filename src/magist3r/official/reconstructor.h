@@ -1,0 +1,141 @@
+// The official MAGiSt3R reconstruction of one agent (ZoranGong/magist3r
+// d28279d8, recon.py's main loop), torch-free: windows of the selected frames;
+// the first window defines the global frame; every later window gets its
+// references from the keyframe database by SALAD similarity, MAGMA predicts
+// the window's points in the primary reference's frame, and the window is
+// placed by RANSAC Sim(3) when the gates pass and the anchor frame agrees,
+// else by the anchor frame, else frame by frame; frames keep their best-scored
+// placement; a pose graph over the windows (anchor and loop edges) corrects
+// them at the end.
+//
+// The networks come in through two interfaces, so that this layer needs no
+// torch: a FeatureSource (what recon.py's Backbones return per frame, at the
+// l2w resolution) and a Merger (MAGMA). Frame selection by covisibility
+// (recon.py's select_frames, VGGT-Omega on frame pairs) is not here: the
+// caller passes the frames to use.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "magist3r/geometry/sim3d.h"
+#include "magist3r/official/keyframes.h"
+#include "magist3r/official/registration.h"
+
+namespace magist3r::official {
+
+// One frame as recon.py's Backbones give it inside a window, at res x res
+// (the MAGMA input size), row-major.
+struct FrameFeatures {
+  int frame = 0;
+  std::vector<Eigen::Vector3f> world_points;  // the window's frame (VGGT-Omega's first camera)
+  std::vector<Eigen::Vector3f> cam_points;    // the camera's frame
+  std::vector<float> depth_conf;
+  Eigen::Matrix4d window_from_cam = Eigen::Matrix4d::Identity();  // vggt_c2w
+  std::vector<float> vggt_tokens;   // [grid^2, vggt_dim]
+  std::vector<float> pose_tokens;   // [num_pose_tokens, vggt_dim]
+  std::vector<float> salad_tokens;  // [grid^2, salad_dim]
+  std::vector<float> descriptor;    // SALAD global descriptor, unit norm
+  std::vector<std::uint8_t> rgb;    // [res, res, 3] colours of the cloud
+};
+
+class FeatureSource {
+ public:
+  virtual ~FeatureSource() = default;
+  // One forward pass over these frames (a window, plus the anchor frame).
+  virtual std::vector<FrameFeatures> Predict(const std::vector<int>& frames) = 0;
+};
+
+// What MAGMA takes and gives (nn/magma/magma_runner.h's MagmaInput and
+// MagmaResult, repeated here so that this layer builds without torch).
+struct MergeInput {
+  int num_refs = 0, num_new = 0;
+  std::vector<float> ref_pts, src_pts, vggt_tokens, pose_tokens, salad_tokens;
+};
+struct MergeOutput {
+  std::vector<float> pts3d, conf, pose_enc;  // [V, res, res, 3], [V, res, res], [V, 9]
+};
+
+class Merger {
+ public:
+  virtual ~Merger() = default;
+  virtual MergeOutput Merge(const MergeInput& input) = 0;
+};
+
+// recon.py's CFG.
+struct OfficialOptions {
+  int res = 224;  // L2W_RES (the merger's map size)
+  double depth_conf_thres = 1.5;
+  int win_len = 10, win_stride = 7;
+  std::vector<int> keyframe_ids = {0, 4};
+  ReferenceOptions references;
+  double ref_keep_ratio = 0.9;
+  double l2w_conf_thres = 3.0;
+  PlacementOptions placement;
+  RansacSim3Options ransac;
+  int loop_min_gap = 60;
+  double ply_keep_ratio = 0.95;
+  int num_points = 2000000;
+  std::uint64_t seed = 42;
+  // Called after each window (window, number of windows).
+  std::function<void(int, int)> progress;
+
+  // Throws magist3r::Error naming the bad field.
+  void Check() const;
+};
+
+struct OfficialFrame {
+  Eigen::Matrix4d global_from_cam = Eigen::Matrix4d::Identity();
+  std::vector<Eigen::Vector3f> points;  // global frame
+  std::vector<float> conf;
+  std::vector<bool> valid;
+  double score = 0;
+  int window = 0;
+};
+
+// What happened to one window (a line of the run's report).
+struct WindowReport {
+  int window = 0;
+  std::vector<int> frames;
+  std::vector<int> references;  // primary first (empty for window 0)
+  double top_similarity = 0;
+  std::string placement;        // "first", "l2w", "anchor", "perframe"
+  std::string reason;
+  double inlier_ratio = 0, inlier_conf = 0;
+  bool has_anchor = false;
+  double anchor_rel_residual = 0;
+  bool loop = false;  // a loop edge to the primary reference's window
+};
+
+struct OfficialResult {
+  std::map<int, OfficialFrame> frames;  // by frame index
+  std::vector<WindowReport> windows;
+  std::vector<Sim3d> nodes;             // global_from_window, after the pose graph
+  std::string pose_graph_report;
+  int num_anchor_edges = 0, num_loop_edges = 0;
+  // Counts of the placements ("l2w", "anchor", "perframe").
+  std::map<std::string, int> placements;
+};
+
+// `frames`: the selected frame indices, in order (at least 2).
+OfficialResult Reconstruct(const std::vector<int>& frames, FeatureSource& source, Merger& merger,
+                           const OfficialOptions& options);
+
+// recon.py's save(): per frame the valid finite points above the
+// (1 - ply_keep_ratio) confidence quantile, at most num_points / frames of
+// them (drawn with the seed), with their colours from `rgb` (res x res x 3
+// per frame; grey where absent).
+void SampleCloud(const OfficialResult& result, const std::map<int, std::vector<std::uint8_t>>& rgb,
+                 const OfficialOptions& options, std::vector<Eigen::Vector3f>* points,
+                 std::vector<Eigen::Matrix<std::uint8_t, 3, 1>>* colors);
+
+// VGGT's pose encoding [T, quaternion xyzw, fov_h, fov_w] -> camera_from_world 4x4.
+Eigen::Matrix4d ExtrinsicFromPoseEncoding(const float* pose_enc);
+
+}  // namespace magist3r::official
