@@ -175,6 +175,28 @@ def formula_fill(model):
             p.copy_(formula_values(name, tuple(p.shape), parameter_kind(name, p)))
 
 
+def reference_views(inputs, refs):
+    """magist3r's input layout (references first) as the views MagmaModel.forward takes (batch 1)."""
+    views = []
+    for i in range(inputs["vggt_tokens"].shape[0]):
+        view = {k: inputs[k][i:i + 1] for k in ("vggt_tokens", "pose_tokens", "salad_tokens")}
+        if i < refs:
+            view["pts3d_world"] = inputs["ref_pts"][i:i + 1]
+        else:
+            view["pts3d_cam"] = inputs["src_pts"][i - refs:i - refs + 1]
+        views.append(view)
+    return views
+
+
+def stacked_outputs(results, refs):
+    """The reference's per-view results stacked in magist3r's output layout."""
+    return {
+        "pts3d": torch.cat([r["pts3d"] if i < refs else r["pts3d_in_other_view"] for i, r in enumerate(results)]),
+        "conf": torch.cat([r["conf"] for r in results]),
+        "pose_enc": torch.cat([r["pose_enc"] for r in results]),
+    }
+
+
 def run_case(model, c, refs, news, gen):
     """The inputs in magist3r's layout and the reference's outputs, stacked over views."""
     res, grid, n = c["l2w_res"], c["l2w_grid"] ** 2, c["num_pose_tokens"]
@@ -186,21 +208,8 @@ def run_case(model, c, refs, news, gen):
         "pose_tokens": torch.randn((v, n, c["vggt_dim"]), generator=gen),
         "salad_tokens": torch.randn((v, grid, c["salad_dim"]), generator=gen),
     }
-    views = []
-    for i in range(v):
-        view = {k: inputs[k][i:i + 1] for k in ("vggt_tokens", "pose_tokens", "salad_tokens")}
-        if i < refs:
-            view["pts3d_world"] = inputs["ref_pts"][i:i + 1]
-        else:
-            view["pts3d_cam"] = inputs["src_pts"][i - refs:i - refs + 1]
-        views.append(view)
-    results = model(views, list(range(refs)))
-    outputs = {
-        "pts3d": torch.cat([r["pts3d"] if i < refs else r["pts3d_in_other_view"] for i, r in enumerate(results)]),
-        "conf": torch.cat([r["conf"] for r in results]),
-        "pose_enc": torch.cat([r["pose_enc"] for r in results]),
-    }
-    return inputs, outputs
+    views = reference_views(inputs, refs)
+    return inputs, stacked_outputs(model(views, list(range(refs))), refs)
 
 
 def real_vectors(path):
@@ -217,23 +226,42 @@ def real_vectors(path):
         "pose_tokens": formula_values("in.pose_tokens", (v, n, c["vggt_dim"]), "raw"),
         "salad_tokens": formula_values("in.salad_tokens", (v, grid, c["salad_dim"]), "raw"),
     }
-    views = []
-    for i in range(v):
-        view = {k: inputs[k][i:i + 1] for k in ("vggt_tokens", "pose_tokens", "salad_tokens")}
-        if i < refs:
-            view["pts3d_world"] = inputs["ref_pts"][i:i + 1]
-        else:
-            view["pts3d_cam"] = inputs["src_pts"][i - refs:i - refs + 1]
-        views.append(view)
-    results = model(views, list(range(refs)))
-    pts = torch.cat([r["pts3d"] if i < refs else r["pts3d_in_other_view"] for i, r in enumerate(results)])
-    conf = torch.cat([r["conf"] for r in results])
-    tensors = {"out.real.pts3d_sub": pts[:, ::7, ::7], "out.real.conf_sub": conf[:, ::7, ::7],
-               "out.real.pose_enc": torch.cat([r["pose_enc"] for r in results])}
+    views = reference_views(inputs, refs)
+    out = stacked_outputs(model(views, list(range(refs))), refs)
+    tensors = {"out.real.pts3d_sub": out["pts3d"][:, ::7, ::7], "out.real.conf_sub": out["conf"][:, ::7, ::7],
+               "out.real.pose_enc": out["pose_enc"]}
     doc = {"references": refs, "new_views": news, "subsample": 7,
            "notes": "MagmaModel() with formula weights (make_magma_vectors.formula_values) on formula inputs"}
     write_safetensors(path, tensors, {"json": json.dumps(doc)})
     print(f"wrote {path}: {os.path.getsize(path) / 1e3:.0f} kB")
+
+
+def bench(args):
+    """What `magist3r magma-bench --refs R --views S --threads T` measures, on the reference."""
+    import resource
+    import time
+    torch.set_num_threads(args.threads)
+    model = build(None)
+    c = RELEASED
+    refs, news = args.bench_refs, args.bench_views
+    gen = torch.Generator().manual_seed(0)
+    v = refs + news
+    views = reference_views({
+        "ref_pts": torch.randn((refs, c["l2w_res"], c["l2w_res"], 3), generator=gen),
+        "src_pts": torch.randn((news, c["l2w_res"], c["l2w_res"], 3), generator=gen),
+        "vggt_tokens": torch.randn((v, c["l2w_grid"] ** 2, c["vggt_dim"]), generator=gen),
+        "pose_tokens": torch.randn((v, c["num_pose_tokens"], c["vggt_dim"]), generator=gen),
+        "salad_tokens": torch.randn((v, c["l2w_grid"] ** 2, c["salad_dim"]), generator=gen)}, refs)
+    best = float("inf")
+    for r in range(args.repeat):
+        start = time.perf_counter()
+        model(views, list(range(refs)))
+        s = time.perf_counter() - start
+        best = min(best, s)
+        print(f"  run {r + 1}: {s:.2f} s per merge")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"reference MAGMA (torch {torch.__version__}, {args.threads} threads, {refs} references + {news} new views): "
+          f"best {best:.2f} s per merge; peak RSS {peak:.0f} MiB")
 
 
 def main():
@@ -242,12 +270,21 @@ def main():
     parser.add_argument("--vggt-omega", required=True, help="checkout of facebookresearch/vggt-omega")
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "data", "magma"))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--bench", action="store_true",
+                        help="only time the reference at the released widths (random weights) per merge")
+    parser.add_argument("--bench-refs", type=int, default=6)
+    parser.add_argument("--bench-views", type=int, default=10)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
 
     install_shims()
     sys.path.insert(0, os.path.abspath(args.vggt_omega))
     sys.path.insert(0, os.path.abspath(args.magist3r))
     torch.set_grad_enabled(False)
+    if args.bench:
+        bench(args)
+        return
     os.makedirs(os.path.join(args.out, "parity"), exist_ok=True)
 
     # The released architecture's names and shapes (random init; no weights are involved).

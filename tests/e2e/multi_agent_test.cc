@@ -144,6 +144,11 @@ TEST(MultiAgent, FinalRicpBaselineLinksTheAgentsOnWholeMaps) {
   RunOptions opt = MildRunOptions();
   opt.fusion = false;
   opt.final_ricp_baseline = true;
+  // A coarser feature cloud and fewer RANSAC iterations than the defaults
+  // (50000 points, 100000): with those this test took 18 minutes of a 2-core
+  // CI run; the bound below is for a baseline that is metres off anyway.
+  opt.final_ricp_max_points = 15000;
+  opt.pipeline.aligner.ricp_max_iterations = 20000;
   const RunResult r = ReconstructAgents(*dataset, {"all"}, opt);
   ASSERT_EQ(r.agents.size(), 2u);
   ASSERT_TRUE(r.agents[1].in_world) << r.agents[1].link_failure;

@@ -22,7 +22,8 @@ struct Outcome {
 };
 
 Outcome RunAndEvaluate(const std::string& scene, const std::string& source, const std::string& align,
-                       const std::string& out_name, int ricp_iterations = 100000) {
+                       const std::string& out_name, int ricp_iterations = 100000,
+                       double ricp_voxel_relative = 0.03) {
   const auto dataset = OpenDataset(scene);
   RunOptions opt;
   opt.source.name = source;
@@ -30,6 +31,7 @@ Outcome RunAndEvaluate(const std::string& scene, const std::string& source, cons
   opt.pipeline.aligner_name = align;
   opt.pipeline.progress = false;
   opt.pipeline.aligner.ricp_max_iterations = ricp_iterations;
+  opt.pipeline.aligner.ricp_voxel_relative = ricp_voxel_relative;
   const RunResult result = ReconstructAgents(*dataset, {"agent_0"}, opt);
   const std::string out = e2e::TempFolder(out_name);
   WriteRunOutputs(out, result, opt, nlohmann::json::object());
@@ -79,9 +81,13 @@ TEST(SingleAgent, SimulatedOverlapStaysWithinBounds) {
 TEST(SingleAgent, OverlapBeatsRicpWhereWindowsOverlap) {
   const std::string scene = e2e::GeneratedScene("two_rooms", 2, 1, 300);
   const Outcome overlap = RunAndEvaluate(scene, "simulated", "overlap", "sim_overlap2");
-  // Fewer RANSAC iterations than the default keep the test short; RICP's
-  // error here (~40 cm) is far from overlap's (~3 cm) either way.
-  const Outcome ricp = RunAndEvaluate(scene, "simulated", "ricp", "sim_ricp", 10000);
+  // Fewer RANSAC iterations and a coarser feature voxel than the defaults
+  // keep the test short: the FPFH matching (nearest neighbours in 33
+  // dimensions, where a KD-tree is close to brute force) grows with the
+  // square of the points, and at a voxel of 3 % of the depth this test took
+  // over 15 minutes on 2 cores. RICP's error here (~40 cm) is far from
+  // overlap's (~3 cm) either way.
+  const Outcome ricp = RunAndEvaluate(scene, "simulated", "ricp", "sim_ricp", 10000, 0.06);
   EXPECT_LT(overlap.ate_cm, ricp.ate_cm);
 }
 

@@ -19,34 +19,13 @@
 #include "magist3r/util/progress.h"
 #ifdef MAGIST3R_HAVE_VGGT
 #include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/official/magma_merger.h"
 #endif
 
 namespace magist3r::cli {
 
 #ifdef MAGIST3R_HAVE_VGGT
 namespace {
-
-class MagmaMerger : public official::Merger {
- public:
-  explicit MagmaMerger(MagmaRunner& runner) : runner_(runner) {}
-  official::MergeOutput Merge(const official::MergeInput& in) override {
-    MagmaInput m;
-    m.num_refs = in.num_refs;
-    m.num_new = in.num_new;
-    m.ref_pts = in.ref_pts;
-    m.src_pts = in.src_pts;
-    m.vggt_tokens = in.vggt_tokens;
-    m.pose_tokens = in.pose_tokens;
-    m.salad_tokens = in.salad_tokens;
-    MagmaResult r = runner_.Run(m);
-    seconds += r.seconds;
-    return official::MergeOutput{std::move(r.pts3d), std::move(r.conf), std::move(r.pose_enc)};
-  }
-  double seconds = 0;
-
- private:
-  MagmaRunner& runner_;
-};
 
 nlohmann::json WindowJson(const official::WindowReport& w) {
   return {{"window", w.window},
@@ -104,7 +83,7 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
                      args.stride, "; the official pipeline needs at least 2");
     auto points = CreatePointMapSource(args.source);
     official::PointMapFeatureSource features(*points, seq, oo.res, sizes, args.synthetic_tokens);
-    MagmaMerger merger(*runner);
+    official::MagmaMerger merger(*runner);
     const int windows =
         static_cast<int>(official::MakeWindows(static_cast<int>(frames.size()), oo.win_len, oo.win_stride).size());
     ProgressBar bar(seq.name() + " windows", static_cast<std::size_t>(windows), args.progress);

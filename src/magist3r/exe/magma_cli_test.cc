@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/network_cli_testing.h"
 #include "magist3r/io/safetensors.h"
 #include "magist3r/util/check.h"
 
@@ -24,22 +25,9 @@ using ::testing::HasSubstr;
 
 const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/parity/";
 
-void RunCli(std::vector<std::string> args) {
-  CLI::App app{"test"};
-  app.require_subcommand(1);
-  cli::AddMagmaCommand(app);
-  std::reverse(args.begin(), args.end());  // CLI11 takes the arguments reversed
-  app.parse(args);
-}
+void RunCli(std::vector<std::string> args) { cli_testing::RunCli(cli::AddMagmaCommand, std::move(args)); }
 
-std::string ErrorOf(std::vector<std::string> args) {
-  try {
-    RunCli(std::move(args));
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+std::string ErrorOf(std::vector<std::string> args) { return cli_testing::ErrorOf(cli::AddMagmaCommand, std::move(args)); }
 
 std::vector<std::string> Command(const std::string& input, const std::string& output) {
   return {"magma", "--weights", kParity + "dev.safetensors", "--config", kParity + "dev.json", "--input", input,
@@ -51,21 +39,7 @@ TEST(MagmaCli, WritesTheReferenceLayout) {
   RunCli(Command(kParity + "dev.safetensors", out));
   auto got = SafetensorsFile::Open(out);
   auto want = SafetensorsFile::Open(kParity + "dev.safetensors");
-  int compared = 0;
-  for (const std::string c : {"case0", "case1"}) {
-    for (const std::string key : {"pts3d", "conf", "pose_enc"}) {
-      const std::string name = "out." + c + "." + key;
-      const TensorView& w = want->Get(name);
-      const auto gv = got->Get(name, w.shape).ToFloat(), wv = w.ToFloat();
-      double err = 0, scale = 0;
-      for (std::size_t i = 0; i < wv.size(); ++i) {
-        err = std::max(err, std::abs(static_cast<double>(gv[i]) - wv[i]));
-        scale = std::max(scale, std::abs(static_cast<double>(wv[i])));
-      }
-      EXPECT_LT(err / scale, 1e-4) << name;
-      ++compared;
-    }
-  }
+  const int compared = cli_testing::ExpectOutputsMatch(*got, *want, {"case0", "case1"}, {"pts3d", "conf", "pose_enc"});
   EXPECT_EQ(compared, 6);
   EXPECT_EQ(got->size(), 6u);
   std::filesystem::remove(out);

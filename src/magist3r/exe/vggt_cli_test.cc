@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/network_cli_testing.h"
 #include "magist3r/io/safetensors.h"
 #include "magist3r/util/check.h"
 
@@ -23,13 +24,7 @@ using ::testing::HasSubstr;
 // The parity vectors made by scripts/make_vggt_vectors.py (data/vggt/README.md).
 const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt/parity/";
 
-void RunCli(std::vector<std::string> args) {
-  CLI::App app{"test"};
-  app.require_subcommand(1);
-  cli::AddVggtCommand(app);
-  std::reverse(args.begin(), args.end());  // CLI11 takes the arguments reversed
-  app.parse(args);
-}
+void RunCli(std::vector<std::string> args) { cli_testing::RunCli(cli::AddVggtCommand, std::move(args)); }
 
 TEST(VggtCli, WritesTheReferenceLayout) {
   const std::string out = ::testing::TempDir() + "/vggt_cli_out.safetensors";
@@ -37,23 +32,8 @@ TEST(VggtCli, WritesTheReferenceLayout) {
           kParity + "dev.safetensors", "--output", out});
   auto got = SafetensorsFile::Open(out);
   auto want = SafetensorsFile::Open(kParity + "dev.safetensors");
-  int compared = 0;
-  for (const std::string c : {"case0", "case1"}) {
-    for (const std::string key : {"pose_enc", "depth", "depth_conf", "world_points", "world_points_conf",
-                                  "extrinsic", "intrinsic"}) {
-      const std::string name = "out." + c + "." + key;
-      const TensorView& w = want->Get(name);
-      const TensorView& g = got->Get(name, w.shape);
-      const auto gv = g.ToFloat(), wv = w.ToFloat();
-      double err = 0, scale = 0;
-      for (std::size_t i = 0; i < wv.size(); ++i) {
-        err = std::max(err, std::abs(static_cast<double>(gv[i]) - wv[i]));
-        scale = std::max(scale, std::abs(static_cast<double>(wv[i])));
-      }
-      EXPECT_LT(err / scale, 1e-4) << name;
-      ++compared;
-    }
-  }
+  const int compared = cli_testing::ExpectOutputsMatch(*got, *want, {"case0", "case1"}, {"pose_enc", "depth", "depth_conf", "world_points", "world_points_conf",
+                                  "extrinsic", "intrinsic"});
   EXPECT_EQ(compared, 14);
   EXPECT_EQ(got->size(), 14u);
   std::filesystem::remove(out);

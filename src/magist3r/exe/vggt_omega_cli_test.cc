@@ -14,6 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/network_cli_testing.h"
 #include "magist3r/io/safetensors.h"
 #include "magist3r/util/check.h"
 
@@ -25,22 +26,9 @@ using ::testing::HasSubstr;
 const std::string kData = std::string(MAGIST3R_SOURCE_DIR) + "/data/vggt_omega/";
 const std::string kParity = kData + "parity/";
 
-void RunCli(std::vector<std::string> args) {
-  CLI::App app{"test"};
-  app.require_subcommand(1);
-  cli::AddVggtOmegaCommand(app);
-  std::reverse(args.begin(), args.end());  // CLI11 takes the arguments reversed
-  app.parse(args);
-}
+void RunCli(std::vector<std::string> args) { cli_testing::RunCli(cli::AddVggtOmegaCommand, std::move(args)); }
 
-std::string ErrorOf(const std::vector<std::string>& args) {
-  try {
-    RunCli(args);
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+std::string ErrorOf(std::vector<std::string> args) { return cli_testing::ErrorOf(cli::AddVggtOmegaCommand, std::move(args)); }
 
 TEST(VggtOmegaCli, WritesTheReferenceLayout) {
   const std::string out = ::testing::TempDir() + "/vggt_omega_cli_out.safetensors";
@@ -48,23 +36,8 @@ TEST(VggtOmegaCli, WritesTheReferenceLayout) {
           kParity + "dev.safetensors", "--output", out, "--threads", "2"});
   auto got = SafetensorsFile::Open(out);
   auto want = SafetensorsFile::Open(kParity + "dev.safetensors");
-  int compared = 0;
-  for (const std::string c : {"case0", "case1"}) {
-    for (const std::string key : {"pose_enc", "depth", "depth_conf", "camera_and_register_tokens", "patch_tokens",
-                                  "extrinsic", "intrinsic"}) {
-      const std::string name = "out." + c + "." + key;
-      const TensorView& w = want->Get(name);
-      const TensorView& g = got->Get(name, w.shape);  // the reference's shape
-      const auto gv = g.ToFloat(), wv = w.ToFloat();
-      double err = 0, scale = 0;
-      for (std::size_t i = 0; i < wv.size(); ++i) {
-        err = std::max(err, std::abs(static_cast<double>(gv[i]) - wv[i]));
-        scale = std::max(scale, std::abs(static_cast<double>(wv[i])));
-      }
-      EXPECT_LT(err / scale, 1e-4) << name;
-      ++compared;
-    }
-  }
+  const int compared = cli_testing::ExpectOutputsMatch(*got, *want, {"case0", "case1"}, {"pose_enc", "depth", "depth_conf", "camera_and_register_tokens", "patch_tokens",
+                                  "extrinsic", "intrinsic"});
   EXPECT_EQ(compared, 14);
   EXPECT_EQ(got->size(), 14u);
   std::filesystem::remove(out);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdint>
 #include <fstream>
 #include <map>
@@ -29,6 +30,17 @@ inline torch::Tensor ToTensor(const TensorView& view) {
 inline double RelativeError(const torch::Tensor& got, const torch::Tensor& want) {
   const double denom = want.abs().max().item<double>();
   return (got.to(torch::kFloat64) - want.to(torch::kFloat64)).abs().max().item<double>() / std::max(denom, 1e-30);
+}
+
+// `got` against the reference tensor `key` of `file`: same shape, relative
+// error below `tolerance`; prints the error (the tests' logs show the margins).
+inline void ExpectMatchesReference(const SafetensorsFile& file, const std::string& key, const torch::Tensor& got,
+                                   double tolerance) {
+  const torch::Tensor want = ToTensor(file.Get(key));
+  ASSERT_EQ(got.sizes().vec(), want.sizes().vec()) << key;
+  const double err = RelativeError(got, want);
+  std::printf("  %-28s max rel err %.3g\n", key.c_str(), err);
+  EXPECT_LT(err, tolerance) << key;
 }
 
 // A released state_dict listing: "name<TAB>(1, 2, 3)" lines, '#' comments.

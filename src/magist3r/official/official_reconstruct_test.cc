@@ -18,6 +18,7 @@
 #include "magist3r/geometry/umeyama.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/official/magma_merger.h"
 #include "magist3r/official/point_map_features.h"
 #include "magist3r/official/reconstructor.h"
 #include "magist3r/testing/scene_fixture.h"
@@ -27,28 +28,6 @@ namespace magist3r::official {
 namespace {
 
 const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/parity/";
-
-class MagmaMerger : public Merger {
- public:
-  explicit MagmaMerger(MagmaRunner& r) : runner_(r) {}
-  MergeOutput Merge(const MergeInput& in) override {
-    MagmaInput m;
-    m.num_refs = in.num_refs;
-    m.num_new = in.num_new;
-    m.ref_pts = in.ref_pts;
-    m.src_pts = in.src_pts;
-    m.vggt_tokens = in.vggt_tokens;
-    m.pose_tokens = in.pose_tokens;
-    m.salad_tokens = in.salad_tokens;
-    MagmaResult r = runner_.Run(m);
-    ++merges;
-    return MergeOutput{std::move(r.pts3d), std::move(r.conf), std::move(r.pose_enc)};
-  }
-  int merges = 0;
-
- private:
-  MagmaRunner& runner_;
-};
 
 TEST(OfficialReconstruct, RandomMagmaFailsEveryWindowAndTheAnchorsCarryTheTrajectory) {
   const std::string scene = e2e::GeneratedScene("official_one_room", 1, 1, 120);

@@ -31,10 +31,6 @@ void RequireShape(const torch::Tensor& t, const char* name, const std::vector<in
   ThrowError("MAGMA input ", name, " must be ", w, "], got ", g, "]");
 }
 
-bool EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
 }  // namespace
 
 SelfAttentionImpl::SelfAttentionImpl(int64_t dim, int64_t heads, const torch::TensorOptions& opts)
@@ -274,17 +270,8 @@ void LoadMagmaWeights(MagmaModelImpl& model, const SafetensorsFile& file, const 
 }
 
 void RandomizeMagmaWeights(MagmaModelImpl& model, uint64_t seed) {
-  torch::NoGradGuard no_grad;
   vggt::RandomizeWeights(model, seed);
-  // The camera head's K-masked qkv biases: the mask of LinearKMaskedBias
-  // (ones, zeros on the key third).
-  for (auto& item : model.named_buffers(true)) {
-    if (!EndsWith(item.key(), "bias_mask")) continue;
-    torch::Tensor& b = item.value();
-    const int64_t o = b.numel();
-    b.fill_(1.0);
-    b.narrow(0, o / 3, 2 * o / 3 - o / 3).zero_();
-  }
+  vggt_omega::InitBiasMasks(model);  // the camera head's K-masked qkv biases
 }
 
 }  // namespace magist3r::magma

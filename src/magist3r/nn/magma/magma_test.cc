@@ -128,11 +128,7 @@ class MagmaParity : public ::testing::Test {
     return in;
   }
   void Check(const std::string& key, const torch::Tensor& got) {
-    const torch::Tensor want = ToTensor(file_->Get(key));
-    ASSERT_EQ(got.sizes().vec(), want.sizes().vec()) << key;
-    const double err = RelativeError(got, want);
-    std::printf("  %-22s max rel err %.3g\n", key.c_str(), err);
-    EXPECT_LT(err, kTolerance) << key;
+    nn_testing::ExpectMatchesReference(*file_, key, got, kTolerance);
   }
   static SafetensorsFile* file_;
   static MagmaModel* model_;
@@ -243,13 +239,7 @@ TEST(MagmaParityReal, TheReleasedWidthsMatchTheReferenceWithFormulaWeights) {
       {"out.real.pts3d_sub", out.pts3d.index({Slice(), Slice(None, None, 7), Slice(None, None, 7)})},
       {"out.real.conf_sub", out.conf.index({Slice(), Slice(None, None, 7), Slice(None, None, 7)})},
       {"out.real.pose_enc", out.pose_enc}};
-  for (const auto& [key, got] : outputs) {
-    const torch::Tensor want = ToTensor(file->Get(key));
-    ASSERT_EQ(got.sizes().vec(), want.sizes().vec()) << key;
-    const double err = RelativeError(got, want);
-    std::printf("  %-22s max rel err %.3g\n", key, err);
-    EXPECT_LT(err, kTolerance) << key;
-  }
+  for (const auto& [key, got] : outputs) nn_testing::ExpectMatchesReference(*file, key, got, kTolerance);
 }
 
 std::string LoadError(MagmaModelImpl& model, const SafetensorsFile& file, const std::string& prefix) {

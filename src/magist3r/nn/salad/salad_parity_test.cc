@@ -50,11 +50,7 @@ class SaladParity : public ::testing::Test {
   }
 
   void Check(const std::string& key, const torch::Tensor& got) {
-    const torch::Tensor want = ToTensor(file_->Get(key));
-    ASSERT_EQ(got.sizes().vec(), want.sizes().vec()) << key;
-    const double err = RelativeError(got, want);
-    std::printf("  %-28s max rel err %.3g\n", key.c_str(), err);
-    EXPECT_LT(err, kTolerance) << key;
+    nn_testing::ExpectMatchesReference(*file_, key, got, kTolerance);
   }
 
   void CheckOutputs(const std::string& name, const SaladOutput& out) {

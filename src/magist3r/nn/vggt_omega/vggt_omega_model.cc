@@ -478,6 +478,17 @@ void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const s
   vggt::LoadWeights(module, file, prefix, "VGGT-Omega", WeightsHelp(), {"text_alignment_head."});
 }
 
+void InitBiasMasks(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  for (auto& item : module.named_buffers(true)) {
+    if (!EndsWith(item.key(), "bias_mask")) continue;
+    torch::Tensor& b = item.value();
+    const int64_t o = b.numel();
+    b.fill_(1.0);
+    b.narrow(0, o / 3, 2 * o / 3 - o / 3).zero_();
+  }
+}
+
 void RandomizeWeights(VggtOmegaModelImpl& model, uint64_t seed) {
   torch::NoGradGuard no_grad;
   torch::manual_seed(seed);
@@ -494,13 +505,7 @@ void RandomizeWeights(VggtOmegaModelImpl& model, uint64_t seed) {
       p.normal_(0.0, 0.02);
     }
   }
-  for (auto& item : model.named_buffers(true)) {
-    if (!EndsWith(item.key(), "bias_mask")) continue;
-    torch::Tensor& b = item.value();
-    const int64_t o = b.numel();
-    b.fill_(1.0);
-    b.narrow(0, o / 3, 2 * o / 3 - o / 3).zero_();
-  }
+  InitBiasMasks(model);
   const auto& pe = model.config().patch_embed;
   model.aggregator->patch_embed->rope_embed->InitPeriods(pe.pos_embed_rope_base, pe.pos_embed_rope_min_period,
                                                          pe.pos_embed_rope_max_period);

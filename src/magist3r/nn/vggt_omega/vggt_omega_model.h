@@ -256,6 +256,10 @@ void LoadWeights(torch::nn::Module& module, const SafetensorsFile& file, const s
 // biases, unit norms, 0.01 layer scales, the reference's bias masks and periods.
 void RandomizeWeights(VggtOmegaModelImpl& model, uint64_t seed);
 
+// The K-masked qkv biases' masks as the reference's init_weights_vit fills
+// them (ones, zeros on the key third), in every module under `module`.
+void InitBiasMasks(torch::nn::Module& module);
+
 // Where to get the released checkpoint and how to convert it.
 std::string WeightsHelp();
 
