@@ -30,6 +30,10 @@ What it writes (see data/magma/README.md):
   parity/dev.safetensors   w.<name>: a small random MAGMA, every parameter perturbed; in.<case>.*
                            in the layout `magist3r magma --input` reads and out.<case>.* (the
                            reference's pts3d / pts3d_in_other_view, conf, pose_enc per view)
+  parity/backbones.safetensors (with --backbones) the authors' Backbones.forward (backbones.py:
+                           VGGT-Omega and SALAD on a window, resampled to MAGMA's sizes) on the
+                           small VGGT-Omega and SALAD of data/vggt_omega/parity and data/salad/parity,
+                           formula images of 416x416; the maps stored at every 7th pixel
   parity/real.safetensors  the released widths and depths (445 M values, too many to commit): every
                            parameter and input is a formula of its name and index (formula_values,
                            which magma_test computes the same way), and only the outputs are
@@ -264,6 +268,82 @@ def bench(args):
           f"best {best:.2f} s per merge; peak RSS {peak:.0f} MiB")
 
 
+def read_safetensors(path, prefix):
+    """The tensors of a safetensors file whose names start with `prefix` (prefix removed)."""
+    import struct as _struct
+    import numpy as np
+    with open(path, "rb") as f:
+        n = _struct.unpack("<Q", f.read(8))[0]
+        header = json.loads(f.read(n))
+        base = 8 + n
+        out = {}
+        for k, v in header.items():
+            if k == "__metadata__" or not k.startswith(prefix):
+                continue
+            a, b = v["data_offsets"]
+            f.seek(base + a)
+            assert v["dtype"] == "F32", k
+            out[k[len(prefix):]] = torch.from_numpy(np.frombuffer(f.read(b - a), "<f4").copy()).reshape(v["shape"])
+    return out
+
+
+def backbones_vectors(args):
+    """Backbones.forward of the release around the small VGGT-Omega and SALAD of our parity data."""
+    data = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data")
+    import make_salad_vectors as sv
+    import make_vggt_omega_vectors as ov
+    ov.install_shims()
+    sv.install_stand_ins()
+    sys.path.insert(0, os.path.abspath(args.dinov2))
+    import dinov2.layers as layers
+    import dinov2.models.vision_transformer as vits
+    dinov2_mod = sv.load_module("salad_dinov2", os.path.join(args.salad, "models", "backbones", "dinov2.py"))
+    salad_mod = sv.load_module("salad_aggregator", os.path.join(args.salad, "models", "aggregators", "salad.py"))
+    import magist3r.backbones as bb
+
+    with open(os.path.join(data, "vggt_omega", "parity", "dev.json")) as f:
+        omega_cfg = json.load(f)["config"]
+    omega = ov.build_model(omega_cfg)
+    omega.load_state_dict(read_safetensors(os.path.join(data, "vggt_omega", "parity", "dev.safetensors"), "w."))
+    omega.eval()
+    with open(os.path.join(data, "salad", "parity", "dev.json")) as f:
+        salad_doc = json.load(f)
+    salad = sv.Salad((vits, layers, dinov2_mod, salad_mod), salad_doc["config"], salad_doc["aggregator"],
+                     sv.NUM_TRAINABLE_BLOCKS)
+    salad.load_state_dict(read_safetensors(os.path.join(data, "salad", "parity", "dev.safetensors"), "w."))
+    salad.eval()
+
+    # The reference wrappers without their checkpoint loading (their forward is the release's).
+    vw = bb.VGGTOmegaWrapper.__new__(bb.VGGTOmegaWrapper)
+    nn.Module.__init__(vw)
+    vw.model, vw.patch_size = omega, omega_cfg["patch_size"]
+    sw = bb.SaladWrapper.__new__(bb.SaladWrapper)
+    nn.Module.__init__(sw)
+    sw.backbone, sw.aggregator, sw.resolution = salad.backbone, salad.aggregator, salad_doc["config"]["resolution"]
+    sw.register_buffer("mean", torch.tensor((0.485, 0.456, 0.406)).view(1, 3, 1, 1), persistent=False)
+    sw.register_buffer("std", torch.tensor((0.229, 0.224, 0.225)).view(1, 3, 1, 1), persistent=False)
+    backbones = bb.Backbones.__new__(bb.Backbones)
+    nn.Module.__init__(backbones)
+    backbones.vggt, backbones.salad = vw, sw
+    bb.NUM_POSE_TOKENS = 1 + omega_cfg["num_register_tokens"]  # its assert, for the small model
+
+    images = 0.5 + 0.5 * formula_values("in.backbones.images", (2, 3, 416, 416), "raw")
+    out = backbones(images[None])
+    sub = lambda t: t[0][:, ::7, ::7].contiguous()  # noqa: E731
+    tensors = {
+        "out.vggt_tokens": out["vggt_tokens"][0], "out.pose_tokens": out["pose_tokens"][0],
+        "out.cam_points_sub": sub(out["cam_points"]), "out.world_points_sub": sub(out["world_points"]),
+        "out.depth_conf_sub": sub(out["depth_conf"]), "out.vggt_c2w": out["vggt_c2w"][0],
+        "out.pose_enc": out["pose_enc"][0], "out.salad_tokens": out["salad_tokens"][0],
+        "out.global_descriptor": out["global_descriptor"][0]}
+    doc = {"images": [2, 3, 416, 416], "subsample": 7,
+           "notes": "Backbones.forward (ZoranGong/magist3r backbones.py) on data/vggt_omega/parity and "
+                    "data/salad/parity dev weights; images 0.5 + 0.5 * formula_values('in.backbones.images')"}
+    path = os.path.join(args.out, "parity", "backbones.safetensors")
+    write_safetensors(path, tensors, {"json": json.dumps(doc)})
+    print(f"wrote {path}: {os.path.getsize(path) / 1e3:.0f} kB")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--magist3r", required=True, help="checkout of ZoranGong/magist3r")
@@ -275,6 +355,10 @@ def main():
     parser.add_argument("--bench-refs", type=int, default=6)
     parser.add_argument("--bench-views", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--backbones", action="store_true",
+                        help="only write parity/backbones.safetensors (needs --salad and --dinov2 checkouts)")
+    parser.add_argument("--salad", help="checkout of serizba/salad (--backbones)")
+    parser.add_argument("--dinov2", help="checkout of facebookresearch/dinov2 (--backbones)")
     parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
 
@@ -284,6 +368,9 @@ def main():
     torch.set_grad_enabled(False)
     if args.bench:
         bench(args)
+        return
+    if args.backbones:
+        backbones_vectors(args)
         return
     os.makedirs(os.path.join(args.out, "parity"), exist_ok=True)
 

@@ -41,6 +41,8 @@ struct RunArgs {
   std::string magma_weights, magma_config;
   bool magma_random_weights = false;
   bool synthetic_tokens = false;
+  std::string vggt_omega_weights, vggt_omega_config, salad_weights, salad_config;
+  int backbone_resolution = 416;
   bool Official() const { return preset == "official" || options.pipeline.aligner_name == "magma"; }
 };
 
@@ -72,9 +74,15 @@ void CheckRunArgs(const RunArgs& a) {
                    "release's pipeline: --align magma with recon.py's settings), got '", a.preset, "'");
   if (a.Official()) {
     // The other intra-agent aligners' options do not apply; the source's do.
-    o.source.Check();
+    if (o.source.name != "vggt-omega") {
+      MAGIST3R_REQUIRE(a.vggt_omega_weights.empty() && a.salad_weights.empty(),
+                       "--vggt-omega-weights and --salad-weights are for --source vggt-omega");
+      o.source.Check();
+    }
     return;
   }
+  MAGIST3R_REQUIRE(o.source.name != "vggt-omega", "--source vggt-omega (the release's backbones with their tokens) "
+                   "runs with --preset official (or --align magma)");
   MAGIST3R_REQUIRE(a.magma_weights.empty() && a.magma_config.empty() && !a.magma_random_weights &&
                        !a.synthetic_tokens,
                    "--magma-weights, --magma-config, --magma-random-weights and --synthetic-tokens need --align "
@@ -122,11 +130,18 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
     oa.device = opt.source.vggt.device;
     oa.magma_random_weights = args->magma_random_weights;
     oa.synthetic_tokens = args->synthetic_tokens;
+    oa.vggt_omega_weights = args->vggt_omega_weights;
+    oa.vggt_omega_config = args->vggt_omega_config;
+    oa.salad_weights = args->salad_weights;
+    oa.salad_config = args->salad_config;
+    oa.resolution = args->backbone_resolution;
     oa.options_json = {{"dataset", args->dataset}, {"format", dataset->format}, {"agents", args->agents},
                        {"preset", args->preset},   {"align", "magma"},          {"source", opt.source.name},
                        {"stride", oa.stride},      {"magma_weights", args->magma_weights},
                        {"magma_config", args->magma_config}, {"magma_random_weights", args->magma_random_weights},
-                       {"synthetic_tokens", args->synthetic_tokens}, {"sim_preset", args->sim_preset}};
+                       {"synthetic_tokens", args->synthetic_tokens}, {"sim_preset", args->sim_preset},
+                       {"vggt_omega_weights", args->vggt_omega_weights}, {"salad_weights", args->salad_weights},
+                       {"backbone_resolution", args->backbone_resolution}};
     RemoveRunFiles(args->out, previous_run);
     const std::vector<std::string> written = RunOfficialAgents(oa);
     std::printf("magist3r run: %zu agent%s, official pipeline (MAGMA%s), source %s; outputs in %s\n", written.size(),
@@ -236,7 +251,9 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--agents", args->agents, "Comma-separated agent names, or 'all'")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();
-  cmd->add_option("--source", o.source.name, "Point-map source: " + PointMapSourceNames())
+  cmd->add_option("--source", o.source.name,
+                  "Point-map source: " + PointMapSourceNames() + "; with --preset official also vggt-omega "
+                  "(the release's VGGT-Omega and SALAD)")
       ->capture_default_str();
   cmd->add_option("--preset", args->preset,
                   "official: the MAGiSt3R release's pipeline (recon.py: windows of 10 every 7, keyframes 0 and 4, "
@@ -252,6 +269,15 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_flag("--synthetic-tokens", args->synthetic_tokens,
                 "--align magma with a source that computes no VGGT-Omega/SALAD tokens: random tokens and "
                 "descriptors (the pipeline's logic only)");
+  cmd->add_option("--vggt-omega-weights", args->vggt_omega_weights,
+                  "--source vggt-omega: VGGT-Omega weights (safetensors from vggt_omega_1b_416_reproduce.pt)");
+  cmd->add_option("--vggt-omega-config", args->vggt_omega_config, "--source vggt-omega: VGGT-Omega configuration JSON");
+  cmd->add_option("--salad-weights", args->salad_weights,
+                  "--source vggt-omega: SALAD weights (safetensors from dino_salad_2048_64.ckpt)");
+  cmd->add_option("--salad-config", args->salad_config, "--source vggt-omega: SALAD backbone configuration JSON");
+  cmd->add_option("--backbone-resolution", args->backbone_resolution,
+                  "--source vggt-omega: side of the centre square the backbones see (recon.py: 416)")
+      ->capture_default_str();
   cmd->add_option("--align", o.pipeline.aligner_name,
                   "Intra-agent merge: overlap, ricp, or magma (the official pipeline, see --preset)")
       ->capture_default_str();

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
 
 #include "magist3r/exe/official_run.h"
 #include "magist3r/geometry/point_cloud.h"
@@ -18,6 +19,7 @@
 #include "magist3r/util/check.h"
 #include "magist3r/util/progress.h"
 #ifdef MAGIST3R_HAVE_VGGT
+#include "magist3r/nn/magma/magma_backbones.h"
 #include "magist3r/nn/magma/magma_runner.h"
 #include "magist3r/official/magma_merger.h"
 #endif
@@ -26,6 +28,80 @@ namespace magist3r::cli {
 
 #ifdef MAGIST3R_HAVE_VGGT
 namespace {
+
+// recon.py's load_frame: the centre square, bicubic to the backbones'
+// resolution (OpenCV's bicubic; PIL's differs slightly), Lanczos to MAGMA's
+// size for the colours.
+struct LoadedFrame {
+  std::vector<float> chw;          // [3, r, r] in [0, 1]
+  std::vector<std::uint8_t> rgb;   // [res, res, 3]
+};
+LoadedFrame LoadFrame(const RgbImage& image, int r, int res) {
+  const int side = std::min(image.width, image.height);
+  const cv::Mat full(image.height, image.width, CV_8UC3, const_cast<std::uint8_t*>(image.data.data()));
+  const cv::Mat square = full(cv::Rect((image.width - side) / 2, (image.height - side) / 2, side, side));
+  cv::Mat hr, lr;
+  cv::resize(square, hr, cv::Size(r, r), 0, 0, cv::INTER_CUBIC);
+  cv::resize(square, lr, cv::Size(res, res), 0, 0, cv::INTER_LANCZOS4);
+  LoadedFrame f;
+  f.chw.resize(static_cast<std::size_t>(3) * r * r);
+  for (int y = 0; y < r; ++y)
+    for (int x = 0; x < r; ++x)
+      for (int c = 0; c < 3; ++c)
+        f.chw[(static_cast<std::size_t>(c) * r + y) * r + x] = hr.at<cv::Vec3b>(y, x)[c] / 255.0f;
+  f.rgb.assign(lr.data, lr.data + static_cast<std::size_t>(res) * res * 3);
+  return f;
+}
+
+// The release's Backbones as the official pipeline's FeatureSource.
+class BackbonesFeatureSource : public official::FeatureSource {
+ public:
+  BackbonesFeatureSource(MagmaBackbones& b, const AgentSequence& seq, int resolution, int res)
+      : backbones_(b), seq_(seq), resolution_(resolution), res_(res) {}
+  std::vector<official::FrameFeatures> Predict(const std::vector<int>& frames) override {
+    std::vector<float> images;
+    std::vector<std::vector<std::uint8_t>> colours;
+    for (int f : frames) {
+      LoadedFrame l = LoadFrame(seq_.ReadRgb(f), resolution_, res_);
+      images.insert(images.end(), l.chw.begin(), l.chw.end());
+      colours.push_back(std::move(l.rgb));
+    }
+    const int v = static_cast<int>(frames.size());
+    const BackboneFeatures b = backbones_.Run(images, v, resolution_, resolution_);
+    const std::size_t px = static_cast<std::size_t>(b.res) * b.res, g2 = static_cast<std::size_t>(b.grid) * b.grid;
+    std::vector<official::FrameFeatures> out(v);
+    for (int k = 0; k < v; ++k) {
+      official::FrameFeatures& f = out[k];
+      f.frame = frames[k];
+      f.world_points.resize(px);
+      f.cam_points.resize(px);
+      for (std::size_t i = 0; i < px; ++i) {
+        const std::size_t o = (k * px + i) * 3;
+        f.world_points[i] = Eigen::Vector3f(b.world_points[o], b.world_points[o + 1], b.world_points[o + 2]);
+        f.cam_points[i] = Eigen::Vector3f(b.cam_points[o], b.cam_points[o + 1], b.cam_points[o + 2]);
+      }
+      f.depth_conf.assign(b.depth_conf.begin() + k * px, b.depth_conf.begin() + (k + 1) * px);
+      for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) f.window_from_cam(r, c) = b.c2w[k * 16 + r * 4 + c];
+      auto slice = [k](const std::vector<float>& all, std::size_t per) {
+        return std::vector<float>(all.begin() + k * per, all.begin() + (k + 1) * per);
+      };
+      f.vggt_tokens = slice(b.vggt_tokens, g2 * b.vggt_dim);
+      f.pose_tokens = slice(b.pose_tokens, static_cast<std::size_t>(b.num_pose_tokens) * b.vggt_dim);
+      f.salad_tokens = slice(b.salad_tokens, g2 * b.salad_dim);
+      f.descriptor = slice(b.descriptor, static_cast<std::size_t>(b.descriptor_dim));
+      f.rgb = std::move(colours[k]);
+    }
+    seconds += b.seconds;
+    return out;
+  }
+  double seconds = 0;
+
+ private:
+  MagmaBackbones& backbones_;
+  const AgentSequence& seq_;
+  int resolution_, res_;
+};
 
 nlohmann::json WindowJson(const official::WindowReport& w) {
   return {{"window", w.window},
@@ -64,6 +140,23 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
   official::OfficialOptions oo;
   oo.res = c.l2w_res;
 
+  std::unique_ptr<MagmaBackbones> backbones;
+  if (args.source.name == "vggt-omega") {
+    MAGIST3R_REQUIRE(!args.synthetic_tokens, "--synthetic-tokens does not go with --source vggt-omega, which "
+                     "computes the tokens");
+    MAGIST3R_REQUIRE(args.resolution >= 16 && args.resolution <= 4096, "--backbone-resolution must be in [16, 4096], "
+                     "got ", args.resolution);
+    MagmaBackbonesOptions bo;
+    bo.vggt_omega_weights = args.vggt_omega_weights;
+    bo.vggt_omega_config = args.vggt_omega_config;
+    bo.salad_weights = args.salad_weights;
+    bo.salad_config = args.salad_config;
+    bo.device = args.device;
+    bo.num_threads = args.threads;
+    bo.l2w_res = c.l2w_res;
+    bo.l2w_grid = c.l2w_grid;
+    backbones = MagmaBackbones::Create(bo);
+  }
   std::vector<const AgentSequence*> seqs;
   if (args.agents.empty() || (args.agents.size() == 1 && args.agents[0] == "all")) {
     for (const auto& a : args.dataset->agents) seqs.push_back(a.get());
@@ -81,18 +174,26 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
     for (int f = 0; f < seq.NumFrames(); f += args.stride) frames.push_back(f);
     MAGIST3R_REQUIRE(frames.size() >= 2, "agent ", seq.name(), ": ", frames.size(), " frame(s) at --stride ",
                      args.stride, "; the official pipeline needs at least 2");
-    auto points = CreatePointMapSource(args.source);
-    official::PointMapFeatureSource features(*points, seq, oo.res, sizes, args.synthetic_tokens);
+    std::unique_ptr<PointMapSource> points;
+    std::unique_ptr<official::FeatureSource> features;
+    BackbonesFeatureSource* from_backbones = nullptr;
+    if (backbones) {
+      auto b = std::make_unique<BackbonesFeatureSource>(*backbones, seq, args.resolution, oo.res);
+      from_backbones = b.get();
+      features = std::move(b);
+    } else {
+      points = CreatePointMapSource(args.source);
+      features = std::make_unique<official::PointMapFeatureSource>(*points, seq, oo.res, sizes, args.synthetic_tokens);
+    }
     official::MagmaMerger merger(*runner);
     const int windows =
         static_cast<int>(official::MakeWindows(static_cast<int>(frames.size()), oo.win_len, oo.win_stride).size());
     ProgressBar bar(seq.name() + " windows", static_cast<std::size_t>(windows), args.progress);
     oo.progress = [&](int, int) { bar.Tick(); };
-    const official::OfficialResult r = official::Reconstruct(frames, features, merger, oo);
+    const official::OfficialResult r = official::Reconstruct(frames, *features, merger, oo);
     bar.Finish();
 
     Trajectory traj;
-    std::map<int, std::vector<std::uint8_t>> rgb;
     for (const auto& [f, fr] : r.frames) {
       TimedPose p;
       p.timestamp = seq.Timestamp(f);
@@ -102,7 +203,7 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
     }
     WriteTumTrajectory(path(seq.name() + ".tum"), traj);
     PointCloud cloud;
-    official::SampleCloud(r, rgb, oo, &cloud.points, &cloud.colors);
+    official::SampleCloud(r, oo, &cloud.points, &cloud.colors);
     WritePly(path(seq.name() + ".ply"), cloud);
     if (k == 0) world = cloud;
     nlohmann::json windows_json = nlohmann::json::array();
@@ -116,7 +217,8 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
                             {"anchor_edges", r.num_anchor_edges},
                             {"loop_edges", r.num_loop_edges},
                             {"pose_graph", r.pose_graph_report},
-                            {"magma_seconds", merger.seconds}}}};
+                            {"magma_seconds", merger.seconds},
+                            {"backbone_seconds", from_backbones ? from_backbones->seconds : 0.0}}}};
     if (k > 0) agents[seq.name()]["link_failure"] = "the official pipeline reconstructs each agent on its own";
     std::string counts;
     for (const auto& [name, n] : r.placements) counts += StrCat(counts.empty() ? "" : ", ", n, " ", name);

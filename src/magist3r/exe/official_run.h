@@ -28,6 +28,10 @@ struct OfficialRunArgs {
   int threads = 0;
   bool magma_random_weights = false;  // the pipeline's logic only: MAGMA cannot register with them
   bool synthetic_tokens = false;      // for sources without VGGT-Omega and SALAD tokens
+  // source.name == "vggt-omega": the release's Backbones (VGGT-Omega and SALAD) on
+  // each frame's centre square at `resolution` (recon.py's vggt_resolution).
+  std::string vggt_omega_weights, vggt_omega_config, salad_weights, salad_config;
+  int resolution = 416;
   nlohmann::json options_json;
 };
 

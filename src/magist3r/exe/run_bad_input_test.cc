@@ -49,7 +49,8 @@ void PreviousRun(const fs::path& root) {
   fs::copy(SharedRunOfTinyScene() / "run", root / "out", fs::copy_options::recursive);
 }
 
-const std::string kMagmaDev = std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/parity/dev.json";
+const std::string kData = std::string(MAGIST3R_SOURCE_DIR) + "/data/";
+const std::string kMagmaDev = kData + "magma/parity/dev.json";
 
 const std::vector<Row>& Rows() {
   static const std::vector<Row> rows = {
@@ -91,6 +92,24 @@ const std::vector<Row>& Rows() {
                                           "OUT"}, 1, {"MAGMA weights file not found", "none.safetensors"}},
       {"official on a source without tokens", nullptr, {"--preset", "official", "--magma-random-weights",
        "--magma-config", kMagmaDev, "--width", "0", "--out", "OUT"}, 1, {"gives no 'vggt_tokens'", "--synthetic-tokens"}},
+      {"vggt-omega source without the official pipeline", nullptr, {"--source", "vggt-omega", "--out", "OUT"}, 1,
+       {"--source vggt-omega", "--preset official"}},
+      {"vggt-omega source without weights", nullptr, {"--preset", "official", "--source", "vggt-omega",
+       "--magma-random-weights", "--magma-config", kMagmaDev, "--out", "OUT"}, 1,
+       {"--vggt-omega-weights", "convert_vggt_omega_checkpoint.py"}},
+      {"official on the release's backbones (small dev weights, random MAGMA)", [](const fs::path& root) {
+         // A MAGMA configuration that reads the dev VGGT-Omega's 64-wide tokens (6 pose tokens) and the dev
+         // SALAD's 32-wide ones, on 32x32 maps.
+         WriteFile((root / "scene/magma_tiny.json").string(),
+                   R"({"patch": 8, "enc_dim": 24, "dec_dim": 32, "dec_depth": 1, "dec_heads": 2, "l2w_res": 32,
+                       "l2w_grid": 4, "num_pose_tokens": 6, "vggt_dim": 64, "salad_dim": 32,
+                       "pose_head": {"dim_in": 32}})");
+       }, {"--preset", "official", "--source", "vggt-omega", "--vggt-omega-weights", kData + "vggt_omega/parity/dev.safetensors",
+           "--vggt-omega-config", kData + "vggt_omega/parity/dev.json", "--salad-weights",
+           kData + "salad/parity/dev.safetensors", "--salad-config", kData + "salad/parity/dev.json",
+           "--magma-random-weights", "--magma-config", "SCENE/magma_tiny.json", "--backbone-resolution", "64",
+           "--stride", "1", "--no-eval", "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights), source vggt-omega"},
+       {"*", "scene/magma_tiny.json"}},
       {"official with random MAGMA and synthetic tokens", nullptr, {"--preset", "official", "--magma-random-weights",
        "--magma-config", kMagmaDev, "--synthetic-tokens", "--stride", "1", "--width", "0", "--sim-preset", "mild",
        "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights)", "2 anchor", "joint ATE"}, {"*"}},

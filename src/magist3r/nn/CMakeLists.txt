@@ -2,7 +2,7 @@
 # API (vggt/vggt_runner.h, vggt/vggt_config.h, vggt/preprocess.h,
 # salad/salad_runner.h, salad/salad_config.h, salad/salad_weights.h,
 # vggt_omega/vggt_omega_runner.h, vggt_omega/vggt_omega_config.h,
-# vggt_omega/vggt_omega_preprocess.h, magma/magma_runner.h, magma/magma_config.h,
+# vggt_omega/vggt_omega_preprocess.h, magma/magma_runner.h, magma/magma_config.h, magma/magma_backbones.h,
 # config_json.h) is torch-free,
 # so torch is linked privately.
 if(NOT MAGIST3R_WITH_TORCH)
@@ -36,6 +36,7 @@ magist3r_library(nn
     magma/magma_config.cc
     magma/magma_model.cc
     magma/magma_runner.cc
+    magma/magma_backbones.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
 # torch/torch.h is most of the compile time: one precompiled header for the folder.

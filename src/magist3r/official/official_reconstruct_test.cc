@@ -91,7 +91,7 @@ TEST(OfficialReconstruct, RandomMagmaFailsEveryWindowAndTheAnchorsCarryTheTrajec
 
   std::vector<Eigen::Vector3f> cloud;
   std::vector<Eigen::Matrix<std::uint8_t, 3, 1>> colors;
-  SampleCloud(r, {}, o, &cloud, &colors);
+  SampleCloud(r, o, &cloud, &colors);
   EXPECT_GT(cloud.size(), frames.size() * 100);
   EXPECT_EQ(cloud.size(), colors.size());
 

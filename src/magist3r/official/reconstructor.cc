@@ -144,6 +144,8 @@ OfficialResult Reconstruct(const std::vector<int>& selected, FeatureSource& sour
       anchor_feats = std::move(feats.back());
       feats.pop_back();
     }
+    for (const FrameFeatures& f : feats)
+      if (f.rgb.size() == 3 * pixels) result.rgb.emplace(f.frame, f.rgb);  // setdefault
     std::vector<std::vector<bool>> conf_masks(V, std::vector<bool>(pixels));
     for (std::size_t j = 0; j < V; ++j)
       for (std::size_t i = 0; i < pixels; ++i) conf_masks[j][i] = feats[j].depth_conf[i] > o.depth_conf_thres;
@@ -369,8 +371,7 @@ OfficialResult Reconstruct(const std::vector<int>& selected, FeatureSource& sour
   return result;
 }
 
-void SampleCloud(const OfficialResult& result, const std::map<int, std::vector<std::uint8_t>>& rgb,
-                 const OfficialOptions& o, std::vector<Eigen::Vector3f>* points,
+void SampleCloud(const OfficialResult& result, const OfficialOptions& o, std::vector<Eigen::Vector3f>* points,
                  std::vector<Eigen::Matrix<std::uint8_t, 3, 1>>* colors) {
   points->clear();
   colors->clear();
@@ -404,10 +405,10 @@ void SampleCloud(const OfficialResult& result, const std::map<int, std::vector<s
       idx.resize(budget);
       std::sort(idx.begin(), idx.end());
     }
-    auto it = rgb.find(f);
+    auto it = result.rgb.find(f);
     for (std::size_t i : idx) {
       points->push_back(fr.points[i]);
-      if (it != rgb.end() && it->second.size() == 3 * n)
+      if (it != result.rgb.end() && it->second.size() == 3 * n)
         colors->emplace_back(it->second[3 * i], it->second[3 * i + 1], it->second[3 * i + 2]);
       else
         colors->emplace_back(128, 128, 128);

@@ -121,6 +121,9 @@ struct OfficialResult {
   int num_anchor_edges = 0, num_loop_edges = 0;
   // Counts of the placements ("l2w", "anchor", "perframe").
   std::map<std::string, int> placements;
+  // Each frame's colours at res x res (the first time it was seen, as
+  // recon.py's frame_rgb), for the cloud.
+  std::map<int, std::vector<std::uint8_t>> rgb;
 };
 
 // `frames`: the selected frame indices, in order (at least 2).
@@ -129,10 +132,9 @@ OfficialResult Reconstruct(const std::vector<int>& frames, FeatureSource& source
 
 // recon.py's save(): per frame the valid finite points above the
 // (1 - ply_keep_ratio) confidence quantile, at most num_points / frames of
-// them (drawn with the seed), with their colours from `rgb` (res x res x 3
-// per frame; grey where absent).
-void SampleCloud(const OfficialResult& result, const std::map<int, std::vector<std::uint8_t>>& rgb,
-                 const OfficialOptions& options, std::vector<Eigen::Vector3f>* points,
+// them (drawn with the seed), with their colours (result.rgb; grey where a
+// frame has none).
+void SampleCloud(const OfficialResult& result, const OfficialOptions& options, std::vector<Eigen::Vector3f>* points,
                  std::vector<Eigen::Matrix<std::uint8_t, 3, 1>>* colors);
 
 // VGGT's pose encoding [T, quaternion xyzw, fov_h, fov_w] -> camera_from_world 4x4.

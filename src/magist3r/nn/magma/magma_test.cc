@@ -12,6 +12,7 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/magma/magma_backbones.h"
 #include "magist3r/nn/magma/magma_config.h"
 #include "magist3r/nn/magma/magma_model.h"
 #include "magist3r/nn/magma/magma_runner.h"
@@ -240,6 +241,46 @@ TEST(MagmaParityReal, TheReleasedWidthsMatchTheReferenceWithFormulaWeights) {
       {"out.real.conf_sub", out.conf.index({Slice(), Slice(None, None, 7), Slice(None, None, 7)})},
       {"out.real.pose_enc", out.pose_enc}};
   for (const auto& [key, got] : outputs) nn_testing::ExpectMatchesReference(*file, key, got, kTolerance);
+}
+
+// The release's Backbones (backbones.py) around the small VGGT-Omega and SALAD
+// of their parity data, on 416x416 formula images: every output MAGMA and the
+// official pipeline read, against Backbones.forward
+// (make_magma_vectors.py --backbones).
+TEST(MagmaBackbones, TheReleasesBackbonesPathMatchesTheReference) {
+  const std::string data = std::string(MAGIST3R_SOURCE_DIR) + "/data/";
+  MagmaBackbonesOptions o;
+  o.vggt_omega_weights = data + "vggt_omega/parity/dev.safetensors";
+  o.vggt_omega_config = data + "vggt_omega/parity/dev.json";
+  o.salad_weights = data + "salad/parity/dev.safetensors";
+  o.salad_config = data + "salad/parity/dev.json";
+  auto backbones = MagmaBackbones::Create(o);
+  const torch::Tensor images = (0.5 + 0.5 * FormulaValues("in.backbones.images", {2, 3, 416, 416}, "raw")).contiguous();
+  const BackboneFeatures f =
+      backbones->Run(std::vector<float>(images.data_ptr<float>(), images.data_ptr<float>() + images.numel()), 2, 416, 416);
+  auto file = SafetensorsFile::Open(kParity + "backbones.safetensors");
+  auto tensor = [](const std::vector<float>& v, std::vector<int64_t> shape) {
+    return torch::tensor(v).reshape(shape);
+  };
+  using torch::indexing::None;
+  using torch::indexing::Slice;
+  const auto sub = [](const torch::Tensor& t) { return t.index({Slice(), Slice(None, None, 7), Slice(None, None, 7)}); };
+  const int64_t g2 = f.grid * f.grid;
+  ASSERT_EQ(f.res, 224);
+  ASSERT_EQ(f.grid, 14);
+  nn_testing::ExpectMatchesReference(*file, "out.vggt_tokens", tensor(f.vggt_tokens, {2, g2, f.vggt_dim}), kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.pose_tokens", tensor(f.pose_tokens, {2, f.num_pose_tokens, f.vggt_dim}),
+                                     kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.cam_points_sub", sub(tensor(f.cam_points, {2, 224, 224, 3})), kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.world_points_sub", sub(tensor(f.world_points, {2, 224, 224, 3})),
+                                     kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.depth_conf_sub", sub(tensor(f.depth_conf, {2, 224, 224})), kTolerance);
+  std::vector<float> c2w(f.c2w.begin(), f.c2w.end());
+  nn_testing::ExpectMatchesReference(*file, "out.vggt_c2w", tensor(c2w, {2, 4, 4}), kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.pose_enc", tensor(f.pose_enc, {2, 9}), kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.salad_tokens", tensor(f.salad_tokens, {2, g2, f.salad_dim}), kTolerance);
+  nn_testing::ExpectMatchesReference(*file, "out.global_descriptor", tensor(f.descriptor, {2, f.descriptor_dim}),
+                                     kTolerance);
 }
 
 std::string LoadError(MagmaModelImpl& model, const SafetensorsFile& file, const std::string& prefix) {
