@@ -43,7 +43,11 @@ struct RunArgs {
   bool synthetic_tokens = false;
   std::string vggt_omega_weights, vggt_omega_config, salad_weights, salad_config;
   int backbone_resolution = 416;
-  bool Official() const { return preset == "official" || options.pipeline.aligner_name == "magma"; }
+  std::string frame_selection = "covisibility";  // --align magma: covisibility (recon.py) or stride
+  CLI::Option* stride_option = nullptr;
+  bool Official() const {
+    return preset == "official" || preset == "paper" || options.pipeline.aligner_name == "magma";
+  }
 };
 
 // Options checked at the edge, with their ranges, before anything is opened.
@@ -70,9 +74,13 @@ void CheckRunArgs(const RunArgs& a) {
                    sc.max_wait_seconds);
   MAGIST3R_REQUIRE(sc.inbox_capacity >= 0 && sc.inbox_capacity <= 1000000,
                    "--inbox-capacity must be in [0, 1000000] (0: unbounded), got ", sc.inbox_capacity);
-  MAGIST3R_REQUIRE(a.preset.empty() || a.preset == "official", "--preset must be official (the MAGiSt3R "
-                   "release's pipeline: --align magma with recon.py's settings), got '", a.preset, "'");
+  MAGIST3R_REQUIRE(a.preset.empty() || a.preset == "official" || a.preset == "paper",
+                   "--preset must be official (the MAGiSt3R release's pipeline: --align magma with recon.py's "
+                   "settings) or paper (the same with the paper's m = 10, s = 5, tau_loop = 0.6), got '", a.preset,
+                   "'");
   if (a.Official()) {
+    MAGIST3R_REQUIRE(a.frame_selection == "covisibility" || a.frame_selection == "stride",
+                     "--frame-selection must be covisibility or stride, got '", a.frame_selection, "'");
     // The other intra-agent aligners' options do not apply; the source's do.
     if (o.source.name != "vggt-omega") {
       MAGIST3R_REQUIRE(a.vggt_omega_weights.empty() && a.salad_weights.empty(),
@@ -135,13 +143,18 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
     oa.salad_weights = args->salad_weights;
     oa.salad_config = args->salad_config;
     oa.resolution = args->backbone_resolution;
+    oa.covisibility_selection = args->frame_selection == "covisibility";
+    oa.paper = args->preset == "paper";
+    // recon.py selects among every frame: --stride applies only when given.
+    if (args->stride_option && args->stride_option->count() == 0) oa.stride = 1;
     oa.options_json = {{"dataset", args->dataset}, {"format", dataset->format}, {"agents", args->agents},
                        {"preset", args->preset},   {"align", "magma"},          {"source", opt.source.name},
                        {"stride", oa.stride},      {"magma_weights", args->magma_weights},
                        {"magma_config", args->magma_config}, {"magma_random_weights", args->magma_random_weights},
                        {"synthetic_tokens", args->synthetic_tokens}, {"sim_preset", args->sim_preset},
                        {"vggt_omega_weights", args->vggt_omega_weights}, {"salad_weights", args->salad_weights},
-                       {"backbone_resolution", args->backbone_resolution}};
+                       {"backbone_resolution", args->backbone_resolution},
+                       {"frame_selection", args->frame_selection}};
     RemoveRunFiles(args->out, previous_run);
     const std::vector<std::string> written = RunOfficialAgents(oa);
     std::printf("magist3r run: %zu agent%s, official pipeline (MAGMA%s), source %s; outputs in %s\n", written.size(),
@@ -258,7 +271,8 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--preset", args->preset,
                   "official: the MAGiSt3R release's pipeline (recon.py: windows of 10 every 7, keyframes 0 and 4, "
                   "references by SALAD, MAGMA, RANSAC Sim(3) and its gates, anchor and per-frame fallbacks, the "
-                  "window pose graph), each agent on its own; the same as --align magma");
+                  "window pose graph), each agent on its own; the same as --align magma. paper: the same with the "
+                  "paper's numbers (windows of m = 10 every s = 5, retrieval threshold tau_loop = 0.6)");
   cmd->add_option("--magma-weights", args->magma_weights,
                   "--align magma: MAGMA weights (safetensors; convert magist3r.pth with "
                   "scripts/convert_magma_checkpoint.py)");
@@ -275,13 +289,17 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--salad-weights", args->salad_weights,
                   "--source vggt-omega: SALAD weights (safetensors from dino_salad_2048_64.ckpt)");
   cmd->add_option("--salad-config", args->salad_config, "--source vggt-omega: SALAD backbone configuration JSON");
+  cmd->add_option("--frame-selection", args->frame_selection,
+                  "--align magma: covisibility (recon.py: the farthest frame still 90 % co-visible, 8 to 40 ahead, "
+                  "among every --stride-th frame; --stride defaults to 1 here) or stride (every --stride-th frame)")
+      ->capture_default_str();
   cmd->add_option("--backbone-resolution", args->backbone_resolution,
                   "--source vggt-omega: side of the centre square the backbones see (recon.py: 416)")
       ->capture_default_str();
   cmd->add_option("--align", o.pipeline.aligner_name,
                   "Intra-agent merge: overlap, ricp, or magma (the official pipeline, see --preset)")
       ->capture_default_str();
-  cmd->add_option("--stride", o.pipeline.window.frame_stride, "Take every s-th video frame")
+  args->stride_option = cmd->add_option("--stride", o.pipeline.window.frame_stride, "Take every s-th video frame")
       ->capture_default_str();
   cmd->add_option("--window", o.pipeline.window.window_size, "Frames per window (m)")->capture_default_str();
   cmd->add_option("--overlap", o.pipeline.window.overlap, "Frames shared by consecutive windows (o)")

@@ -1,5 +1,6 @@
 // The official MAGiSt3R reconstruction behind `magist3r run --align magma`
 // (exe/official_run.h).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -81,6 +82,10 @@ class BackbonesFeatureSource : public official::FeatureSource {
         f.cam_points[i] = Eigen::Vector3f(b.cam_points[o], b.cam_points[o + 1], b.cam_points[o + 2]);
       }
       f.depth_conf.assign(b.depth_conf.begin() + k * px, b.depth_conf.begin() + (k + 1) * px);
+      // encoding_to_camera(pose_enc, (res, res)), as recon.py's covisibility reads it.
+      const float* e = &b.pose_enc[k * 9];
+      const double half = b.res / 2.0;
+      f.intrinsics << half / std::tan(e[8] / 2.0), 0, half, 0, half / std::tan(e[7] / 2.0), half, 0, 0, 1;
       for (int r = 0; r < 4; ++r)
         for (int c = 0; c < 4; ++c) f.window_from_cam(r, c) = b.c2w[k * 16 + r * 4 + c];
       auto slice = [k](const std::vector<float>& all, std::size_t per) {
@@ -139,6 +144,11 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
   official::TokenSizes sizes{c.l2w_grid, c.vggt_dim, c.num_pose_tokens, c.salad_dim, 8448};
   official::OfficialOptions oo;
   oo.res = c.l2w_res;
+  if (args.paper) {
+    oo.win_len = 10;
+    oo.win_stride = 5;
+    oo.references.salad_thres = 0.6;
+  }
 
   std::unique_ptr<MagmaBackbones> backbones;
   if (args.source.name == "vggt-omega") {
@@ -170,9 +180,9 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
   PointCloud world;
   for (std::size_t k = 0; k < seqs.size(); ++k) {
     const AgentSequence& seq = *seqs[k];
-    std::vector<int> frames;
-    for (int f = 0; f < seq.NumFrames(); f += args.stride) frames.push_back(f);
-    MAGIST3R_REQUIRE(frames.size() >= 2, "agent ", seq.name(), ": ", frames.size(), " frame(s) at --stride ",
+    std::vector<int> candidates;
+    for (int f = 0; f < seq.NumFrames(); f += args.stride) candidates.push_back(f);
+    MAGIST3R_REQUIRE(candidates.size() >= 2, "agent ", seq.name(), ": ", candidates.size(), " frame(s) at --stride ",
                      args.stride, "; the official pipeline needs at least 2");
     std::unique_ptr<PointMapSource> points;
     std::unique_ptr<official::FeatureSource> features;
@@ -185,6 +195,34 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
       points = CreatePointMapSource(args.source);
       features = std::make_unique<official::PointMapFeatureSource>(*points, seq, oo.res, sizes, args.synthetic_tokens);
     }
+    // Frame selection: recon.py's covisibility search over the candidates (a
+    // source over candidate positions, so that gaps count candidates).
+    std::vector<int> frames = candidates;
+    int selection_pairs = 0;
+    if (args.covisibility_selection) {
+      class Candidates : public official::FeatureSource {
+       public:
+        Candidates(official::FeatureSource& s, const std::vector<int>& c) : source_(s), c_(c) {}
+        std::vector<official::FrameFeatures> Predict(const std::vector<int>& positions) override {
+          std::vector<int> f;
+          for (int p : positions) f.push_back(c_.at(p));
+          return source_.Predict(f);
+        }
+
+       private:
+        official::FeatureSource& source_;
+        const std::vector<int>& c_;
+      } over_candidates(*features, candidates);
+      official::FrameSelectionOptions fso;
+      fso.res = oo.res;
+      frames.clear();
+      for (int p : official::SelectFrames(static_cast<int>(candidates.size()), over_candidates, fso, &selection_pairs))
+        frames.push_back(candidates[p]);
+      std::printf("%s: %zu of %zu frames selected by covisibility (%d pair predictions)\n", seq.name().c_str(),
+                  frames.size(), candidates.size(), selection_pairs);
+    }
+    MAGIST3R_REQUIRE(frames.size() >= 2, "agent ", seq.name(), ": frame selection kept ", frames.size(),
+                     " frame(s); the official pipeline needs at least 2");
     official::MagmaMerger merger(*runner);
     const int windows =
         static_cast<int>(official::MakeWindows(static_cast<int>(frames.size()), oo.win_len, oo.win_stride).size());
@@ -218,13 +256,18 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
                             {"loop_edges", r.num_loop_edges},
                             {"pose_graph", r.pose_graph_report},
                             {"magma_seconds", merger.seconds},
-                            {"backbone_seconds", from_backbones ? from_backbones->seconds : 0.0}}}};
+                            {"backbone_seconds", from_backbones ? from_backbones->seconds : 0.0},
+                            {"frames_selected", frames},
+                            {"window", oo.win_len},
+                            {"window_stride", oo.win_stride},
+                            {"salad_thres", oo.references.salad_thres},
+                            {"selection_pairs", selection_pairs}}}};
     if (k > 0) agents[seq.name()]["link_failure"] = "the official pipeline reconstructs each agent on its own";
     std::string counts;
     for (const auto& [name, n] : r.placements) counts += StrCat(counts.empty() ? "" : ", ", n, " ", name);
-    std::printf("%s: %zu frames, %d windows (%s), %d anchor and %d loop edges, MAGMA %.1f s\n", seq.name().c_str(),
-                frames.size(), windows, counts.empty() ? "first only" : counts.c_str(), r.num_anchor_edges,
-                r.num_loop_edges, merger.seconds);
+    std::printf("%s: %zu frames, %d windows of %d every %d (%s), %d anchor and %d loop edges, MAGMA %.1f s\n",
+                seq.name().c_str(), frames.size(), windows, oo.win_len, oo.win_stride,
+                counts.empty() ? "first only" : counts.c_str(), r.num_anchor_edges, r.num_loop_edges, merger.seconds);
     written.push_back(seq.name());
   }
   MAGIST3R_REQUIRE(!world.empty(), "the reconstructed map has no points (map.ply would be empty)");

@@ -22,7 +22,13 @@ struct OfficialRunArgs {
   std::vector<std::string> agents;  // empty or {"all"}: every agent
   std::string out;
   PointMapSourceOptions source;
-  int stride = 1;  // every stride-th frame (recon.py selects frames by covisibility instead)
+  int stride = 1;  // candidates: every stride-th frame
+  // recon.py's select_frames among the candidates; else every candidate is used.
+  bool covisibility_selection = true;
+  // --preset paper: the paper's numbers (section 4, "Implementation Details")
+  // instead of recon.py's: windows of m = 10 every s = 5, retrieval threshold
+  // tau_loop = 0.6 (recon.py's salad_thres 0.70).
+  bool paper = false;
   bool progress = true;
   std::string magma_weights, magma_config, device = "cpu";
   int threads = 0;

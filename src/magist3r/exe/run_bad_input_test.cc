@@ -83,7 +83,7 @@ const std::vector<Row>& Rows() {
        }, {"--replay-order", "SCENE/old_run.json", "--out", "OUT"}, 1, {"--replay-order", "old_run.json", "server.order"}},
       {"unknown source", nullptr, {"--source", "magic", "--out", "OUT"}, 1, {"--source", "magic"}},
       // --- the official pipeline (--preset official, --align magma) ---
-      {"unknown preset", nullptr, {"--preset", "papr", "--out", "OUT"}, 1, {"--preset", "papr", "official"}},
+      {"unknown preset", nullptr, {"--preset", "papr", "--out", "OUT"}, 1, {"--preset", "papr", "official", "paper"}},
       {"align magma without weights", nullptr, {"--align", "magma", "--out", "OUT"}, 1,
        {"--magma-weights", "convert_magma_checkpoint.py", "--magma-random-weights"}},
       {"magma weights without align magma", nullptr, {"--magma-weights", "m.safetensors", "--out", "OUT"}, 1,
@@ -108,11 +108,20 @@ const std::vector<Row>& Rows() {
            "--vggt-omega-config", kData + "vggt_omega/parity/dev.json", "--salad-weights",
            kData + "salad/parity/dev.safetensors", "--salad-config", kData + "salad/parity/dev.json",
            "--magma-random-weights", "--magma-config", "SCENE/magma_tiny.json", "--backbone-resolution", "64",
-           "--stride", "1", "--no-eval", "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights), source vggt-omega"},
+           "--stride", "1", "--frame-selection", "stride", "--no-eval", "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights), source vggt-omega"},
        {"*", "scene/magma_tiny.json"}},
       {"official with random MAGMA and synthetic tokens", nullptr, {"--preset", "official", "--magma-random-weights",
-       "--magma-config", kMagmaDev, "--synthetic-tokens", "--stride", "1", "--width", "0", "--sim-preset", "mild",
-       "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights)", "2 anchor", "joint ATE"}, {"*"}},
+       "--magma-config", kMagmaDev, "--synthetic-tokens", "--stride", "1", "--frame-selection", "stride", "--width", "0",
+       "--sim-preset", "mild", "--out", "OUT"}, 0, {"official pipeline (MAGMA at random weights)", "2 anchor", "joint ATE"},
+       {"*"}},
+      {"official with recon.py's frame selection", nullptr, {"--preset", "official", "--magma-random-weights",
+       "--magma-config", kMagmaDev, "--synthetic-tokens", "--width", "0", "--sim-preset", "mild", "--no-eval", "--out",
+       "OUT"}, 0, {"frames selected by covisibility", "pair predictions"}, {"*"}},
+      {"the paper's numbers", nullptr, {"--preset", "paper", "--magma-random-weights", "--magma-config", kMagmaDev,
+       "--synthetic-tokens", "--stride", "1", "--frame-selection", "stride", "--width", "0", "--no-eval", "--out", "OUT"},
+       0, {"windows of 10 every 5", "3 anchor"}, {"*"}},
+      {"unknown frame selection", nullptr, {"--preset", "official", "--magma-random-weights", "--magma-config", kMagmaDev,
+       "--synthetic-tokens", "--frame-selection", "every", "--out", "OUT"}, 1, {"--frame-selection", "every"}},
       // --- the dataset ---
       {"agent results is a file", [](const fs::path& root) {
          fs::remove_all(root / "scene/agent_1/results");

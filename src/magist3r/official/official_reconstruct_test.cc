@@ -71,7 +71,7 @@ TEST(OfficialReconstruct, RandomMagmaFailsEveryWindowAndTheAnchorsCarryTheTrajec
   // The trajectory against the ground truth, up to a Sim(3).
   std::vector<Eigen::Vector3d> est, gt;
   double path = 0;
-  Eigen::Vector3d last;
+  Eigen::Vector3d last = Eigen::Vector3d::Zero();
   for (const auto& [f, fr] : r.frames) {
     est.push_back(fr.global_from_cam.topRightCorner<3, 1>());
     gt.push_back(seq.GroundTruthWorldFromCam(f)->translation);

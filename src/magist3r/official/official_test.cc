@@ -12,6 +12,7 @@
 
 #include "magist3r/official/keyframes.h"
 #include "magist3r/official/pose_graph.h"
+#include "magist3r/official/reconstructor.h"
 #include "magist3r/official/registration.h"
 #include "magist3r/util/check.h"
 
@@ -304,6 +305,74 @@ TEST(WindowPoseGraph, ALoopPullsTheDriftedChainBackAsMuchAsReconsWeightsSay) {
   loops.clear();
   const OfficialPgoResult still = OptimizeWindows(drifted, anchors, loops);
   EXPECT_LT((still.nodes[4].translation - drifted[4].translation).norm(), 1e-6);
+}
+
+// Frames of a camera sliding sideways by `step` metres per frame in front of
+// a wall 2 m away (90 degree field of view: the view is 4 m wide there), so
+// that the true covisibility of frames k apart is 1 - step * k / 4.
+class WallSource : public FeatureSource {
+ public:
+  WallSource(double step, int res) : step_(step), res_(res) {}
+  std::vector<FrameFeatures> Predict(const std::vector<int>& frames) override {
+    std::vector<FrameFeatures> out;
+    const double f = res_ / 2.0;
+    for (int frame : frames) {
+      FrameFeatures ff;
+      ff.frame = frame;
+      ff.intrinsics << f, 0, (res_ - 1) / 2.0, 0, f, (res_ - 1) / 2.0, 0, 0, 1;
+      ff.window_from_cam = Eigen::Matrix4d::Identity();
+      ff.window_from_cam(0, 3) = step_ * (frame - frames[0]);  // the window frame: the first camera
+      for (int y = 0; y < res_; ++y) {
+        for (int x = 0; x < res_; ++x) {
+          const Eigen::Vector3f cam(static_cast<float>((x - (res_ - 1) / 2.0) / f * 2.0),
+                                    static_cast<float>((y - (res_ - 1) / 2.0) / f * 2.0), 2.0f);
+          ff.cam_points.push_back(cam);
+          ff.world_points.push_back(cam + Eigen::Vector3f(static_cast<float>(ff.window_from_cam(0, 3)), 0, 0));
+          ff.depth_conf.push_back(5.0f);
+        }
+      }
+      out.push_back(std::move(ff));
+      ++predictions;
+    }
+    return out;
+  }
+  int predictions = 0;
+
+ private:
+  double step_;
+  int res_;
+};
+
+TEST(FrameSelection, TheFarthestFrameThatStaysCoVisibleWithinTheGaps) {
+  FrameSelectionOptions o;
+  o.res = 32;
+  {
+    WallSource wall(0.04, o.res);  // covisibility 1 - 0.01 k: 0.90 at k = 10
+    // On 32x32 pixels a shift of 0.32 k pixels loses ceil(0.32 k) of 32 columns.
+    EXPECT_NEAR(Covisibility(wall, 0, {4}, o)[0], 1 - 2.0 / 32, 1e-9);
+    EXPECT_NEAR(Covisibility(wall, 0, {10}, o)[0], 1 - 4.0 / 32, 1e-9);
+    const std::vector<int> sel = SelectFrames(101, wall, o);
+    ASSERT_GE(sel.size(), 3u);
+    EXPECT_EQ(sel.front(), 0);
+    EXPECT_EQ(sel.back(), 100);
+    for (std::size_t i = 1; i + 1 < sel.size(); ++i) {
+      EXPECT_GE(sel[i] - sel[i - 1], 9) << i;
+      EXPECT_LE(sel[i] - sel[i - 1], 10) << i;
+    }
+  }
+  {
+    WallSource slow(0.005, o.res);  // always co-visible: the maximum gap, 40
+    const std::vector<int> sel = SelectFrames(101, slow, o);
+    EXPECT_EQ(sel, (std::vector<int>{0, 40, 80, 100}));
+  }
+  {
+    WallSource fast(0.3, o.res);  // never 90 % co-visible: the minimum gap, 8
+    int pairs = 0;
+    const std::vector<int> sel = SelectFrames(30, fast, o, &pairs);
+    EXPECT_EQ(sel, (std::vector<int>{0, 8, 16, 24, 29}));
+    EXPECT_GT(pairs, 0);
+    EXPECT_EQ(fast.predictions, 2 * pairs);  // one forward pass per pair
+  }
 }
 
 }  // namespace

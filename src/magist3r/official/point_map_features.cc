@@ -39,6 +39,10 @@ std::vector<FrameFeatures> PointMapFeatureSource::Predict(const std::vector<int>
     const Eigen::Matrix4d cam_from_window = f.window_from_cam.inverse();
     const int w = p.depth.width, h = p.depth.height, side = std::min(w, h);
     const int x0 = (w - side) / 2, y0 = (h - side) / 2;
+    // The camera of the centre square at res x res (pixel x there samples x * side / res).
+    const double scale = static_cast<double>(res_) / side;
+    f.intrinsics << p.camera.fx * scale, 0, (p.camera.cx - x0) * scale, 0, p.camera.fy * scale,
+        (p.camera.cy - y0) * scale, 0, 0, 1;
     f.world_points.resize(pixels);
     f.cam_points.resize(pixels);
     f.depth_conf.resize(pixels);

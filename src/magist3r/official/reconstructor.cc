@@ -371,6 +371,93 @@ OfficialResult Reconstruct(const std::vector<int>& selected, FeatureSource& sour
   return result;
 }
 
+std::vector<double> Covisibility(FeatureSource& source, int a, const std::vector<int>& bs,
+                                 const FrameSelectionOptions& o) {
+  std::vector<double> out;
+  const int res = o.res;
+  for (int b : bs) {
+    const std::vector<FrameFeatures> f = source.Predict({a, b});
+    MAGIST3R_REQUIRE(f.size() == 2 && f[0].world_points.size() == static_cast<std::size_t>(res) * res,
+                     "feature source: a frame pair must give two ", res, "x", res, " predictions");
+    std::vector<Eigen::Vector3d> P;
+    for (std::size_t i = 0; i < f[0].world_points.size(); ++i)
+      if (f[0].depth_conf[i] > o.depth_conf_thres && f[0].world_points[i].allFinite())
+        P.push_back(f[0].world_points[i].cast<double>());
+    if (P.size() < 50) {
+      out.push_back(0.0);
+      continue;
+    }
+    const Eigen::Matrix4d w2c = f[1].window_from_cam.inverse();
+    const Eigen::Matrix3d& K = f[1].intrinsics;
+    int hits = 0;
+    for (const Eigen::Vector3d& p : P) {
+      const Eigen::Vector3d pc = w2c.topLeftCorner<3, 3>() * p + w2c.topRightCorner<3, 1>();
+      const double z = pc.z();
+      const Eigen::Vector3d uv = K * pc;
+      const double u = uv.x() / std::max(z, 1e-6), v = uv.y() / std::max(z, 1e-6);
+      if (!(z > 0 && u >= 0 && u <= res - 1 && v >= 0 && v <= res - 1)) continue;
+      const std::size_t i = static_cast<std::size_t>(std::nearbyint(v)) * res + static_cast<std::size_t>(std::nearbyint(u));
+      const double d = f[1].cam_points[i].z();
+      if (d > 0 && std::abs(z - d) < 0.1 * d) ++hits;
+    }
+    out.push_back(static_cast<double>(hits) / static_cast<double>(P.size()));
+  }
+  return out;
+}
+
+std::vector<int> SelectFrames(int n, FeatureSource& source, const FrameSelectionOptions& o, int* pairs) {
+  MAGIST3R_REQUIRE(n >= 1, "frame selection: no frames");
+  MAGIST3R_REQUIRE(o.overlap_coarse_step >= 1 && o.overlap_max_gap >= 1 && o.overlap_min_gap >= 1,
+                   "frame selection: gaps and step must be >= 1");
+  std::vector<int> sel = {0};
+  int count = 0;
+  auto covis = [&](int f, const std::vector<int>& ks) {
+    std::vector<int> bs;
+    for (int k : ks) bs.push_back(f + k);
+    count += static_cast<int>(bs.size());
+    return Covisibility(source, f, bs, o);
+  };
+  while (sel.back() < n - 1) {
+    const int f = sel.back();
+    const int max_k = std::min(o.overlap_max_gap, n - 1 - f);
+    std::vector<int> coarse;
+    for (int k = o.overlap_coarse_step; k <= max_k; k += o.overlap_coarse_step) coarse.push_back(k);
+    if (coarse.empty()) coarse.push_back(max_k);
+    const std::vector<double> cov = covis(f, coarse);
+    int fail = -1;
+    for (std::size_t i = 0; i < cov.size(); ++i) {
+      if (cov[i] < o.overlap_thres) {
+        fail = static_cast<int>(i);
+        break;
+      }
+    }
+    int lo, hi;
+    if (fail < 0) {
+      lo = coarse.back();
+      hi = max_k + 1;
+    } else {
+      lo = fail > 0 ? coarse[fail - 1] : 0;
+      hi = coarse[fail];
+    }
+    if (hi - 1 < o.overlap_min_gap) {
+      lo = hi - 1;
+    }
+    int k = lo;
+    std::vector<int> fine;
+    for (int kk = lo + 1; kk < hi; ++kk) fine.push_back(kk);
+    if (!fine.empty()) {
+      const std::vector<double> c = covis(f, fine);
+      for (std::size_t i = 0; i < fine.size(); ++i) {
+        if (c[i] < o.overlap_thres) break;
+        k = fine[i];
+      }
+    }
+    sel.push_back(f + std::max({k, std::min(o.overlap_min_gap, n - 1 - f), 1}));
+  }
+  if (pairs) *pairs = count;
+  return sel;
+}
+
 void SampleCloud(const OfficialResult& result, const OfficialOptions& o, std::vector<Eigen::Vector3f>* points,
                  std::vector<Eigen::Matrix<std::uint8_t, 3, 1>>* colors) {
   points->clear();

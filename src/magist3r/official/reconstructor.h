@@ -38,6 +38,9 @@ struct FrameFeatures {
   std::vector<Eigen::Vector3f> cam_points;    // the camera's frame
   std::vector<float> depth_conf;
   Eigen::Matrix4d window_from_cam = Eigen::Matrix4d::Identity();  // vggt_c2w
+  // The camera at res x res (recon.py's covisibility reads it from the pose
+  // encoding); only frame selection uses it.
+  Eigen::Matrix3d intrinsics = Eigen::Matrix3d::Identity();
   std::vector<float> vggt_tokens;   // [grid^2, vggt_dim]
   std::vector<float> pose_tokens;   // [num_pose_tokens, vggt_dim]
   std::vector<float> salad_tokens;  // [grid^2, salad_dim]
@@ -129,6 +132,28 @@ struct OfficialResult {
 // `frames`: the selected frame indices, in order (at least 2).
 OfficialResult Reconstruct(const std::vector<int>& frames, FeatureSource& source, Merger& merger,
                            const OfficialOptions& options);
+
+// recon.py's select_frames and covisibility (CFG overlap_*, depth_conf_thres).
+struct FrameSelectionOptions {
+  double overlap_thres = 0.90;
+  int overlap_min_gap = 8, overlap_max_gap = 40, overlap_coarse_step = 4;
+  double depth_conf_thres = 1.5;
+  int res = 224;
+};
+
+// The share of frame a's confident points (depth confidence above the
+// threshold, at least 50 of them) that frame b sees at the depth it predicts
+// itself (within 10 %), each pair predicted on its own: a forward pass over
+// (a, b_k) per k.
+std::vector<double> Covisibility(FeatureSource& source, int a, const std::vector<int>& bs,
+                                 const FrameSelectionOptions& options);
+
+// recon.py's select_frames: from the last selected frame, the farthest frame
+// (at most overlap_max_gap ahead, coarse steps then one by one) whose
+// covisibility stays >= overlap_thres, but at least overlap_min_gap ahead;
+// until the last frame. `pairs` (optional) counts the pair predictions.
+std::vector<int> SelectFrames(int num_frames, FeatureSource& source, const FrameSelectionOptions& options,
+                              int* pairs = nullptr);
 
 // recon.py's save(): per frame the valid finite points above the
 // (1 - ply_keep_ratio) confidence quantile, at most num_points / frames of
