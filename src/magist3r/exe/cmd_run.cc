@@ -91,6 +91,9 @@ void CheckRunArgs(const RunArgs& a) {
   }
   MAGIST3R_REQUIRE(o.source.name != "vggt-omega", "--source vggt-omega (the release's backbones with their tokens) "
                    "runs with --preset official (or --align magma)");
+  MAGIST3R_REQUIRE(a.vggt_omega_weights.empty(), "--vggt-omega-weights is for --source vggt-omega (--preset official)");
+  MAGIST3R_REQUIRE(o.server.loop.descriptor.name == "salad" || (a.salad_weights.empty() && a.salad_config.empty()),
+                   "--salad-weights and --salad-config need --descriptor salad (or --source vggt-omega)");
   MAGIST3R_REQUIRE(a.magma_weights.empty() && a.magma_config.empty() && !a.magma_random_weights &&
                        !a.synthetic_tokens,
                    "--magma-weights, --magma-config, --magma-random-weights and --synthetic-tokens need --align "
@@ -193,6 +196,8 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"tau_loop", opt.server.loop.database.tau_loop},
       {"loop_inliers", opt.server.loop.verification.min_inliers},
       {"orb_features", opt.server.loop.orb.max_features},
+      {"descriptor", opt.server.loop.descriptor.name},
+      {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
   RemoveRunFiles(args->out, previous_run);
   WriteRunOutputs(args->out, result, opt, options_json);
@@ -232,6 +237,10 @@ void RunCommand(RunArgs* args) {
     }
     opt.source.simulated = sim;
   }
+  // --descriptor salad reads the SALAD options of the command line.
+  opt.server.loop.descriptor.salad.weights = args->salad_weights;
+  opt.server.loop.descriptor.salad.config = args->salad_config;
+  opt.server.loop.descriptor.salad.device = opt.source.vggt.device;
   CheckRunArgs(*args);
   // Read before the output folder is prepared: it may be the same folder.
   if (!args->replay_order.empty()) opt.server.scheduler.replay = ReadServeOrder(args->replay_order);
@@ -286,8 +295,11 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--vggt-omega-weights", args->vggt_omega_weights,
                   "--source vggt-omega: VGGT-Omega weights (safetensors from vggt_omega_1b_416_reproduce.pt)");
   cmd->add_option("--vggt-omega-config", args->vggt_omega_config, "--source vggt-omega: VGGT-Omega configuration JSON");
+  cmd->add_option("--descriptor", o.server.loop.descriptor.name,
+                  "Global descriptor of the loop detection: bow-orb (ORB words) or salad (needs --salad-weights)")
+      ->capture_default_str();
   cmd->add_option("--salad-weights", args->salad_weights,
-                  "--source vggt-omega: SALAD weights (safetensors from dino_salad_2048_64.ckpt)");
+                  "--source vggt-omega or --descriptor salad: SALAD weights (safetensors from dino_salad_2048_64.ckpt)");
   cmd->add_option("--salad-config", args->salad_config, "--source vggt-omega: SALAD backbone configuration JSON");
   cmd->add_option("--frame-selection", args->frame_selection,
                   "--align magma: covisibility (recon.py: the farthest frame still 90 % co-visible, 8 to 40 ahead, "

@@ -82,6 +82,15 @@ const std::vector<Row>& Rows() {
          WriteFile((root / "scene/old_run.json").string(), R"({"server": {"submaps": 3}})");
        }, {"--replay-order", "SCENE/old_run.json", "--out", "OUT"}, 1, {"--replay-order", "old_run.json", "server.order"}},
       {"unknown source", nullptr, {"--source", "magic", "--out", "OUT"}, 1, {"--source", "magic"}},
+      // --- the loop descriptor ---
+      {"unknown descriptor", nullptr, {"--descriptor", "netvlad", "--out", "OUT"}, 1, {"--descriptor", "netvlad", "salad"}},
+      {"salad descriptor without weights", nullptr, {"--descriptor", "salad", "--out", "OUT"}, 1,
+       {"--descriptor salad", "--salad-weights", "convert_salad_checkpoint.py"}},
+      {"salad weights without the salad descriptor", nullptr, {"--salad-weights", "s.safetensors", "--out", "OUT"}, 1,
+       {"--salad-weights", "--descriptor salad"}},
+      {"salad descriptor on the dev weights", nullptr, {"--descriptor", "salad", "--salad-weights",
+       kData + "salad/parity/dev.safetensors", "--salad-config", kData + "salad/parity/dev.json", "--no-eval", "--out",
+       "OUT"}, 0, {"magist3r run: 2 agents"}, {"*"}},
       // --- the official pipeline (--preset official, --align magma) ---
       {"unknown preset", nullptr, {"--preset", "papr", "--out", "OUT"}, 1, {"--preset", "papr", "official", "paper"}},
       {"align magma without weights", nullptr, {"--align", "magma", "--out", "OUT"}, 1,

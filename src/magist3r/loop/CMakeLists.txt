@@ -2,6 +2,12 @@ magist3r_library(loop
   SOURCES orb_features.cc orb_vocabulary.cc global_descriptor.cc keyframe_database.cc
           loop_verification.cc loop_detector.cc vocabulary_training.cc
   DEPS magist3r_frontend magist3r_alignment magist3r_geometry ${OpenCV_LIBS})
+# The SALAD descriptor where the networks are built (nn/ holds the torch side).
+if(TARGET magist3r_nn)
+  target_sources(magist3r_loop PRIVATE salad_descriptor.cc)
+  target_link_libraries(magist3r_loop PUBLIC magist3r_nn)
+  target_compile_definitions(magist3r_loop PRIVATE MAGIST3R_HAVE_SALAD)
+endif()
 target_compile_definitions(magist3r_loop PRIVATE
   MAGIST3R_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/data/orb_vocabulary.bin"
   MAGIST3R_DATA_FROM_BINDIR="${MAGIST3R_DATA_FROM_BINDIR}")
@@ -12,3 +18,6 @@ target_link_libraries(loop_benchmark PRIVATE magist3r_loop magist3r_eval)
 magist3r_test(loop_test
   SOURCES vocabulary_test.cc keyframe_database_test.cc loop_verification_test.cc
   DEPS magist3r_loop magist3r_testing)
+if(TARGET magist3r_nn)
+  magist3r_test(salad_descriptor_test SOURCES salad_descriptor_test.cc DEPS magist3r_loop)
+endif()

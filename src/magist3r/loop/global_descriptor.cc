@@ -1,5 +1,9 @@
 #include "magist3r/loop/global_descriptor.h"
 
+#ifdef MAGIST3R_HAVE_SALAD
+#include "magist3r/loop/salad_descriptor.h"
+#endif
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -79,13 +83,23 @@ std::string DefaultVocabularyPath() {
 }
 
 void GlobalDescriptorOptions::Check() const {
-  MAGIST3R_REQUIRE(name == "bow-orb", "--descriptor: unknown global descriptor '", name,
-                   "' (known: bow-orb; a learned 'salad' descriptor is not available yet)");
+  MAGIST3R_REQUIRE(name == "bow-orb" || name == "salad", "--descriptor: unknown global descriptor '", name,
+                   "' (known: bow-orb, salad)");
   orb.Check();
+  if (name == "salad") {
+#ifdef MAGIST3R_HAVE_SALAD
+    MAGIST3R_REQUIRE(!salad.weights.empty(), "--descriptor salad needs --salad-weights FILE. ", SaladWeightsHelp());
+#else
+    ThrowError("--descriptor salad: this binary was built without LibTorch (MAGIST3R_WITH_TORCH=OFF)");
+#endif
+  }
 }
 
 std::unique_ptr<GlobalDescriptor> CreateGlobalDescriptor(const GlobalDescriptorOptions& options) {
   options.Check();
+#ifdef MAGIST3R_HAVE_SALAD
+  if (options.name == "salad") return std::make_unique<SaladDescriptor>(options.salad);
+#endif
   const std::string path = options.vocabulary.empty() ? DefaultVocabularyPath() : options.vocabulary;
   auto voc = std::make_shared<const OrbVocabulary>(OrbVocabulary::Load(path));
   return std::make_unique<BowOrbDescriptor>(std::move(voc), options.orb);

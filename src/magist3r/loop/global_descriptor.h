@@ -4,15 +4,11 @@
 //              vocabulary file shipped in data/, see orb_vocabulary.h); no
 //              network weights.
 //
-// Where a learned descriptor plugs in: a SALAD-style descriptor (optimal-
-// transport aggregation of the backbone's patch tokens, Izquierdo and Civera,
-// CVPR 2024) is one more GlobalDescriptor whose Compute reads the keyframe's
-// tokens from `Submap::keyframe_features` (FeatureTensor "tokens", filled by
-// the vggt source) instead of the image, returns a dense L2-normalised vector
-// and scores with max(0, cosine). Its network lives in nn/ (the only folder
-// that may include torch); the class here would hold it behind a pointer and
-// be added to CreateGlobalDescriptor under the name "salad". It is not
-// implemented yet (no weights).
+//   "salad"    SALAD (DINOv2 + optimal-transport aggregation, Izquierdo and
+//              Civera, CVPR 2024; the MAGiSt3R release's place recognition) on
+//              the keyframe's RGB image (salad_descriptor.h, nn/salad): a
+//              dense L2-normalised vector scored by max(0, cosine); needs the
+//              converted weights, and a build with LibTorch.
 #pragma once
 
 #include <cstdint>
@@ -24,6 +20,7 @@
 #include "magist3r/io/image.h"
 #include "magist3r/loop/orb_features.h"
 #include "magist3r/loop/orb_vocabulary.h"
+#include "magist3r/nn/salad/salad_runner.h"
 
 namespace magist3r {
 
@@ -87,12 +84,14 @@ std::string DefaultVocabularyPath();
 std::vector<std::string> DefaultVocabularyCandidates();
 
 struct GlobalDescriptorOptions {
-  // Descriptor name (--descriptor): "bow-orb".
+  // Descriptor name (--descriptor): "bow-orb" or "salad".
   std::string name = "bow-orb";
   // bow-orb: vocabulary file; empty = DefaultVocabularyPath().
   std::string vocabulary;
   // bow-orb: ORB extraction for ComputeFromImage.
   OrbOptions orb;
+  // salad: the network (weights required; the torch-free runner options).
+  SaladRunnerOptions salad;
 
   void Check() const;
 };

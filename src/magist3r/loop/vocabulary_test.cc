@@ -153,7 +153,7 @@ TEST(GlobalDescriptor, ShippedVocabularyLoadsAndRanksViews) {
 
 TEST(GlobalDescriptor, UnknownNameAndMissingVocabularyAreErrors) {
   GlobalDescriptorOptions o;
-  o.name = "salad";
+  o.name = "netvlad";
   try {
     CreateGlobalDescriptor(o);
     FAIL();
