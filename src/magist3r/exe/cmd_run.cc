@@ -45,6 +45,7 @@ struct RunArgs {
   int backbone_resolution = 416;
   std::string frame_selection = "covisibility";  // --align magma: covisibility (recon.py) or stride
   CLI::Option* stride_option = nullptr;
+  CLI::Option* tau_loop_option = nullptr;
   bool Official() const {
     return preset == "official" || preset == "paper" || options.pipeline.aligner_name == "magma";
   }
@@ -89,9 +90,8 @@ void CheckRunArgs(const RunArgs& a) {
     }
     return;
   }
-  MAGIST3R_REQUIRE(o.source.name != "vggt-omega", "--source vggt-omega (the release's backbones with their tokens) "
-                   "runs with --preset official (or --align magma)");
-  MAGIST3R_REQUIRE(a.vggt_omega_weights.empty(), "--vggt-omega-weights is for --source vggt-omega (--preset official)");
+  MAGIST3R_REQUIRE(o.source.name == "vggt-omega" || (a.vggt_omega_weights.empty() && a.vggt_omega_config.empty()),
+                   "--vggt-omega-weights and --vggt-omega-config are for --source vggt-omega");
   MAGIST3R_REQUIRE(o.server.loop.descriptor.name == "salad" || (a.salad_weights.empty() && a.salad_config.empty()),
                    "--salad-weights and --salad-config need --descriptor salad (or --source vggt-omega)");
   MAGIST3R_REQUIRE(a.magma_weights.empty() && a.magma_config.empty() && !a.magma_random_weights &&
@@ -237,10 +237,18 @@ void RunCommand(RunArgs* args) {
     }
     opt.source.simulated = sim;
   }
+  // --source vggt-omega: the network's weights from --vggt-omega-weights (or --weights).
+  if (args->vggt_omega_weights.empty() && opt.source.name == "vggt-omega") args->vggt_omega_weights = opt.source.vggt.weights;
+  opt.source.vggt_omega.runner.weights = args->vggt_omega_weights;
+  opt.source.vggt_omega.runner.config = args->vggt_omega_config;
+  opt.source.vggt_omega.runner.device = opt.source.vggt.device;
   // --descriptor salad reads the SALAD options of the command line.
   opt.server.loop.descriptor.salad.weights = args->salad_weights;
   opt.server.loop.descriptor.salad.config = args->salad_config;
   opt.server.loop.descriptor.salad.device = opt.source.vggt.device;
+  // SALAD's cosine scores: the authors' threshold 0.70 unless --tau-loop says otherwise (the paper's 0.6).
+  if (opt.server.loop.descriptor.name == "salad" && args->tau_loop_option && args->tau_loop_option->count() == 0)
+    opt.server.loop.database.tau_loop = 0.70;
   CheckRunArgs(*args);
   // Read before the output folder is prepared: it may be the same folder.
   if (!args->replay_order.empty()) opt.server.scheduler.replay = ReadServeOrder(args->replay_order);
@@ -274,8 +282,8 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--agents", args->agents, "Comma-separated agent names, or 'all'")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--source", o.source.name,
-                  "Point-map source: " + PointMapSourceNames() + "; with --preset official also vggt-omega "
-                  "(the release's VGGT-Omega and SALAD)")
+                  "Point-map source: " + PointMapSourceNames() + " (with --preset official, vggt-omega is the "
+                  "release's VGGT-Omega and SALAD at 416 px)")
       ->capture_default_str();
   cmd->add_option("--preset", args->preset,
                   "official: the MAGiSt3R release's pipeline (recon.py: windows of 10 every 7, keyframes 0 and 4, "
@@ -293,7 +301,8 @@ void AddRunCommand(CLI::App& app) {
                 "--align magma with a source that computes no VGGT-Omega/SALAD tokens: random tokens and "
                 "descriptors (the pipeline's logic only)");
   cmd->add_option("--vggt-omega-weights", args->vggt_omega_weights,
-                  "--source vggt-omega: VGGT-Omega weights (safetensors from vggt_omega_1b_416_reproduce.pt)");
+                  "--source vggt-omega: VGGT-Omega weights (safetensors from vggt_omega_1b_416_reproduce.pt; "
+                  "--weights works too)");
   cmd->add_option("--vggt-omega-config", args->vggt_omega_config, "--source vggt-omega: VGGT-Omega configuration JSON");
   cmd->add_option("--descriptor", o.server.loop.descriptor.name,
                   "Global descriptor of the loop detection: bow-orb (ORB words) or salad (needs --salad-weights)")
@@ -393,7 +402,8 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--free-space-min-confidence-quantile", o.server.free_space.min_confidence_quantile,
                   "Link validation: only points at or above this quantile of their submap's confidence (0 = all)")
       ->capture_default_str();
-  cmd->add_option("--tau-loop", o.server.loop.database.tau_loop, "Loop score threshold in [0, 1]")
+  args->tau_loop_option = cmd->add_option("--tau-loop", o.server.loop.database.tau_loop,
+                                          "Loop score threshold in [0, 1] (with --descriptor salad: 0.70 unless given)")
       ->capture_default_str();
   cmd->add_option("--loop-inlier-threshold", o.server.loop.verification.inlier_threshold_relative,
                   "Geometric verification: RANSAC inlier distance, relative to the query's median depth")

@@ -1,6 +1,6 @@
 set(_frontend_vggt_sources "")
 if(TARGET magist3r_nn)
-  set(_frontend_vggt_sources vggt_source.cc)
+  set(_frontend_vggt_sources vggt_source.cc vggt_omega_source.cc)
 endif()
 magist3r_library(frontend
   SOURCES window.cc point_map_source.cc resample.cc simulated_source.cc rgbd_source.cc
