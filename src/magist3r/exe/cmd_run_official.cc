@@ -1,6 +1,5 @@
 // The official MAGiSt3R reconstruction behind `magist3r run --align magma`
 // (exe/official_run.h).
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -82,10 +81,8 @@ class BackbonesFeatureSource : public official::FeatureSource {
         f.cam_points[i] = Eigen::Vector3f(b.cam_points[o], b.cam_points[o + 1], b.cam_points[o + 2]);
       }
       f.depth_conf.assign(b.depth_conf.begin() + k * px, b.depth_conf.begin() + (k + 1) * px);
-      // encoding_to_camera(pose_enc, (res, res)), as recon.py's covisibility reads it.
-      const float* e = &b.pose_enc[k * 9];
-      const double half = b.res / 2.0;
-      f.intrinsics << half / std::tan(e[8] / 2.0), 0, half, 0, half / std::tan(e[7] / 2.0), half, 0, 0, 1;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) f.intrinsics(r, c) = b.intrinsics[k * 9 + r * 3 + c];
       for (int r = 0; r < 4; ++r)
         for (int c = 0; c < 4; ++c) f.window_from_cam(r, c) = b.c2w[k * 16 + r * 4 + c];
       auto slice = [k](const std::vector<float>& all, std::size_t per) {
@@ -141,7 +138,11 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
   mo.random_weights = args.magma_random_weights;
   auto runner = MagmaRunner::Create(mo);
   const MagmaConfig& c = runner->config();
-  official::TokenSizes sizes{c.l2w_grid, c.vggt_dim, c.num_pose_tokens, c.salad_dim, 8448};
+  official::TokenSizes sizes;  // for --synthetic-tokens: MAGMA's sizes, SALAD's released descriptor
+  sizes.grid = c.l2w_grid;
+  sizes.vggt_dim = c.vggt_dim;
+  sizes.num_pose_tokens = c.num_pose_tokens;
+  sizes.salad_dim = c.salad_dim;
   official::OfficialOptions oo;
   oo.res = c.l2w_res;
   if (args.paper) {

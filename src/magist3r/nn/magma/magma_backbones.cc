@@ -9,6 +9,7 @@
 #include "magist3r/nn/salad/salad_runner.h"
 #include "magist3r/nn/salad/salad_weights.h"
 #include "magist3r/nn/torch_runtime.h"
+#include "magist3r/nn/vggt/vggt_model.h"
 #include "magist3r/nn/vggt/weights.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_model.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_runner.h"
@@ -142,6 +143,7 @@ BackboneFeatures MagmaBackbones::Run(const std::vector<float>& images, int v, in
   const torch::Tensor c2w_cpu = c2w.to(torch::kCPU).contiguous();
   f.c2w.assign(c2w_cpu.data_ptr<double>(), c2w_cpu.data_ptr<double>() + c2w_cpu.numel());
   f.pose_enc = Flat(out.pose_enc);
+  f.intrinsics = Flat(vggt::PoseEncodingToExtrinsicIntrinsic(out.pose_enc, res, res).second);
   f.salad_tokens = Flat(TokensToGrid(s.patch_tokens, s.grid_h, s.grid_w, grid));
   f.descriptor = Flat(s.descriptor);
   f.seconds = timer.Seconds();

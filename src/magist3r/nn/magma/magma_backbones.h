@@ -38,6 +38,7 @@ struct BackboneFeatures {
   std::vector<float> depth_conf;    // [V, res, res]
   std::vector<double> c2w;          // [V, 4, 4], camera to window frame
   std::vector<float> pose_enc;      // [V, 9]
+  std::vector<float> intrinsics;    // [V, 3, 3] from pose_enc at res x res (recon.py's covisibility camera)
   std::vector<float> salad_tokens;  // [V, grid^2, salad_dim]
   std::vector<float> descriptor;    // [V, D], unit norm
   double seconds = 0;
