@@ -72,7 +72,7 @@ endif()
 
 # One library per folder; lower layers never include higher ones. A folder is
 # added once it has a CMakeLists.txt, in dependency order.
-set(MAGIST3R_LAYERS util geometry io synthetic nn frontend alignment loop backend official map eval testing exe)
+set(MAGIST3R_LAYERS util geometry io synthetic nn frontend alignment loop backend official map eval testing training exe)
 foreach(layer IN LISTS MAGIST3R_LAYERS)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/magist3r/${layer}/CMakeLists.txt")
     add_subdirectory(src/magist3r/${layer})

@@ -8,7 +8,6 @@
 #include <vector>
 
 #include <Eigen/Geometry>
-#include <opencv2/imgproc.hpp>
 
 #include "magist3r/exe/official_run.h"
 #include "magist3r/geometry/point_cloud.h"
@@ -21,6 +20,7 @@
 #ifdef MAGIST3R_HAVE_VGGT
 #include "magist3r/nn/magma/magma_backbones.h"
 #include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/official/backbone_features.h"
 #include "magist3r/official/magma_merger.h"
 #endif
 
@@ -29,81 +29,7 @@ namespace magist3r::cli {
 #ifdef MAGIST3R_HAVE_VGGT
 namespace {
 
-// recon.py's load_frame: the centre square, bicubic to the backbones'
-// resolution (OpenCV's bicubic; PIL's differs slightly), Lanczos to MAGMA's
-// size for the colours.
-struct LoadedFrame {
-  std::vector<float> chw;          // [3, r, r] in [0, 1]
-  std::vector<std::uint8_t> rgb;   // [res, res, 3]
-};
-LoadedFrame LoadFrame(const RgbImage& image, int r, int res) {
-  const int side = std::min(image.width, image.height);
-  const cv::Mat full(image.height, image.width, CV_8UC3, const_cast<std::uint8_t*>(image.data.data()));
-  const cv::Mat square = full(cv::Rect((image.width - side) / 2, (image.height - side) / 2, side, side));
-  cv::Mat hr, lr;
-  cv::resize(square, hr, cv::Size(r, r), 0, 0, cv::INTER_CUBIC);
-  cv::resize(square, lr, cv::Size(res, res), 0, 0, cv::INTER_LANCZOS4);
-  LoadedFrame f;
-  f.chw.resize(static_cast<std::size_t>(3) * r * r);
-  for (int y = 0; y < r; ++y)
-    for (int x = 0; x < r; ++x)
-      for (int c = 0; c < 3; ++c)
-        f.chw[(static_cast<std::size_t>(c) * r + y) * r + x] = hr.at<cv::Vec3b>(y, x)[c] / 255.0f;
-  f.rgb.assign(lr.data, lr.data + static_cast<std::size_t>(res) * res * 3);
-  return f;
-}
-
-// The release's Backbones as the official pipeline's FeatureSource.
-class BackbonesFeatureSource : public official::FeatureSource {
- public:
-  BackbonesFeatureSource(MagmaBackbones& b, const AgentSequence& seq, int resolution, int res)
-      : backbones_(b), seq_(seq), resolution_(resolution), res_(res) {}
-  std::vector<official::FrameFeatures> Predict(const std::vector<int>& frames) override {
-    std::vector<float> images;
-    std::vector<std::vector<std::uint8_t>> colours;
-    for (int f : frames) {
-      LoadedFrame l = LoadFrame(seq_.ReadRgb(f), resolution_, res_);
-      images.insert(images.end(), l.chw.begin(), l.chw.end());
-      colours.push_back(std::move(l.rgb));
-    }
-    const int v = static_cast<int>(frames.size());
-    const BackboneFeatures b = backbones_.Run(images, v, resolution_, resolution_);
-    const std::size_t px = static_cast<std::size_t>(b.res) * b.res, g2 = static_cast<std::size_t>(b.grid) * b.grid;
-    std::vector<official::FrameFeatures> out(v);
-    for (int k = 0; k < v; ++k) {
-      official::FrameFeatures& f = out[k];
-      f.frame = frames[k];
-      f.world_points.resize(px);
-      f.cam_points.resize(px);
-      for (std::size_t i = 0; i < px; ++i) {
-        const std::size_t o = (k * px + i) * 3;
-        f.world_points[i] = Eigen::Vector3f(b.world_points[o], b.world_points[o + 1], b.world_points[o + 2]);
-        f.cam_points[i] = Eigen::Vector3f(b.cam_points[o], b.cam_points[o + 1], b.cam_points[o + 2]);
-      }
-      f.depth_conf.assign(b.depth_conf.begin() + k * px, b.depth_conf.begin() + (k + 1) * px);
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) f.intrinsics(r, c) = b.intrinsics[k * 9 + r * 3 + c];
-      for (int r = 0; r < 4; ++r)
-        for (int c = 0; c < 4; ++c) f.window_from_cam(r, c) = b.c2w[k * 16 + r * 4 + c];
-      auto slice = [k](const std::vector<float>& all, std::size_t per) {
-        return std::vector<float>(all.begin() + k * per, all.begin() + (k + 1) * per);
-      };
-      f.vggt_tokens = slice(b.vggt_tokens, g2 * b.vggt_dim);
-      f.pose_tokens = slice(b.pose_tokens, static_cast<std::size_t>(b.num_pose_tokens) * b.vggt_dim);
-      f.salad_tokens = slice(b.salad_tokens, g2 * b.salad_dim);
-      f.descriptor = slice(b.descriptor, static_cast<std::size_t>(b.descriptor_dim));
-      f.rgb = std::move(colours[k]);
-    }
-    seconds += b.seconds;
-    return out;
-  }
-  double seconds = 0;
-
- private:
-  MagmaBackbones& backbones_;
-  const AgentSequence& seq_;
-  int resolution_, res_;
-};
+using official::BackbonesFeatureSource;
 
 nlohmann::json WindowJson(const official::WindowReport& w) {
   return {{"window", w.window},

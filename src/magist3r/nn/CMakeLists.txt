@@ -37,6 +37,7 @@ magist3r_library(nn
     magma/magma_model.cc
     magma/magma_runner.cc
     magma/magma_backbones.cc
+    magma/magma_trainer.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
 # torch/torch.h is most of the compile time: one precompiled header for the folder.
@@ -74,7 +75,7 @@ if(TARGET vggt_omega_test)
 endif()
 
 magist3r_test(magma_test
-  SOURCES magma/magma_test.cc
+  SOURCES magma/magma_test.cc magma/magma_trainer_test.cc
   DEPS magist3r_nn ${TORCH_LIBRARIES})
 if(TARGET magma_test)
   target_precompile_headers(magma_test PRIVATE <torch/torch.h>)

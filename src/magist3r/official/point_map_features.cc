@@ -83,6 +83,7 @@ std::vector<FrameFeatures> PointMapFeatureSource::Predict(const std::vector<int>
         *targets[t] = ft->data;
         continue;
       }
+      if (leave_tokens_empty_) continue;
       MAGIST3R_REQUIRE(synthetic_tokens_, "source ", source_.name(), " gives no '", wanted[t].first,
                        "' for MAGMA and SALAD (use a source that runs VGGT-Omega and SALAD, or --synthetic-tokens to "
                        "exercise the pipeline's logic with random ones)");

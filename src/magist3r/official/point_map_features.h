@@ -32,6 +32,9 @@ class PointMapFeatureSource : public FeatureSource {
   PointMapFeatureSource(PointMapSource& source, const AgentSequence& sequence, int res, const TokenSizes& sizes,
                         bool synthetic_tokens);
   std::vector<FrameFeatures> Predict(const std::vector<int>& frames) override;
+  // Tokens and descriptors absent from the prediction are left empty (for
+  // BackboneTokensSource, which fills them from the backbones).
+  void LeaveMissingTokensEmpty() { leave_tokens_empty_ = true; }
 
  private:
   PointMapSource& source_;
@@ -39,6 +42,7 @@ class PointMapFeatureSource : public FeatureSource {
   int res_;
   TokenSizes sizes_;
   bool synthetic_tokens_;
+  bool leave_tokens_empty_ = false;
   int calls_ = 0;
 };
 

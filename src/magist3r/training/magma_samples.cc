@@ -1,0 +1,214 @@
+#include "magist3r/training/magma_samples.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "magist3r/official/registration.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/strings.h"
+
+namespace magist3r::training {
+
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+std::string Frames(const std::vector<int>& frames) {
+  std::vector<std::string> parts;
+  for (int f : frames) parts.push_back(std::to_string(f));
+  return Join(parts, ",");
+}
+
+void AppendMasked(std::vector<float>* out, const std::vector<Eigen::Vector3f>& pts, double divide,
+                  const std::vector<bool>& valid) {
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    for (int k = 0; k < 3; ++k) out->push_back(valid[i] ? static_cast<float>(pts[i][k] / divide) : 0.0f);
+}
+
+}  // namespace
+
+MagmaRegime ParseMagmaRegime(const std::string& name, const std::string& what) {
+  if (name == "multi-agent") return MagmaRegime::kMultiAgent;
+  if (name == "single-agent") return MagmaRegime::kSingleAgent;
+  ThrowError(what, ": unknown regime '", name, "' (known: multi-agent, single-agent)");
+}
+
+const char* MagmaRegimeName(MagmaRegime regime) {
+  return regime == MagmaRegime::kMultiAgent ? "multi-agent" : "single-agent";
+}
+
+void MagmaSampleOptions::Check() const {
+  MAGIST3R_REQUIRE(num_refs >= 1 && num_refs <= 64, "--refs must be in [1, 64], got ", num_refs);
+  MAGIST3R_REQUIRE(num_new >= 1 && num_new <= 64, "--views must be in [1, 64], got ", num_new);
+  MAGIST3R_REQUIRE(res >= 8 && res <= 4096, "sample resolution must be in [8, 4096], got ", res);
+  MAGIST3R_REQUIRE(min_covisibility >= 0 && min_covisibility <= 1, "--min-covisibility must be in [0, 1], got ",
+                   min_covisibility);
+  MAGIST3R_REQUIRE(ref_keep_ratio > 0 && ref_keep_ratio <= 1, "ref_keep_ratio must be in (0, 1], got ",
+                   ref_keep_ratio);
+  MAGIST3R_REQUIRE(max_draws >= 1, "max_draws must be >= 1, got ", max_draws);
+}
+
+TrajectorySplit SplitTrajectory(int num_frames, MagmaRegime regime) {
+  TrajectorySplit s;
+  for (int f = 0; f < num_frames; f += 2) s.a.push_back(f);
+  if (regime == MagmaRegime::kMultiAgent) {
+    int last = num_frames - 1;
+    if (last % 2 == 0) --last;
+    for (int f = last; f >= 1; f -= 2) s.b.push_back(f);
+  }
+  return s;
+}
+
+SequenceGroundTruth::SequenceGroundTruth(const AgentSequence& seq, int res) : res_(res) {
+  MAGIST3R_REQUIRE(seq.HasDepth(), "agent ", seq.name(), ": MAGMA training needs depth maps (", seq.FrameSource(0),
+                   " has none)");
+  MAGIST3R_REQUIRE(seq.HasGroundTruth(), "agent ", seq.name(), ": MAGMA training needs ground-truth poses");
+  const PinholeCamera cam = seq.Camera();
+  const int side = std::min(cam.width, cam.height), x0 = (cam.width - side) / 2, y0 = (cam.height - side) / 2;
+  const double scale = static_cast<double>(res) / side;
+  k_ << cam.fx * scale, 0, (cam.cx - x0) * scale, 0, cam.fy * scale, (cam.cy - y0) * scale, 0, 0, 1;
+  const std::size_t px = static_cast<std::size_t>(res) * res;
+  for (int f = 0; f < seq.NumFrames(); ++f) {
+    const std::optional<Rigid3d> pose = seq.GroundTruthWorldFromCam(f);
+    MAGIST3R_REQUIRE(pose.has_value(), seq.FrameSource(f), ": no ground-truth pose for this frame");
+    c2w_.push_back(pose->ToMatrix4());
+    const DepthImage depth = seq.ReadDepth(f);
+    MAGIST3R_REQUIRE(depth.width == cam.width && depth.height == cam.height, seq.FrameSource(f), ": depth map is ",
+                     depth.width, "x", depth.height, ", the camera ", cam.width, "x", cam.height);
+    std::vector<Eigen::Vector3f> pts(px);
+    for (int y = 0; y < res; ++y) {
+      for (int x = 0; x < res; ++x) {
+        const int sx = x0 + std::min(side - 1, static_cast<int>(std::floor(x * static_cast<double>(side) / res)));
+        const int sy = y0 + std::min(side - 1, static_cast<int>(std::floor(y * static_cast<double>(side) / res)));
+        const float z = depth.at(sx, sy);
+        pts[static_cast<std::size_t>(y) * res + x] =
+            std::isfinite(z) && z > 0
+                ? Eigen::Vector3f(static_cast<float>((sx - cam.cx) / cam.fx * z),
+                                  static_cast<float>((sy - cam.cy) / cam.fy * z), z)
+                : Eigen::Vector3f(kNaN, kNaN, kNaN);
+      }
+    }
+    cam_.push_back(std::move(pts));
+  }
+}
+
+double SequenceGroundTruth::Covisibility(int f, int c) const {
+  const Eigen::Matrix4d c_from_f = c2w_[c].inverse() * c2w_[f];
+  int seen = 0, total = 0;
+  for (int y = 0; y < res_; y += 4) {
+    for (int x = 0; x < res_; x += 4) {
+      const Eigen::Vector3f& p = cam_[f][static_cast<std::size_t>(y) * res_ + x];
+      if (!p.allFinite()) continue;
+      ++total;
+      const Eigen::Vector3d q = c_from_f.topLeftCorner<3, 3>() * p.cast<double>() + c_from_f.topRightCorner<3, 1>();
+      if (q.z() <= 1e-6) continue;
+      const long u = std::lround(k_(0, 0) * q.x() / q.z() + k_(0, 2));
+      const long v = std::lround(k_(1, 1) * q.y() / q.z() + k_(1, 2));
+      if (u < 0 || v < 0 || u >= res_ || v >= res_) continue;
+      const float zc = cam_[c][static_cast<std::size_t>(v) * res_ + u].z();
+      if (std::isfinite(zc) && std::abs(zc - q.z()) <= 0.05 * q.z()) ++seen;
+    }
+  }
+  return total ? static_cast<double>(seen) / total : 0.0;
+}
+
+std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const SequenceGroundTruth& gt,
+                                               official::FeatureSource& source, const MagmaSampleOptions& o,
+                                               int count, std::uint64_t seed,
+                                               const std::function<void()>& progress) {
+  o.Check();
+  MAGIST3R_REQUIRE(gt.res() == o.res, "ground truth at ", gt.res(), " px for samples at ", o.res);
+  MAGIST3R_REQUIRE(gt.num_frames() == seq.NumFrames(), "ground truth of ", gt.num_frames(), " frames for agent ",
+                   seq.name(), " with ", seq.NumFrames());
+  const TrajectorySplit split = SplitTrajectory(seq.NumFrames(), o.regime);
+  const std::vector<int>& reg = o.regime == MagmaRegime::kMultiAgent ? split.b : split.a;
+  const int min_frames = o.regime == MagmaRegime::kMultiAgent ? std::max(o.num_refs, o.num_new) : o.num_refs + o.num_new;
+  MAGIST3R_REQUIRE(static_cast<int>(reg.size()) >= o.num_new && static_cast<int>(split.a.size()) >= min_frames,
+                   "agent ", seq.name(), ": ", seq.NumFrames(), " frames are too few for ", o.num_refs,
+                   " references and ", o.num_new, " new views in the ", MagmaRegimeName(o.regime), " regime");
+  std::mt19937_64 rng(seed);
+  const std::size_t px = static_cast<std::size_t>(o.res) * o.res;
+  std::vector<MagmaTrainSample> out;
+  for (int n = 0; n < count; ++n) {
+    std::vector<int> window, refs;
+    for (int draw = 0; draw < o.max_draws && refs.empty(); ++draw) {
+      const int start = static_cast<int>(rng() % static_cast<std::uint64_t>(reg.size() - o.num_new + 1));
+      window.assign(reg.begin() + start, reg.begin() + start + o.num_new);
+      std::vector<std::pair<double, int>> scored;
+      for (int c : split.a) {
+        if (std::find(window.begin(), window.end(), c) != window.end()) continue;
+        double s = 0;
+        for (int f : window) s += gt.Covisibility(f, c);
+        scored.emplace_back(s / window.size(), c);
+      }
+      std::stable_sort(scored.begin(), scored.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
+      if (scored.size() < static_cast<std::size_t>(o.num_refs) || scored[0].first < o.min_covisibility) continue;
+      for (int k = 0; k < o.num_refs; ++k) refs.push_back(scored[k].second);
+    }
+    if (refs.empty()) break;
+
+    const std::vector<official::FrameFeatures> rf = source.Predict(refs);
+    const std::vector<official::FrameFeatures> nf = source.Predict(window);
+    MAGIST3R_REQUIRE(rf.size() == refs.size() && nf.size() == window.size(), "feature source: wrong frame count");
+    MagmaTrainSample s;
+    s.num_refs = o.num_refs;
+    s.num_new = o.num_new;
+    s.res = o.res;
+    s.origin = StrCat("agent ", seq.name(), " references ", Frames(refs), " new views ", Frames(window));
+    // References: the window frame is the primary reference's (frame 0 of the prediction).
+    std::vector<std::vector<bool>> ref_valid;
+    std::vector<const std::vector<Eigen::Vector3f>*> ref_ptrs;
+    std::vector<const std::vector<bool>*> valid_ptrs;
+    for (const auto& f : rf)
+      ref_valid.push_back(official::TopRatioMask(std::vector<double>(f.depth_conf.begin(), f.depth_conf.end()),
+                                                 o.ref_keep_ratio));
+    for (std::size_t k = 0; k < rf.size(); ++k) {
+      ref_ptrs.push_back(&rf[k].world_points);
+      valid_ptrs.push_back(&ref_valid[k]);
+    }
+    const double scale = official::MultiviewScale(ref_ptrs, valid_ptrs);
+    for (std::size_t k = 0; k < rf.size(); ++k) AppendMasked(&s.ref_pts, rf[k].world_points, scale, ref_valid[k]);
+    for (const auto& f : nf) {
+      std::vector<bool> mask(px);
+      for (std::size_t i = 0; i < px; ++i) mask[i] = f.depth_conf[i] > o.depth_conf_thres && f.cam_points[i].allFinite();
+      const double nf_scale = official::MultiviewScale({&f.cam_points}, {&mask});
+      AppendMasked(&s.src_pts, f.cam_points, nf_scale, mask);
+    }
+    for (const auto* group : {&rf, &nf}) {
+      for (const auto& f : *group) {
+        s.vggt_tokens.insert(s.vggt_tokens.end(), f.vggt_tokens.begin(), f.vggt_tokens.end());
+        s.pose_tokens.insert(s.pose_tokens.end(), f.pose_tokens.begin(), f.pose_tokens.end());
+        s.salad_tokens.insert(s.salad_tokens.end(), f.salad_tokens.begin(), f.salad_tokens.end());
+      }
+    }
+    // Ground truth in the primary reference's camera frame.
+    std::vector<int> views = refs;
+    views.insert(views.end(), window.begin(), window.end());
+    const Eigen::Matrix4d primary_inv = gt.c2w(refs[0]).inverse();
+    for (int f : views) {
+      const Eigen::Matrix4d c2g = primary_inv * gt.c2w(f);
+      for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) s.gt_c2w.push_back(static_cast<float>(c2g(r, c)));
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) s.gt_intrinsics.push_back(static_cast<float>(gt.intrinsics()(r, c)));
+      for (const Eigen::Vector3f& p : gt.cam_points(f)) {
+        const bool ok = p.allFinite();
+        s.gt_valid.push_back(ok ? 1 : 0);
+        const Eigen::Vector3d g = ok ? Eigen::Vector3d(c2g.topLeftCorner<3, 3>() * p.cast<double>() +
+                                                       c2g.topRightCorner<3, 1>())
+                                     : Eigen::Vector3d::Zero();
+        for (int k = 0; k < 3; ++k) {
+          s.gt_pts.push_back(static_cast<float>(g[k]));
+          s.gt_cam_pts.push_back(ok ? p[k] : 0.0f);
+        }
+      }
+    }
+    out.push_back(std::move(s));
+    if (progress) progress();
+  }
+  return out;
+}
+
+}  // namespace magist3r::training

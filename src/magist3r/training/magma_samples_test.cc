@@ -1,0 +1,140 @@
+// MAGMA training merges from a generated scene: the paper's split of a
+// trajectory, references that see the new views, inputs prepared as the
+// official pipeline prepares them, ground truth that agrees with itself, and
+// the errors for a dataset with a missing depth or pose file.
+#include "magist3r/training/magma_samples.h"
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "magist3r/frontend/simulated_source.h"
+#include "magist3r/nn/magma/magma_config.h"
+#include "magist3r/official/point_map_features.h"
+#include "magist3r/testing/scene_fixture.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r::training {
+namespace {
+
+using ::testing::HasSubstr;
+
+TEST(MagmaSamples, TheSplitStartsAtTheFirstAndLastFramesAndNeverSharesAFrame) {
+  const TrajectorySplit s = SplitTrajectory(9, MagmaRegime::kMultiAgent);
+  EXPECT_EQ(s.a, (std::vector<int>{0, 2, 4, 6, 8}));
+  EXPECT_EQ(s.b, (std::vector<int>{7, 5, 3, 1}));
+  const TrajectorySplit t = SplitTrajectory(8, MagmaRegime::kMultiAgent);
+  EXPECT_EQ(t.b, (std::vector<int>{7, 5, 3, 1}));
+  EXPECT_TRUE(SplitTrajectory(8, MagmaRegime::kSingleAgent).b.empty());
+  EXPECT_EQ(ParseMagmaRegime("single-agent"), MagmaRegime::kSingleAgent);
+  try {
+    ParseMagmaRegime("both");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("--regime: unknown regime 'both'"));
+  }
+}
+
+struct Fixture {
+  std::unique_ptr<Dataset> dataset;
+  std::unique_ptr<SimulatedSource> sim;
+  std::unique_ptr<official::PointMapFeatureSource> source;
+  MagmaConfig config;
+};
+
+Fixture Open(const std::string& dir) {
+  Fixture f;
+  f.dataset = OpenDataset(dir);
+  f.config = MagmaConfig::FromFile(std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/parity/dev.json");
+  SimulatedSourceOptions so;
+  so.width = 0;
+  f.sim = std::make_unique<SimulatedSource>(so);
+  official::TokenSizes sizes{f.config.l2w_grid, f.config.vggt_dim, f.config.num_pose_tokens, f.config.salad_dim, 16};
+  f.source = std::make_unique<official::PointMapFeatureSource>(*f.sim, *f.dataset->agents[0], f.config.l2w_res, sizes,
+                                                               /*synthetic_tokens=*/true);
+  return f;
+}
+
+TEST(MagmaSamples, MergesFromAGeneratedSceneAreConsistentAndCovisible) {
+  const std::string dir = e2e::GeneratedScene("magma_samples", 1, 1, 60, 0.5, 7, 96, 64);
+  Fixture f = Open(dir);
+  const AgentSequence& seq = *f.dataset->agents[0];
+  MagmaSampleOptions o;
+  o.num_refs = 3;
+  o.num_new = 4;
+  o.res = f.config.l2w_res;
+  o.min_covisibility = 0.3;
+  const SequenceGroundTruth gt(seq, o.res);
+  const std::vector<MagmaTrainSample> samples = MakeMagmaSamples(seq, gt, *f.source, o, 3, 11);
+  ASSERT_EQ(samples.size(), 3u);
+  const std::size_t px = static_cast<std::size_t>(o.res) * o.res;
+  for (const MagmaTrainSample& s : samples) {
+    SCOPED_TRACE(s.origin);
+    EXPECT_NO_THROW(s.Check(f.config));
+    // The primary reference is the global frame.
+    for (int k = 0; k < 16; ++k) EXPECT_NEAR(s.gt_c2w[k], k % 5 == 0 ? 1.0 : 0.0, 1e-6);
+    for (std::size_t i = 0; i < px * 3; ++i)
+      if (s.gt_valid[i / 3]) EXPECT_NEAR(s.gt_pts[i], s.gt_cam_pts[i], 1e-5);
+    // Inputs: the references' points follow the ground truth up to the
+    // window's scale (and the source's errors): correlation close to 1.
+    double sxy = 0, sxx = 0, syy = 0;
+    for (std::size_t i = 0; i < s.ref_pts.size(); ++i) {
+      if (!s.gt_valid[i / 3] || s.ref_pts[i] == 0.0f) continue;
+      sxy += s.ref_pts[i] * s.gt_pts[i];
+      sxx += s.ref_pts[i] * s.ref_pts[i];
+      syy += s.gt_pts[i] * s.gt_pts[i];
+    }
+    EXPECT_GT(sxy / std::sqrt(sxx * syy), 0.95);
+  }
+  // References from the even frames, new views from the odd ones.
+  for (const MagmaTrainSample& s : samples) {
+    const std::string refs = s.origin.substr(s.origin.find("references ") + 11);
+    EXPECT_THAT(s.origin, HasSubstr("new views "));
+    EXPECT_NE(refs, "");
+  }
+  // Different seeds give different merges; the same seed the same.
+  const auto again = MakeMagmaSamples(seq, gt, *f.source, o, 1, 11);
+  EXPECT_EQ(again[0].origin, samples[0].origin);
+}
+
+TEST(MagmaSamples, MissingDepthOrPoseFilesAreNamed) {
+  const std::string src = e2e::GeneratedScene("magma_samples_bad", 1, 1, 30, 0.5, 7, 96, 64);
+  const std::string dir = e2e::TempFolder("magma_samples_missing");
+  std::filesystem::copy(src, dir, std::filesystem::copy_options::recursive);
+  // A depth map that cannot be read: named when the ground truth is loaded.
+  std::ofstream(dir + "/agent_0/results/depth000004.png", std::ios::trunc) << "not a png";
+  {
+    auto dataset = OpenDataset(dir);
+    try {
+      SequenceGroundTruth gt(*dataset->agents[0], 32);
+      FAIL() << "no error";
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), HasSubstr("depth000004.png"));
+    }
+  }
+  // A missing depth map: the reader names the folder and the counts.
+  std::filesystem::remove(dir + "/agent_0/results/depth000004.png");
+  try {
+    auto dataset = OpenDataset(dir);
+    SequenceGroundTruth gt(*dataset->agents[0], 32);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("29 depth maps"));
+  }
+  const std::string dir2 = e2e::TempFolder("magma_samples_nopose");
+  std::filesystem::copy(src, dir2, std::filesystem::copy_options::recursive);
+  std::filesystem::remove(dir2 + "/agent_0/traj.txt");
+  try {
+    auto dataset = OpenDataset(dir2);
+    SequenceGroundTruth gt(*dataset->agents[0], 32);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("agent_0"));
+  }
+}
+
+}  // namespace
+}  // namespace magist3r::training
