@@ -13,6 +13,7 @@ void AddVggtCommand(CLI::App& app);
 void AddSaladCommand(CLI::App& app);
 void AddVggtOmegaCommand(CLI::App& app);
 void AddMagmaCommand(CLI::App& app);
+void AddTrainMagmaCommand(CLI::App& app);
 void AddVocabularyCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
 void AddSimulateCommand(CLI::App& app);

@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
   magist3r::cli::AddSaladCommand(app);
   magist3r::cli::AddVggtOmegaCommand(app);
   magist3r::cli::AddMagmaCommand(app);
+  magist3r::cli::AddTrainMagmaCommand(app);
   magist3r::cli::AddVocabularyCommand(app);
   magist3r::cli::AddEvalCommand(app);
   magist3r::cli::AddSimulateCommand(app);

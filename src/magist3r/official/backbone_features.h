@@ -25,7 +25,7 @@ struct LoadedFrame {
   std::vector<float> chw;          // [3, r, r] in [0, 1]
   std::vector<std::uint8_t> rgb;   // [res, res, 3]
 };
-LoadedFrame LoadFrame(const RgbImage& image, int r, int res) {
+inline LoadedFrame LoadFrame(const RgbImage& image, int r, int res) {
   const int side = std::min(image.width, image.height);
   const cv::Mat full(image.height, image.width, CV_8UC3, const_cast<std::uint8_t*>(image.data.data()));
   const cv::Mat square = full(cv::Rect((image.width - side) / 2, (image.height - side) / 2, side, side));
