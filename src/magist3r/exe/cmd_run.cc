@@ -16,6 +16,9 @@
 #include "magist3r/map/reconstruction.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/strings.h"
+#ifdef MAGIST3R_HAVE_VGGT
+#include "magist3r/exe/magma_loop_predictor.h"
+#endif
 
 namespace magist3r::cli {
 namespace {
@@ -84,20 +87,44 @@ void CheckRunArgs(const RunArgs& a) {
                      "--frame-selection must be covisibility or stride, got '", a.frame_selection, "'");
     // The other intra-agent aligners' options do not apply; the source's do.
     if (o.source.name != "vggt-omega") {
-      MAGIST3R_REQUIRE(a.vggt_omega_weights.empty() && a.salad_weights.empty(),
-                       "--vggt-omega-weights and --salad-weights are for --source vggt-omega");
+      // With both backbones given, another source's point maps get their tokens (magma-tiny on generated scenes).
+      MAGIST3R_REQUIRE(a.vggt_omega_weights.empty() == a.salad_weights.empty(),
+                       "--align magma with --source ", o.source.name, ": MAGMA's tokens from the backbones need both "
+                       "--vggt-omega-weights and --salad-weights (or neither, with a source that computes tokens or "
+                       "--synthetic-tokens)");
+      MAGIST3R_REQUIRE(a.vggt_omega_weights.empty() || !a.synthetic_tokens,
+                       "--synthetic-tokens and the backbones' --vggt-omega-weights / --salad-weights exclude each other");
       o.source.Check();
     }
     return;
   }
-  MAGIST3R_REQUIRE(o.source.name == "vggt-omega" || (a.vggt_omega_weights.empty() && a.vggt_omega_config.empty()),
-                   "--vggt-omega-weights and --vggt-omega-config are for --source vggt-omega");
-  MAGIST3R_REQUIRE(o.server.loop.descriptor.name == "salad" || (a.salad_weights.empty() && a.salad_config.empty()),
-                   "--salad-weights and --salad-config need --descriptor salad (or --source vggt-omega)");
-  MAGIST3R_REQUIRE(a.magma_weights.empty() && a.magma_config.empty() && !a.magma_random_weights &&
-                       !a.synthetic_tokens,
-                   "--magma-weights, --magma-config, --magma-random-weights and --synthetic-tokens need --align "
-                   "magma (or --preset official)");
+  const bool magma_merge = o.fusion && o.server.merge == MergeStrategy::kMagma;
+  if (magma_merge) {
+    // The inter-agent MAGMA merge: MAGMA and the backbones that give it tokens.
+    MAGIST3R_REQUIRE(a.magma_random_weights || !a.magma_weights.empty(),
+                     "--merge magma needs --magma-weights FILE (the release's magist3r.pth converted with "
+                     "scripts/convert_magma_checkpoint.py, or a magist3r train-magma result), or "
+                     "--magma-random-weights to exercise the merge without a checkpoint");
+    MAGIST3R_REQUIRE(!(a.magma_random_weights && !a.magma_weights.empty()),
+                     "--magma-weights and --magma-random-weights exclude each other");
+    MAGIST3R_REQUIRE(!a.vggt_omega_weights.empty() && !a.salad_weights.empty(),
+                     "--merge magma needs the backbones that give MAGMA its tokens: --vggt-omega-weights and "
+                     "--salad-weights (magma-tiny: data/vggt_omega/parity/dev.* and data/salad/parity/dev.*)");
+    MAGIST3R_REQUIRE(!a.synthetic_tokens, "--synthetic-tokens does not go with --merge magma (the backbones give "
+                     "the tokens)");
+    MAGIST3R_REQUIRE(a.backbone_resolution >= 32 && a.backbone_resolution % 16 == 0 && a.backbone_resolution <= 4096,
+                     "--backbone-resolution must be a multiple of 16 in [32, 4096], got ", a.backbone_resolution);
+  } else {
+    MAGIST3R_REQUIRE(o.source.name == "vggt-omega" || (a.vggt_omega_weights.empty() && a.vggt_omega_config.empty()),
+                     "--vggt-omega-weights and --vggt-omega-config are for --source vggt-omega (or --merge magma)");
+    MAGIST3R_REQUIRE(o.server.loop.descriptor.name == "salad" || (a.salad_weights.empty() && a.salad_config.empty()),
+                     "--salad-weights and --salad-config need --descriptor salad (or --source vggt-omega, or "
+                     "--merge magma)");
+    MAGIST3R_REQUIRE(a.magma_weights.empty() && a.magma_config.empty() && !a.magma_random_weights &&
+                         !a.synthetic_tokens,
+                     "--magma-weights, --magma-config, --magma-random-weights and --synthetic-tokens need --align "
+                     "magma (or --preset official, or --merge magma)");
+  }
   o.Check();  // the remaining ranges (--overlap, --tau-loop, --orb-features, ...)
 }
 
@@ -168,6 +195,33 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
     if (has_gt && !args->no_eval) EvaluateRunFolder(*dataset, args->out, written);
     return;
   }
+#ifdef MAGIST3R_HAVE_VGGT
+  if (opt.fusion && opt.server.merge == MergeStrategy::kMagma) {
+    MagmaLoopNetworks n;
+    n.source = CreatePointMapSource(opt.source);
+    for (const auto& a : dataset->agents) n.sequences[a->name()] = a.get();
+    MagmaRunnerOptions mo;
+    mo.weights = args->magma_weights;
+    mo.config = args->magma_config;
+    mo.random_weights = args->magma_random_weights;
+    mo.device = opt.source.vggt.device;
+    n.magma = MagmaRunner::Create(mo);
+    MagmaBackbonesOptions bo;
+    bo.vggt_omega_weights = args->vggt_omega_weights;
+    bo.vggt_omega_config = args->vggt_omega_config;
+    bo.salad_weights = args->salad_weights;
+    bo.salad_config = args->salad_config;
+    bo.device = opt.source.vggt.device;
+    bo.l2w_res = n.magma->config().l2w_res;
+    bo.l2w_grid = n.magma->config().l2w_grid;
+    n.backbones = MagmaBackbones::Create(bo);
+    n.backbone_resolution = args->backbone_resolution;
+    opt.magma = MakeMagmaLoopPredictor(std::move(n));
+  }
+#else
+  MAGIST3R_REQUIRE(!opt.fusion || opt.server.merge != MergeStrategy::kMagma,
+                   "--merge magma: this binary was built without LibTorch (MAGIST3R_WITH_TORCH=OFF)");
+#endif
   const RunResult result = ReconstructAgents(*dataset, agents, opt);
   const nlohmann::json options_json = {
       {"dataset", args->dataset},
@@ -302,7 +356,8 @@ void AddRunCommand(CLI::App& app) {
                 "descriptors (the pipeline's logic only)");
   cmd->add_option("--vggt-omega-weights", args->vggt_omega_weights,
                   "--source vggt-omega: VGGT-Omega weights (safetensors from vggt_omega_1b_416_reproduce.pt; "
-                  "--weights works too)");
+                  "--weights works too); --align magma with another source and --salad-weights: the backbones "
+                  "that give MAGMA its tokens over that source's point maps (magma-tiny: data/*/parity/dev.*)");
   cmd->add_option("--vggt-omega-config", args->vggt_omega_config, "--source vggt-omega: VGGT-Omega configuration JSON");
   cmd->add_option("--descriptor", o.server.loop.descriptor.name,
                   "Global descriptor of the loop detection: bow-orb (ORB words) or salad (needs --salad-weights)")
@@ -351,8 +406,13 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--threads", o.threads, "Agents processed at once (0 = one per core)")
       ->capture_default_str();
   cmd->add_option("--merge", args->merge,
-                  "Loop merge strategy: points (verified feature matches), ricp (FPFH + ICP) or "
-                  "joint (the source re-run on frames of both sides)")
+                  "Loop merge strategy: points (verified feature matches), ricp (FPFH + ICP), "
+                  "joint (the source re-run on frames of both sides) or magma (MAGMA registers the candidate's "
+                  "frames against the query's; needs --magma-weights, --vggt-omega-weights, --salad-weights)")
+      ->capture_default_str();
+  cmd->add_option("--magma-refs", o.server.merger.magma_refs, "--merge magma: frames of the query's submap (N)")
+      ->capture_default_str();
+  cmd->add_option("--magma-views", o.server.merger.magma_views, "--merge magma: frames of the candidate's submap")
       ->capture_default_str();
   cmd->add_option("--server-max-wait", o.server.scheduler.max_wait_seconds,
                   "Map server: longest wait (s) for the agent whose turn it is before serving another "

@@ -78,7 +78,9 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
   }
 
   std::unique_ptr<MagmaBackbones> backbones;
-  if (args.source.name == "vggt-omega") {
+  // Another source's point maps with the backbones' tokens (BackboneTokensSource).
+  const bool token_overlay = args.source.name != "vggt-omega" && !args.vggt_omega_weights.empty();
+  if (args.source.name == "vggt-omega" || token_overlay) {
     MAGIST3R_REQUIRE(!args.synthetic_tokens, "--synthetic-tokens does not go with --source vggt-omega, which "
                      "computes the tokens");
     MAGIST3R_REQUIRE(args.resolution >= 16 && args.resolution <= 4096, "--backbone-resolution must be in [16, 4096], "
@@ -114,7 +116,17 @@ std::vector<std::string> RunOfficialAgents(const OfficialRunArgs& args) {
     std::unique_ptr<PointMapSource> points;
     std::unique_ptr<official::FeatureSource> features;
     BackbonesFeatureSource* from_backbones = nullptr;
-    if (backbones) {
+    std::unique_ptr<official::FeatureSource> point_features;
+    std::unique_ptr<BackbonesFeatureSource> token_features;
+    if (token_overlay) {
+      points = CreatePointMapSource(args.source);
+      auto p = std::make_unique<official::PointMapFeatureSource>(*points, seq, oo.res, sizes, false);
+      p->LeaveMissingTokensEmpty();
+      point_features = std::move(p);
+      token_features = std::make_unique<BackbonesFeatureSource>(*backbones, seq, args.resolution, oo.res);
+      from_backbones = token_features.get();
+      features = std::make_unique<official::BackboneTokensSource>(*point_features, *token_features);
+    } else if (backbones) {
       auto b = std::make_unique<BackbonesFeatureSource>(*backbones, seq, args.resolution, oo.res);
       from_backbones = b.get();
       features = std::move(b);

@@ -1,5 +1,9 @@
 #include "magist3r/map/loop_merger.h"
 
+#include <algorithm>
+#include <cmath>
+
+#include "magist3r/geometry/lie.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -8,7 +12,8 @@ MergeStrategy ParseMergeStrategy(const std::string& name) {
   if (name == "points") return MergeStrategy::kPoints;
   if (name == "ricp") return MergeStrategy::kRicp;
   if (name == "joint") return MergeStrategy::kJoint;
-  ThrowError("--merge: unknown inter-agent merge '", name, "' (expected points, ricp or joint)");
+  if (name == "magma") return MergeStrategy::kMagma;
+  ThrowError("--merge: unknown inter-agent merge '", name, "' (expected points, ricp, joint or magma)");
 }
 
 std::string MergeStrategyName(MergeStrategy strategy) {
@@ -16,6 +21,7 @@ std::string MergeStrategyName(MergeStrategy strategy) {
     case MergeStrategy::kPoints: return "points";
     case MergeStrategy::kRicp: return "ricp";
     case MergeStrategy::kJoint: return "joint";
+    case MergeStrategy::kMagma: return "magma";
   }
   return "?";
 }
@@ -31,10 +37,65 @@ void LoopMergerOptions::Check() const {
   MAGIST3R_REQUIRE(joint_max_translation_relative > 0,
                    "option joint_max_translation_relative must be > 0, got ",
                    joint_max_translation_relative);
+  MAGIST3R_REQUIRE(magma_refs >= 1 && magma_refs <= 64, "--magma-refs must be in [1, 64], got ", magma_refs);
+  MAGIST3R_REQUIRE(magma_views >= 1 && magma_views <= 64, "--magma-views must be in [1, 64], got ", magma_views);
+  MAGIST3R_REQUIRE(magma_min_inlier_ratio >= 0 && magma_min_inlier_ratio <= 1,
+                   "option magma_min_inlier_ratio must be in [0, 1], got ", magma_min_inlier_ratio);
+}
+
+std::vector<int> FramesNearKeyframe(const Submap& submap, int count) {
+  std::vector<int> out{submap.Keyframe().frame};
+  const int n = static_cast<int>(submap.frames.size());
+  for (int step = 1; static_cast<int>(out.size()) < count && step < n; ++step) {
+    for (int i : {submap.keyframe + step, submap.keyframe - step}) {
+      if (i >= 0 && i < n && static_cast<int>(out.size()) < count) out.push_back(submap.frames[i].frame);
+    }
+  }
+  return out;
+}
+
+Submap OneFrameSubmap(const WindowPrediction& p, std::size_t i, int frame) {
+  Submap s;
+  s.metric_scale = p.metric_scale;
+  const FramePrediction& f = p.frames[i];
+  DenseFrame d;
+  d.frame = frame;
+  d.camera = f.camera;
+  d.submap_from_cam = f.window_from_cam;
+  d.depth = f.depth;
+  d.confidence = f.confidence;
+  d.point_map = f.point_map;
+  s.dense.push_back(std::move(d));
+  SubmapFrame sf;
+  sf.frame = frame;
+  sf.camera = f.camera;
+  sf.submap_from_cam = f.window_from_cam;
+  s.frames.push_back(sf);
+  return s;
+}
+
+std::string FeatureDisagreement(const Sim3d& j, const LoopMergeInput& input, const LoopMergerOptions& options,
+                                const std::string& strategy) {
+  if (!options.joint_check_features) return "";
+  const Sim3d& feature_estimate = input.verification->query_submap_from_candidate_submap;
+  const Submap& query = *input.query;
+  const double rot_deg = RotationAngle(j.rotation, feature_estimate.rotation) * 180 / M_PI;
+  const double dscale = std::abs(std::log(j.scale / feature_estimate.scale));
+  // Where each puts the candidate's keyframe camera, relative to the query's depth.
+  const Eigen::Vector3d c = input.candidate->Keyframe().submap_from_cam.translation;
+  const double dt =
+      (j * c - feature_estimate * c).norm() / std::max(1e-9, query.median_depth > 0 ? query.median_depth : 1.0);
+  if (rot_deg > options.joint_max_rotation_deg || dscale > options.joint_max_scale_ratio ||
+      dt > options.joint_max_translation_relative) {
+    return StrCat(strategy, ": the ", strategy, " estimate disagrees with the verified feature matches (",
+                  static_cast<int>(std::lround(rot_deg)), " deg, scale ", std::exp(dscale), "x, ", dt,
+                  " of the depth apart)");
+  }
+  return "";
 }
 
 std::unique_ptr<LoopMerger> CreateLoopMerger(MergeStrategy strategy, const LoopMergerOptions& options,
-                                             JointPredictor joint) {
+                                             JointPredictor joint, MagmaPredictor magma) {
   options.Check();
   switch (strategy) {
     case MergeStrategy::kPoints: return CreatePointsMerger();
@@ -44,6 +105,11 @@ std::unique_ptr<LoopMerger> CreateLoopMerger(MergeStrategy strategy, const LoopM
                        "--merge joint needs a point-map source that predicts windows of several "
                        "agents' frames (simulated or vggt)");
       return CreateJointMerger(options, std::move(joint));
+    case MergeStrategy::kMagma:
+      MAGIST3R_REQUIRE(magma != nullptr,
+                       "--merge magma needs MAGMA and its token backbones (--magma-weights or "
+                       "--magma-random-weights, --vggt-omega-weights and --salad-weights)");
+      return CreateMagmaMerger(options, std::move(magma));
   }
   MAGIST3R_CHECK(false, "unknown merge strategy ", static_cast<int>(strategy));
   return nullptr;

@@ -8,8 +8,14 @@
 //   joint   the point-map source run once more on frames of both submaps;
 //           each side is aligned to that joint prediction through its
 //           keyframe (MAGiSt3R's "joint" merge)
+//   magma   MAGMA (MAGiSt3R's learned merger, section 3.3) registers frames
+//           of the candidate's submap against frames of the query's: each
+//           group predicted by the point-map source, MAGMA's points of the new
+//           views in the references' frame, RANSAC Sim(3) (the official
+//           gates), each side aligned to its group through its keyframe
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -24,9 +30,9 @@
 
 namespace magist3r {
 
-enum class MergeStrategy { kPoints, kRicp, kJoint };
+enum class MergeStrategy { kPoints, kRicp, kJoint, kMagma };
 
-// "points", "ricp" or "joint"; anything else is an error naming --merge.
+// "points", "ricp", "joint" or "magma"; anything else is an error naming --merge.
 MergeStrategy ParseMergeStrategy(const std::string& name);
 std::string MergeStrategyName(MergeStrategy strategy);
 
@@ -47,6 +53,8 @@ struct LoopMergeResult {
 struct LoopMergerStats {
   int joint_windows = 0;      // joint predictions requested
   double joint_seconds = 0;   // of which in the point-map source
+  int magma_merges = 0;       // MAGMA registrations requested
+  double magma_seconds = 0;   // in the networks (sources, backbones, MAGMA)
 };
 
 struct LoopMergerOptions {
@@ -64,9 +72,44 @@ struct LoopMergerOptions {
   double joint_max_rotation_deg = 5.0;
   double joint_max_scale_ratio = 0.1;
   double joint_max_translation_relative = 0.3;
+  // magma: frames per group (the query's and the candidate's keyframe and
+  // their nearest frames; the paper's N = 10), the official gates on MAGMA's
+  // registration (recon.py's min inlier ratio and mean inlier confidence), and
+  // the same check against the feature matches as joint (joint_check_features
+  // and its limits).
+  int magma_refs = 10;
+  int magma_views = 10;
+  double magma_min_inlier_ratio = 0.25;
+  double magma_min_inlier_conf = 3.0;
 
   void Check() const;
 };
+
+// What `magma` asks of the networks: two groups of frames, each predicted on
+// its own by the point-map source (its window frame is its first camera).
+struct MagmaMergeRequest {
+  JointWindowRequest references;  // the query's keyframe first
+  JointWindowRequest new_views;   // the candidate's keyframe first
+};
+struct MagmaMergePrediction {
+  WindowPrediction references, new_views;  // one frame per requested frame, in order
+  // MAGMA's registration of the new views, per pixel it kept (at MAGMA's
+  // resolution): the point in new_views' window frame (source), MAGMA's point
+  // in references' window frame (target) and MAGMA's confidence.
+  std::vector<Eigen::Vector3d> source, target;
+  std::vector<double> confidence;
+};
+using MagmaPredictor = std::function<MagmaMergePrediction(const MagmaMergeRequest&)>;
+
+// Shared by the strategies that re-predict frames (joint, magma).
+// The keyframe and the frames of `submap` nearest to it, up to `count`.
+std::vector<int> FramesNearKeyframe(const Submap& submap, int count);
+// Frame `i` of a prediction as a one-frame submap (frame id `frame`).
+Submap OneFrameSubmap(const WindowPrediction& prediction, std::size_t i, int frame);
+// "" when `estimate` agrees with the verified feature matches within the
+// joint_* limits, else why not (prefixed with `strategy`).
+std::string FeatureDisagreement(const Sim3d& estimate, const LoopMergeInput& input, const LoopMergerOptions& options,
+                                const std::string& strategy);
 
 class LoopMerger {
  public:
@@ -78,12 +121,14 @@ class LoopMerger {
 };
 
 // `joint` answers joint-window requests; required for kJoint.
+// `magma` answers MAGMA merge requests; required for kMagma.
 std::unique_ptr<LoopMerger> CreateLoopMerger(MergeStrategy strategy, const LoopMergerOptions& options,
-                                             JointPredictor joint = nullptr);
+                                             JointPredictor joint = nullptr, MagmaPredictor magma = nullptr);
 
 // The strategies (each in its own file).
 std::unique_ptr<LoopMerger> CreatePointsMerger();
 std::unique_ptr<LoopMerger> CreateRicpMerger(const LoopMergerOptions& options);
 std::unique_ptr<LoopMerger> CreateJointMerger(const LoopMergerOptions& options, JointPredictor joint);
+std::unique_ptr<LoopMerger> CreateMagmaMerger(const LoopMergerOptions& options, MagmaPredictor magma);
 
 }  // namespace magist3r

@@ -72,6 +72,11 @@ std::string MapServerReport::Summary() const {
                   joint_windows, joint_seconds);
     s += buf;
   }
+  if (magma_merges > 0) {
+    std::snprintf(buf, sizeof(buf), "  magma merge: %d MAGMA registrations (%.2f s in the networks)\n", magma_merges,
+                  magma_seconds);
+    s += buf;
+  }
   for (std::size_t c = 0; c < components.size(); ++c) {
     std::string names;
     for (const std::string& a : components[c]) names += (names.empty() ? "" : ", ") + a;
@@ -85,13 +90,13 @@ std::string MapServerReport::Summary() const {
 }
 
 MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const GlobalDescriptor> descriptor,
-                     JointPredictor joint)
+                     JointPredictor joint, MagmaPredictor magma)
     : options_(options),
       validator_(options.free_space),
       linker_(options.linker, &graph_),
       scheduler_(options.scheduler) {
   options_.Check();
-  merger_ = CreateLoopMerger(options_.merge, options_.merger, std::move(joint));
+  merger_ = CreateLoopMerger(options_.merge, options_.merger, std::move(joint), std::move(magma));
   detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
                          : std::make_unique<LoopDetector>(options_.loop);
   thread_ = std::thread([this] { Loop(); });
@@ -423,6 +428,8 @@ void MapServer::Process(SubmapMessage message) {
   const LoopMergerStats ms = merger_->stats();
   report_.joint_windows = ms.joint_windows;
   report_.joint_seconds = ms.joint_seconds;
+  report_.magma_merges = ms.magma_merges;
+  report_.magma_seconds = ms.magma_seconds;
 
   // 5. Optimise.
   since_optimization_++;

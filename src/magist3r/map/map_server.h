@@ -113,6 +113,8 @@ struct MapServerReport {
   int blocked_submits = 0;
   int joint_windows = 0;  // joint predictions requested (merge "joint")
   double joint_seconds = 0;  // of which in the point-map source
+  int magma_merges = 0;       // MAGMA registrations requested (merge "magma")
+  double magma_seconds = 0;   // in the networks
   int optimizations = 0;
   double detection_seconds = 0;
   double merge_seconds = 0;
@@ -144,9 +146,10 @@ class MapServer {
  public:
   // `descriptor`: shared global descriptor (null: created from options.loop).
   // `joint`: answers joint-window requests; required for merge "joint".
+  // `magma`: answers MAGMA merge requests; required for merge "magma".
   explicit MapServer(const MapServerOptions& options,
                      std::shared_ptr<const GlobalDescriptor> descriptor = nullptr,
-                     JointPredictor joint = nullptr);
+                     JointPredictor joint = nullptr, MagmaPredictor magma = nullptr);
   ~MapServer();
   MapServer(const MapServer&) = delete;
   MapServer& operator=(const MapServer&) = delete;

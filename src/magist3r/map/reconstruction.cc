@@ -148,7 +148,7 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
         return source->Predict(ReadJointWindow(frames, source->NeedsDepth(), request.window_index));
       };
     }
-    result.server = std::make_unique<MapServer>(options.server, nullptr, std::move(joint));
+    result.server = std::make_unique<MapServer>(options.server, nullptr, std::move(joint), options.magma);
     for (const AgentSequence* s : seqs) result.server->RegisterAgent(s->name());
   }
   std::size_t total_windows = 0;
@@ -323,6 +323,8 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"refused_links", r.refused_links},
           {"joint_windows", r.joint_windows},
           {"joint_seconds", r.joint_seconds},
+          {"magma_merges", r.magma_merges},
+          {"magma_seconds", r.magma_seconds},
           {"optimizations", r.optimizations},
           {"detection_seconds", r.detection_seconds},
           {"merge_seconds", r.merge_seconds},

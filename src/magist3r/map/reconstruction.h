@@ -38,6 +38,9 @@ struct RunOptions {
   // Multi-agent fusion and loop closure through the map server.
   bool fusion = true;
   MapServerOptions server;
+  // --merge magma: the networks behind the MAGMA merge (set by the command
+  // line, which links LibTorch; see exe/magma_loop_predictor.h).
+  MagmaPredictor magma;
   // Baseline of the MAGiSt3R paper: each agent alone, then RICP between the
   // final agent maps (replaces the server's loop-based merging).
   bool final_ricp_baseline = false;

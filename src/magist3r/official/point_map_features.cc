@@ -26,7 +26,11 @@ PointMapFeatureSource::PointMapFeatureSource(PointMapSource& source, const Agent
 std::vector<FrameFeatures> PointMapFeatureSource::Predict(const std::vector<int>& frames) {
   std::vector<std::pair<const AgentSequence*, int>> list;
   for (int f : frames) list.emplace_back(&sequence_, f);
-  const WindowPrediction pred = source_.Predict(ReadJointWindow(list, source_.NeedsDepth(), calls_++));
+  return FeaturesOf(source_.Predict(ReadJointWindow(list, source_.NeedsDepth(), calls_++)), frames);
+}
+
+std::vector<FrameFeatures> PointMapFeatureSource::FeaturesOf(const WindowPrediction& pred,
+                                                             const std::vector<int>& frames) const {
   MAGIST3R_REQUIRE(pred.frames.size() == frames.size(), "source ", source_.name(), " predicted ", pred.frames.size(),
                    " frames for ", frames.size());
   std::vector<FrameFeatures> out;

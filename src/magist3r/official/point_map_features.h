@@ -32,6 +32,9 @@ class PointMapFeatureSource : public FeatureSource {
   PointMapFeatureSource(PointMapSource& source, const AgentSequence& sequence, int res, const TokenSizes& sizes,
                         bool synthetic_tokens);
   std::vector<FrameFeatures> Predict(const std::vector<int>& frames) override;
+  // The features of a prediction of `frames` made elsewhere (the source's own
+  // Predict on a window of these frames).
+  std::vector<FrameFeatures> FeaturesOf(const WindowPrediction& prediction, const std::vector<int>& frames) const;
   // Tokens and descriptors absent from the prediction are left empty (for
   // BackboneTokensSource, which fills them from the backbones).
   void LeaveMissingTokensEmpty() { leave_tokens_empty_ = true; }

@@ -72,7 +72,34 @@ void AppendFloats(std::vector<float>* out, const std::vector<Eigen::Vector3f>& p
   }
 }
 
+void AppendTokens(MergeInput* in, const MergeView& v) {
+  in->vggt_tokens.insert(in->vggt_tokens.end(), v.vggt_tokens->begin(), v.vggt_tokens->end());
+  in->pose_tokens.insert(in->pose_tokens.end(), v.pose_tokens->begin(), v.pose_tokens->end());
+  in->salad_tokens.insert(in->salad_tokens.end(), v.salad_tokens->begin(), v.salad_tokens->end());
+}
+
 }  // namespace
+
+double PrepareMergeInput(const std::vector<MergeView>& refs, const std::vector<MergeView>& news, MergeInput* in) {
+  std::vector<const std::vector<Eigen::Vector3f>*> ref_ptrs;
+  std::vector<const std::vector<bool>*> ref_valid;
+  for (const MergeView& r : refs) {
+    ref_ptrs.push_back(r.points);
+    ref_valid.push_back(r.valid);
+  }
+  const double s = MultiviewScale(ref_ptrs, ref_valid);
+  in->num_refs = static_cast<int>(refs.size());
+  in->num_new = static_cast<int>(news.size());
+  for (const MergeView& r : refs) {
+    AppendFloats(&in->ref_pts, *r.points, s, *r.valid);
+    AppendTokens(in, r);
+  }
+  for (const MergeView& n : news) {
+    AppendFloats(&in->src_pts, *n.points, MultiviewScale({n.points}, {n.valid}), *n.valid);
+    AppendTokens(in, n);
+  }
+  return s;
+}
 
 void OfficialOptions::Check() const {
   MAGIST3R_REQUIRE(res >= 1 && res <= 4096, "official option res must be in [1, 4096], got ", res);
@@ -202,33 +229,18 @@ OfficialResult Reconstruct(const std::vector<int>& selected, FeatureSource& sour
     const Eigen::Matrix4d P0 = PointsOf(pool.at(refs.frames[0])).c2w;
     const Eigen::Matrix4d to_primary = P0.inverse();
     std::vector<std::vector<Eigen::Vector3f>> ref_local;
-    std::vector<const std::vector<Eigen::Vector3f>*> ref_ptrs;
-    std::vector<const std::vector<bool>*> ref_valid;
     for (int f : refs.frames) ref_local.push_back(Transform(to_primary, PointsOf(pool.at(f)).pts));
-    for (std::size_t k = 0; k < refs.frames.size(); ++k) {
-      ref_ptrs.push_back(&ref_local[k]);
-      ref_valid.push_back(&PointsOf(pool.at(refs.frames[k])).valid);
-    }
-    const double s = MultiviewScale(ref_ptrs, ref_valid);
-    MergeInput in;
-    in.num_refs = static_cast<int>(refs.frames.size());
-    in.num_new = static_cast<int>(V);
+    std::vector<MergeView> ref_views, new_views;
     for (std::size_t k = 0; k < refs.frames.size(); ++k) {
       const KeyframeEntry& e = pool.at(refs.frames[k]);
-      AppendFloats(&in.ref_pts, ref_local[k], s, PointsOf(e).valid);
       const EntryTokens& t = TokensOf(e);
-      in.vggt_tokens.insert(in.vggt_tokens.end(), t.vggt.begin(), t.vggt.end());
-      in.pose_tokens.insert(in.pose_tokens.end(), t.pose.begin(), t.pose.end());
-      in.salad_tokens.insert(in.salad_tokens.end(), t.salad.begin(), t.salad.end());
+      ref_views.push_back({&ref_local[k], &PointsOf(e).valid, &t.vggt, &t.pose, &t.salad});
     }
-    for (std::size_t j = 0; j < V; ++j) {
-      const std::vector<Eigen::Vector3f>* cam = &feats[j].cam_points;
-      const double nf = MultiviewScale({cam}, {&conf_masks[j]});
-      AppendFloats(&in.src_pts, *cam, nf, conf_masks[j]);
-      in.vggt_tokens.insert(in.vggt_tokens.end(), feats[j].vggt_tokens.begin(), feats[j].vggt_tokens.end());
-      in.pose_tokens.insert(in.pose_tokens.end(), feats[j].pose_tokens.begin(), feats[j].pose_tokens.end());
-      in.salad_tokens.insert(in.salad_tokens.end(), feats[j].salad_tokens.begin(), feats[j].salad_tokens.end());
-    }
+    for (std::size_t j = 0; j < V; ++j)
+      new_views.push_back({&feats[j].cam_points, &conf_masks[j], &feats[j].vggt_tokens, &feats[j].pose_tokens,
+                           &feats[j].salad_tokens});
+    MergeInput in;
+    const double s = PrepareMergeInput(ref_views, new_views, &in);
     const MergeOutput pred = merger.Merge(in);
     const std::size_t R = refs.frames.size();
     MAGIST3R_REQUIRE(pred.pts3d.size() == (R + V) * pixels * 3 && pred.conf.size() == (R + V) * pixels &&

@@ -65,6 +65,21 @@ struct MergeOutput {
   std::vector<float> pts3d, conf, pose_enc;  // [V, res, res, 3], [V, res, res], [V, 9]
 };
 
+// One view's inputs to a merge: points (the primary reference's frame for a
+// reference, the camera frame for a new view) with the pixels that count, and
+// its tokens.
+struct MergeView {
+  const std::vector<Eigen::Vector3f>* points = nullptr;
+  const std::vector<bool>* valid = nullptr;
+  const std::vector<float>* vggt_tokens = nullptr;
+  const std::vector<float>* pose_tokens = nullptr;
+  const std::vector<float>* salad_tokens = nullptr;
+};
+// recon.py's preparation of a merge: the references' valid points divided by
+// their multi-view scale (returned), each new view's valid points by its own
+// scale, invalid pixels 0; tokens references first.
+double PrepareMergeInput(const std::vector<MergeView>& refs, const std::vector<MergeView>& news, MergeInput* out);
+
 class Merger {
  public:
   virtual ~Merger() = default;

@@ -21,12 +21,6 @@ std::string Frames(const std::vector<int>& frames) {
   return Join(parts, ",");
 }
 
-void AppendMasked(std::vector<float>* out, const std::vector<Eigen::Vector3f>& pts, double divide,
-                  const std::vector<bool>& valid) {
-  for (std::size_t i = 0; i < pts.size(); ++i)
-    for (int k = 0; k < 3; ++k) out->push_back(valid[i] ? static_cast<float>(pts[i][k] / divide) : 0.0f);
-}
-
 }  // namespace
 
 MagmaRegime ParseMagmaRegime(const std::string& name, const std::string& what) {
@@ -158,31 +152,28 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const S
     s.res = o.res;
     s.origin = StrCat("agent ", seq.name(), " references ", Frames(refs), " new views ", Frames(window));
     // References: the window frame is the primary reference's (frame 0 of the prediction).
-    std::vector<std::vector<bool>> ref_valid;
-    std::vector<const std::vector<Eigen::Vector3f>*> ref_ptrs;
-    std::vector<const std::vector<bool>*> valid_ptrs;
+    std::vector<std::vector<bool>> ref_valid, new_valid;
     for (const auto& f : rf)
       ref_valid.push_back(official::TopRatioMask(std::vector<double>(f.depth_conf.begin(), f.depth_conf.end()),
                                                  o.ref_keep_ratio));
-    for (std::size_t k = 0; k < rf.size(); ++k) {
-      ref_ptrs.push_back(&rf[k].world_points);
-      valid_ptrs.push_back(&ref_valid[k]);
-    }
-    const double scale = official::MultiviewScale(ref_ptrs, valid_ptrs);
-    for (std::size_t k = 0; k < rf.size(); ++k) AppendMasked(&s.ref_pts, rf[k].world_points, scale, ref_valid[k]);
     for (const auto& f : nf) {
-      std::vector<bool> mask(px);
-      for (std::size_t i = 0; i < px; ++i) mask[i] = f.depth_conf[i] > o.depth_conf_thres && f.cam_points[i].allFinite();
-      const double nf_scale = official::MultiviewScale({&f.cam_points}, {&mask});
-      AppendMasked(&s.src_pts, f.cam_points, nf_scale, mask);
+      new_valid.emplace_back(px);
+      for (std::size_t i = 0; i < px; ++i) new_valid.back()[i] = f.depth_conf[i] > o.depth_conf_thres;
     }
-    for (const auto* group : {&rf, &nf}) {
-      for (const auto& f : *group) {
-        s.vggt_tokens.insert(s.vggt_tokens.end(), f.vggt_tokens.begin(), f.vggt_tokens.end());
-        s.pose_tokens.insert(s.pose_tokens.end(), f.pose_tokens.begin(), f.pose_tokens.end());
-        s.salad_tokens.insert(s.salad_tokens.end(), f.salad_tokens.begin(), f.salad_tokens.end());
-      }
-    }
+    std::vector<official::MergeView> ref_views, new_views;
+    for (std::size_t k = 0; k < rf.size(); ++k)
+      ref_views.push_back({&rf[k].world_points, &ref_valid[k], &rf[k].vggt_tokens, &rf[k].pose_tokens,
+                           &rf[k].salad_tokens});
+    for (std::size_t k = 0; k < nf.size(); ++k)
+      new_views.push_back({&nf[k].cam_points, &new_valid[k], &nf[k].vggt_tokens, &nf[k].pose_tokens,
+                           &nf[k].salad_tokens});
+    official::MergeInput in;
+    official::PrepareMergeInput(ref_views, new_views, &in);
+    s.ref_pts = std::move(in.ref_pts);
+    s.src_pts = std::move(in.src_pts);
+    s.vggt_tokens = std::move(in.vggt_tokens);
+    s.pose_tokens = std::move(in.pose_tokens);
+    s.salad_tokens = std::move(in.salad_tokens);
     // Ground truth in the primary reference's camera frame.
     std::vector<int> views = refs;
     views.insert(views.end(), window.begin(), window.end());
