@@ -41,3 +41,11 @@ if(MAGIST3R_BUILD_TESTS)
     target_compile_definitions(cli_bad_input_test PRIVATE MAGIST3R_HAVE_VGGT)
   endif()
 endif()
+
+# The inter-agent loop merges on the same verified loops against ground truth
+# (docs/benchmarks.md, "MAGMA training"); a tool, not a test.
+if(TARGET magist3r_nn AND TARGET magist3r_testing)
+  add_executable(merge_benchmark merge_benchmark.cc magma_loop_predictor.cc)
+  target_link_libraries(merge_benchmark PRIVATE ${_magist3r_exe_deps} magist3r_testing CLI11::CLI11 ${OpenCV_LIBS})
+  set_target_properties(merge_benchmark PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+endif()

@@ -30,6 +30,7 @@
 #include "magist3r/frontend/simulated_source.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/nn/magma/magma_backbones.h"
+#include "magist3r/nn/magma/magma_runner.h"
 #include "magist3r/nn/magma/magma_trainer.h"
 #include "magist3r/official/backbone_features.h"
 #include "magist3r/official/point_map_features.h"
@@ -295,9 +296,136 @@ void RunTrain(TrainArgs a) {
   std::printf("  wrote %s/{magma.safetensors, checkpoint.safetensors, train.json, report.html}\n", a.out.c_str());
 }
 
+double MedianOf(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+// `magist3r magma-eval`: MAGMA weights on merges of held-out data.
+void RunMagmaEval(TrainArgs a, const std::string& weights, const std::string& out_json) {
+  MagmaRunnerOptions ro;
+  ro.weights = weights;
+  ro.config = a.train.config;
+  ro.random_weights = weights.empty();
+  ro.seed = a.train.seed;
+  ro.num_threads = a.train.num_threads;
+  ro.device = a.train.device;
+  auto runner = MagmaRunner::Create(ro);
+  const MagmaConfig& config = runner->config();
+  a.backbones.l2w_res = config.l2w_res;
+  a.backbones.l2w_grid = config.l2w_grid;
+  a.backbones.num_threads = a.train.num_threads;
+  MAGIST3R_REQUIRE(!a.data.empty() || a.generate > 0, "no data: give --data DIR ... or --generate N");
+  if (a.generate > 0) MAGIST3R_REQUIRE(!a.out.empty(), "--generate needs --out (where the scenes are written)");
+  for (int i = 0; i < a.generate; ++i)
+    a.data.push_back(GenerateScene(a.out + "/scenes/scene_" + std::to_string(a.scene_seed + i), a.scene_seed + i,
+                                   a.scene_frames, a.scene_size, a.quiet));
+  auto backbones = MagmaBackbones::Create(a.backbones);
+  Pool pool;
+  AddSamples(a.data, a, *backbones, a.samples_per_agent, a.train.seed + 1, "evaluation merges", &pool);
+  MAGIST3R_REQUIRE(!pool.samples.empty(), "no merge could be drawn from the data");
+  std::vector<double> rot, centre, total, reg, pose, geo, baseline;
+  for (std::size_t i = 0; i < pool.samples.size(); ++i) {
+    const MagmaTrainSample& s = pool.samples[i];
+    MagmaInput in;
+    in.num_refs = s.num_refs;
+    in.num_new = s.num_new;
+    in.ref_pts = s.ref_pts;
+    in.src_pts = s.src_pts;
+    in.vggt_tokens = s.vggt_tokens;
+    in.pose_tokens = s.pose_tokens;
+    in.salad_tokens = s.salad_tokens;
+    const MagmaResult r = runner->Run(in);
+    const training::NewViewErrors e = training::MagmaNewViewErrors(s, r.pts3d);
+    rot.insert(rot.end(), e.rotation_deg.begin(), e.rotation_deg.end());
+    for (int j = 0; j < s.num_new; ++j) {
+      const float* m = &s.gt_c2w[(s.num_refs + j) * 16];
+      const double tr = m[0] + m[5] + m[10];
+      baseline.push_back(std::acos(std::clamp((tr - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI);
+    }
+    centre.insert(centre.end(), e.centre_rel.begin(), e.centre_rel.end());
+    const MagmaLossValues l =
+        MagmaLossesOf(s, r.pts3d, r.conf, r.pose_enc, s.num_refs, static_cast<int>(i % s.num_refs), a.train);
+    total.push_back(l.total);
+    reg.push_back(l.reg);
+    pose.push_back(l.pose);
+    geo.push_back(l.geo);
+  }
+  auto share_below = [](const std::vector<double>& v, double x) {
+    return v.empty() ? 0.0 : 100.0 * std::count_if(v.begin(), v.end(), [x](double e) { return e < x; }) / v.size();
+  };
+  auto mean = [](const std::vector<double>& v) {
+    double t = 0;
+    for (double x : v) t += x;
+    return v.empty() ? std::nan("") : t / v.size();
+  };
+  std::printf("magma-eval: %s, %zu merges (%zu new views) from %zu datasets\n",
+              weights.empty() ? "random weights" : weights.c_str(), pool.samples.size(), rot.size(), a.data.size());
+  std::printf("  new-view rotation error: median %.2f deg, mean %.2f deg, %.1f %% under 5 deg, %.1f %% under 15 deg\n",
+              MedianOf(rot), mean(rot), share_below(rot, 5), share_below(rot, 15));
+  std::printf("  (the new views' rotation relative to the primary reference, the error of not registering them: "
+              "median %.2f deg, mean %.2f deg)\n", MedianOf(baseline), mean(baseline));
+  std::printf("  new-view centre error / mean scene distance: median %.3f, mean %.3f\n", MedianOf(centre), mean(centre));
+  std::printf("  losses (paper's, mean): total %.4f, reg %.4f, pose %.4f, geo %.4f\n", mean(total), mean(reg),
+              mean(pose), mean(geo));
+  if (!out_json.empty()) {
+    std::ofstream f(out_json);
+    MAGIST3R_REQUIRE(f.good(), "cannot write ", out_json);
+    f << nlohmann::json{{"weights", weights},
+                        {"merges", pool.samples.size()},
+                        {"new_views", rot.size()},
+                        {"rotation_deg_median", MedianOf(rot)},
+                        {"rotation_deg_mean", mean(rot)},
+                        {"rotation_under_5deg_pct", share_below(rot, 5)},
+                        {"rotation_under_15deg_pct", share_below(rot, 15)},
+                        {"relative_rotation_deg_median", MedianOf(baseline)},
+                        {"centre_rel_median", MedianOf(centre)},
+                        {"centre_rel_mean", mean(centre)},
+                        {"loss_total", mean(total)},
+                        {"loss_reg", mean(reg)},
+                        {"loss_pose", mean(pose)},
+                        {"loss_geo", mean(geo)},
+                        {"data", a.data}}
+                .dump(1)
+      << "\n";
+  }
+}
+
 }  // namespace
 
 void AddTrainMagmaCommand(CLI::App& app) {
+  {
+    auto a = std::make_shared<TrainArgs>();
+    auto weights = std::make_shared<std::string>();
+    auto json = std::make_shared<std::string>();
+    a->samples_per_agent = 10;
+    auto* cmd = app.add_subcommand("magma-eval", "MAGMA weights on merges of held-out data: how well the new views "
+                                                 "are placed (rotation, centre) and the paper's losses");
+    cmd->add_option("--weights", *weights, "MAGMA weights (empty: random weights from --seed)");
+    cmd->add_option("--config", a->train.config, "MAGMA configuration JSON");
+    cmd->add_option("--vggt-omega-weights", a->backbones.vggt_omega_weights, "Frozen VGGT-Omega (tokens)")->required();
+    cmd->add_option("--vggt-omega-config", a->backbones.vggt_omega_config, "Its configuration JSON");
+    cmd->add_option("--salad-weights", a->backbones.salad_weights, "Frozen SALAD (tokens)")->required();
+    cmd->add_option("--salad-config", a->backbones.salad_config, "Its configuration JSON");
+    cmd->add_option("--backbone-resolution", a->resolution, "Backbones' input side")->capture_default_str();
+    cmd->add_option("--data", a->data, "Datasets with depth and ground-truth poses");
+    cmd->add_option("--generate", a->generate, "Generate this many scenes (seeds --scene-seed, +1, ...) under --out");
+    cmd->add_option("--out", a->out, "Folder for generated scenes");
+    cmd->add_option("--scene-seed", a->scene_seed, "First scene seed")->capture_default_str();
+    cmd->add_option("--scene-frames", a->scene_frames, "Frames per agent of generated scenes")->capture_default_str();
+    cmd->add_option("--scene-size", a->scene_size, "Side of generated images")->capture_default_str();
+    cmd->add_option("--regime", a->regime, "multi-agent or single-agent")->capture_default_str();
+    cmd->add_option("--refs", a->refs, "References per merge")->capture_default_str();
+    cmd->add_option("--views", a->views, "New views per merge")->capture_default_str();
+    cmd->add_option("--samples-per-agent", a->samples_per_agent, "Merges per agent")->capture_default_str();
+    cmd->add_option("--sim-preset", a->sim_preset, "Simulated source preset")->capture_default_str();
+    cmd->add_option("--seed", a->train.seed, "Seed of the draws (and of random weights)")->capture_default_str();
+    cmd->add_option("--threads", a->train.num_threads, "Torch threads")->capture_default_str();
+    cmd->add_option("--json", *json, "Write the figures to this JSON file");
+    cmd->add_flag("--quiet", a->quiet, "No progress bars");
+    cmd->callback([a, weights, json] { RunMagmaEval(*a, *weights, *json); });
+  }
   auto a = std::make_shared<TrainArgs>();
   auto* cmd = app.add_subcommand("train-magma", "Train MAGMA on merges from datasets with depth and poses, or on "
                                                 "generated scenes (losses, schedule: nn/magma/magma_trainer.h)");
@@ -357,11 +485,13 @@ void AddTrainMagmaCommand(CLI::App& app) {
 }
 #else
 void AddTrainMagmaCommand(CLI::App& app) {
-  auto* cmd = app.add_subcommand("train-magma", "Train MAGMA (not available: built without LibTorch)");
-  cmd->allow_extras();
-  cmd->callback([] {
-    ThrowError("magist3r train-magma: this binary was built without LibTorch (MAGIST3R_WITH_TORCH=OFF)");
-  });
+  for (const char* name : {"train-magma", "magma-eval"}) {
+    auto* cmd = app.add_subcommand(name, "MAGMA training (not available: built without LibTorch)");
+    cmd->allow_extras();
+    cmd->callback([name] {
+      ThrowError("magist3r ", name, ": this binary was built without LibTorch (MAGIST3R_WITH_TORCH=OFF)");
+    });
+  }
 }
 #endif
 

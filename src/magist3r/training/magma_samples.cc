@@ -5,6 +5,7 @@
 #include <limits>
 #include <numeric>
 
+#include "magist3r/geometry/rigid3d.h"
 #include "magist3r/official/registration.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/strings.h"
@@ -200,6 +201,45 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const S
     if (progress) progress();
   }
   return out;
+}
+
+NewViewErrors MagmaNewViewErrors(const MagmaTrainSample& s, const std::vector<float>& pts3d) {
+  const std::size_t px = static_cast<std::size_t>(s.res) * s.res;
+  MAGIST3R_REQUIRE(pts3d.size() == s.num_views() * px * 3, s.origin, ": ", pts3d.size() / 3,
+                   " predicted points for ", s.num_views(), " views of ", px);
+  // Ratio of mean distances of the ground truth and the prediction, over all views.
+  double sg = 0, sp = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < s.gt_valid.size(); ++i) {
+    if (!s.gt_valid[i]) continue;
+    sg += Eigen::Vector3d(s.gt_pts[3 * i], s.gt_pts[3 * i + 1], s.gt_pts[3 * i + 2]).norm();
+    sp += Eigen::Vector3d(pts3d[3 * i], pts3d[3 * i + 1], pts3d[3 * i + 2]).norm();
+    ++n;
+  }
+  const double k = sp > 0 ? sg / sp : 1.0, zh = n ? sg / n : 1.0;
+  NewViewErrors e;
+  for (int j = 0; j < s.num_new; ++j) {
+    const std::size_t v = s.num_refs + j;
+    std::vector<Eigen::Vector3d> src, dst;
+    for (std::size_t i = 0; i < px; ++i) {
+      const float* c = &s.src_pts[(j * px + i) * 3];
+      if (c[0] == 0.0f && c[1] == 0.0f && c[2] == 0.0f) continue;  // masked
+      const float* p = &pts3d[(v * px + i) * 3];
+      src.emplace_back(c[0], c[1], c[2]);
+      dst.emplace_back(k * p[0], k * p[1], k * p[2]);
+    }
+    if (src.size() < 3) continue;
+    const Sim3d est = official::WeightedUmeyama(src, dst, std::vector<double>(src.size(), 1.0));
+    Eigen::Matrix3d R;
+    Eigen::Vector3d t;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) R(r, c) = s.gt_c2w[v * 16 + r * 4 + c];
+      t[r] = s.gt_c2w[v * 16 + r * 4 + 3];
+    }
+    e.rotation_deg.push_back(RotationAngle(est.rotation, Eigen::Quaterniond(R)) * 180.0 / M_PI);
+    e.centre_rel.push_back((est.translation - t).norm() / zh);
+  }
+  return e;
 }
 
 }  // namespace magist3r::training

@@ -96,4 +96,15 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& sequence, co
                                                int count, std::uint64_t seed,
                                                const std::function<void()>& progress = {});
 
+// How well MAGMA's points (pts3d, [V,res,res,3]) place the sample's new
+// views, per new view: the Sim(3) from its input camera-frame points to
+// MAGMA's points (Umeyama over its valid pixels) against the ground-truth
+// pose: rotation error in degrees, and the error of the camera centre
+// relative to the mean distance of the ground-truth points (MAGMA's
+// points scaled to the ground truth first, by the ratio of mean distances).
+struct NewViewErrors {
+  std::vector<double> rotation_deg, centre_rel;
+};
+NewViewErrors MagmaNewViewErrors(const MagmaTrainSample& sample, const std::vector<float>& pts3d);
+
 }  // namespace magist3r::training

@@ -407,6 +407,21 @@ MagmaLossValues MagmaTrainer::Evaluate(const std::vector<const MagmaTrainSample*
   return sum;
 }
 
+void MagmaTrainer::Predict(const MagmaTrainSample& s, std::vector<float>* pts3d, std::vector<float>* conf,
+                           std::vector<float>* pose_enc) {
+  torch::NoGradGuard no_grad;
+  impl_->model->eval();
+  const magma::MagmaOutput out = impl_->model->forward(impl_->Inputs(s));
+  impl_->model->train();
+  auto flat = [](const torch::Tensor& t, std::vector<float>* v) {
+    const torch::Tensor c = t.to(torch::kCPU, torch::kFloat32).contiguous();
+    v->assign(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+  };
+  flat(out.pts3d, pts3d);
+  flat(out.conf, conf);
+  flat(out.pose_enc, pose_enc);
+}
+
 void MagmaTrainer::SaveCheckpoint(const std::string& path) const {
   const Impl& impl = *impl_;
   SafetensorsWriter w;

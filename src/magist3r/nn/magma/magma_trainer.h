@@ -92,6 +92,10 @@ class MagmaTrainer {
   MagmaLossValues Step(const std::vector<const MagmaTrainSample*>& batch);
   // Mean losses without gradients (validation); draws as at step `step()`.
   MagmaLossValues Evaluate(const std::vector<const MagmaTrainSample*>& samples);
+  // MAGMA's outputs on one sample (no gradients): pts3d [V,res,res,3], conf
+  // [V,res,res], pose_enc [V,9].
+  void Predict(const MagmaTrainSample& sample, std::vector<float>* pts3d, std::vector<float>* conf,
+               std::vector<float>* pose_enc);
   // The learning rate of step `step` (warm-up, then cosine).
   double LearningRate(int step) const;
 
