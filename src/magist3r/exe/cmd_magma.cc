@@ -21,6 +21,7 @@
 #include "magist3r/util/timer.h"
 #ifdef MAGIST3R_HAVE_VGGT
 #include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/nn/magma/magma_trainer.h"
 #endif
 
 namespace magist3r::cli {
@@ -39,6 +40,7 @@ struct MagmaBenchArgs {
   int refs = 6;
   int views = 10;
   int repeat = 2;
+  bool train = false;  // time training steps (forward, backward, AdamW) instead
 };
 
 void AddRunnerOptions(CLI::App* cmd, MagmaRunnerOptions& o) {
@@ -104,10 +106,65 @@ void RunMagma(const MagmaArgs& args) {
   std::printf("wrote %s\n", args.output.c_str());
 }
 
+// Training steps on one random merge of the configuration's sizes (a batch of 1).
+void RunMagmaTrainBench(const MagmaBenchArgs& args) {
+  MagmaTrainOptions o;
+  o.config = args.runner.config;
+  o.device = args.runner.device;
+  o.num_threads = args.runner.num_threads;
+  o.warmup_steps = 0;
+  Timer load_timer;
+  auto trainer = MagmaTrainer::Create(o);
+  const double load_s = load_timer.Seconds();
+  const std::int64_t rss_model = CurrentRssBytes();
+  const MagmaConfig& c = trainer->config();
+  const int v = args.refs + args.views, res = c.l2w_res;
+  const std::size_t px = static_cast<std::size_t>(res) * res, grid = c.num_tokens();
+  std::mt19937 rng(0);
+  std::normal_distribution<float> normal;
+  auto random = [&](std::size_t n) {
+    std::vector<float> x(n);
+    for (float& e : x) e = normal(rng);
+    return x;
+  };
+  MagmaTrainSample s;
+  s.num_refs = args.refs;
+  s.num_new = args.views;
+  s.res = res;
+  s.origin = "magma-bench --train";
+  s.ref_pts = random(args.refs * px * 3);
+  s.src_pts = random(args.views * px * 3);
+  s.vggt_tokens = random(v * grid * c.vggt_dim);
+  s.pose_tokens = random(static_cast<std::size_t>(v) * c.num_pose_tokens * c.vggt_dim);
+  s.salad_tokens = random(v * grid * c.salad_dim);
+  s.gt_cam_pts = random(v * px * 3);
+  for (std::size_t i = 2; i < s.gt_cam_pts.size(); i += 3) s.gt_cam_pts[i] = 2.0f + std::abs(s.gt_cam_pts[i]);
+  s.gt_pts = s.gt_cam_pts;
+  s.gt_valid.assign(v * px, 1);
+  for (int k = 0; k < v; ++k) {
+    const float eye[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    s.gt_c2w.insert(s.gt_c2w.end(), eye, eye + 16);
+    const float K[9] = {static_cast<float>(res), 0, res / 2.0f, 0, static_cast<float>(res), res / 2.0f, 0, 0, 1};
+    s.gt_intrinsics.insert(s.gt_intrinsics.end(), K, K + 9);
+  }
+  std::printf("magma-bench --train: %lld parameters, device %s, one merge of %d references + %d new views per step\n",
+              static_cast<long long>(trainer->num_parameters()), o.device.c_str(), args.refs, args.views);
+  std::printf("  model and optimiser ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
+  const BenchRuns t = TimeRuns(
+      args.repeat, [&] { trainer->Step({&s}); }, [&](double x) { return StrCat(x, " s per training step"); });
+  std::printf("  best %.2f s per step, mean %.2f s; peak RSS %.0f MiB (model %.0f MiB)\n", t.best, t.mean,
+              Mib(PeakRssBytes()), Mib(rss_model));
+}
+
 void RunMagmaBench(const MagmaBenchArgs& args) {
   MAGIST3R_REQUIRE(args.refs >= 1 && args.refs <= 64, "--refs must be in [1, 64], got ", args.refs);
   MAGIST3R_REQUIRE(args.views >= 1 && args.views <= 64, "--views must be in [1, 64], got ", args.views);
   MAGIST3R_REQUIRE(args.repeat >= 1 && args.repeat <= 100, "--repeat must be in [1, 100], got ", args.repeat);
+  if (args.train) {
+    MAGIST3R_REQUIRE(args.runner.weights.empty(), "magma-bench --train starts from random weights (no --weights)");
+    RunMagmaTrainBench(args);
+    return;
+  }
   MagmaRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
@@ -164,6 +221,7 @@ void AddMagmaCommand(CLI::App& app) {
   bcmd->add_option("--refs", bench->refs, "Reference views per merge")->capture_default_str();
   bcmd->add_option("--views", bench->views, "New views per merge")->capture_default_str();
   bcmd->add_option("--repeat", bench->repeat, "Timed runs")->capture_default_str();
+  bcmd->add_flag("--train", bench->train, "Time training steps (forward, backward, AdamW) on one random merge");
   AddRunnerOptions(bcmd, bench->runner);
   bcmd->callback([bench] { RunMagmaBench(*bench); });
 }

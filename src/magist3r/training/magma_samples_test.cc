@@ -12,7 +12,10 @@
 #include <gtest/gtest.h>
 
 #include "magist3r/frontend/simulated_source.h"
+#include "magist3r/nn/magma/magma_backbones.h"
 #include "magist3r/nn/magma/magma_config.h"
+#include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/official/backbone_features.h"
 #include "magist3r/official/point_map_features.h"
 #include "magist3r/testing/scene_fixture.h"
 #include "magist3r/util/check.h"
@@ -134,6 +137,70 @@ TEST(MagmaSamples, MissingDepthOrPoseFilesAreNamed) {
   } catch (const Error& e) {
     EXPECT_THAT(e.what(), HasSubstr("agent_0"));
   }
+}
+
+// The shipped magma-tiny weights (data/magma/magma_tiny.safetensors, trained
+// by the README's train-magma command) load with MagmaRunner and place the
+// new views of merges drawn from a scene whose seed was never trained on far
+// better than random weights do.
+TEST(MagmaTiny, TheShippedWeightsLoadAndPlaceNewViewsOfAGeneratedMerge) {
+  const std::string data = std::string(MAGIST3R_SOURCE_DIR) + "/data/";
+  const std::string dir = e2e::GeneratedScene("magma_tiny_scene", 1, 1, 80, 0.5, 4242, 224, 224);
+  auto dataset = OpenDataset(dir);
+  const AgentSequence& seq = *dataset->agents[0];
+  MagmaBackbonesOptions bo;
+  bo.vggt_omega_weights = data + "vggt_omega/parity/dev.safetensors";
+  bo.vggt_omega_config = data + "vggt_omega/parity/dev.json";
+  bo.salad_weights = data + "salad/parity/dev.safetensors";
+  bo.salad_config = data + "salad/parity/dev.json";
+  const MagmaConfig config = MagmaConfig::FromFile(data + "magma/magma_tiny.json");
+  bo.l2w_res = config.l2w_res;
+  bo.l2w_grid = config.l2w_grid;
+  auto backbones = MagmaBackbones::Create(bo);
+  SimulatedSourceOptions so;
+  so.width = 0;
+  SimulatedSource sim(so);
+  official::PointMapFeatureSource points(sim, seq, config.l2w_res, official::TokenSizes{}, false);
+  points.LeaveMissingTokensEmpty();
+  official::BackbonesFeatureSource tokens(*backbones, seq, 224, config.l2w_res);
+  official::BackboneTokensSource source(points, tokens);
+  MagmaSampleOptions o;
+  o.num_refs = 6;
+  o.num_new = 6;
+  o.res = config.l2w_res;
+  const SequenceGroundTruth gt(seq, o.res);
+  const std::vector<MagmaTrainSample> samples = MakeMagmaSamples(seq, gt, source, o, 3, 5);
+  ASSERT_EQ(samples.size(), 3u);
+
+  auto median_rotation = [&](MagmaRunner& runner) {
+    std::vector<double> rot;
+    for (const MagmaTrainSample& s : samples) {
+      MagmaInput in;
+      in.num_refs = s.num_refs;
+      in.num_new = s.num_new;
+      in.ref_pts = s.ref_pts;
+      in.src_pts = s.src_pts;
+      in.vggt_tokens = s.vggt_tokens;
+      in.pose_tokens = s.pose_tokens;
+      in.salad_tokens = s.salad_tokens;
+      const NewViewErrors e = MagmaNewViewErrors(s, runner.Run(in).pts3d);
+      rot.insert(rot.end(), e.rotation_deg.begin(), e.rotation_deg.end());
+    }
+    std::sort(rot.begin(), rot.end());
+    return rot[rot.size() / 2];
+  };
+  MagmaRunnerOptions ro;
+  ro.weights = data + "magma/magma_tiny.safetensors";
+  ro.config = data + "magma/magma_tiny.json";
+  ro.num_threads = 1;
+  auto shipped = MagmaRunner::Create(ro);
+  ro.weights.clear();
+  ro.random_weights = true;
+  ro.seed = 1;
+  auto random = MagmaRunner::Create(ro);
+  const double trained_deg = median_rotation(*shipped), random_deg = median_rotation(*random);
+  EXPECT_LT(trained_deg, 25.0) << "random weights: " << random_deg;
+  EXPECT_LT(trained_deg, random_deg - 30.0);
 }
 
 }  // namespace
