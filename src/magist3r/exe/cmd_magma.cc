@@ -106,6 +106,27 @@ void RunMagma(const MagmaArgs& args) {
   std::printf("wrote %s\n", args.output.c_str());
 }
 
+// A merge of standard normal inputs at the configuration's sizes (seeded).
+MagmaInput RandomMerge(const MagmaConfig& c, int refs, int views) {
+  const std::size_t v = refs + views, res2 = static_cast<std::size_t>(c.l2w_res) * c.l2w_res, grid = c.num_tokens();
+  std::mt19937 rng(0);
+  std::normal_distribution<float> normal;
+  auto random = [&](std::size_t n) {
+    std::vector<float> x(n);
+    for (float& e : x) e = normal(rng);
+    return x;
+  };
+  MagmaInput in;
+  in.num_refs = refs;
+  in.num_new = views;
+  in.ref_pts = random(refs * res2 * 3);
+  in.src_pts = random(views * res2 * 3);
+  in.vggt_tokens = random(v * grid * c.vggt_dim);
+  in.pose_tokens = random(v * c.num_pose_tokens * c.vggt_dim);
+  in.salad_tokens = random(v * grid * c.salad_dim);
+  return in;
+}
+
 // Training steps on one random merge of the configuration's sizes (a batch of 1).
 void RunMagmaTrainBench(const MagmaBenchArgs& args) {
   MagmaTrainOptions o;
@@ -119,24 +140,25 @@ void RunMagmaTrainBench(const MagmaBenchArgs& args) {
   const std::int64_t rss_model = CurrentRssBytes();
   const MagmaConfig& c = trainer->config();
   const int v = args.refs + args.views, res = c.l2w_res;
-  const std::size_t px = static_cast<std::size_t>(res) * res, grid = c.num_tokens();
-  std::mt19937 rng(0);
+  const std::size_t px = static_cast<std::size_t>(res) * res;
+  const MagmaInput merge = RandomMerge(c, args.refs, args.views);
+  MagmaTrainSample s;
+  s.num_refs = args.refs;
+  s.num_new = args.views;
+  s.res = res;
+  s.origin = "magma-bench --train";
+  s.ref_pts = merge.ref_pts;
+  s.src_pts = merge.src_pts;
+  s.vggt_tokens = merge.vggt_tokens;
+  s.pose_tokens = merge.pose_tokens;
+  s.salad_tokens = merge.salad_tokens;
+  std::mt19937 rng(1);
   std::normal_distribution<float> normal;
   auto random = [&](std::size_t n) {
     std::vector<float> x(n);
     for (float& e : x) e = normal(rng);
     return x;
   };
-  MagmaTrainSample s;
-  s.num_refs = args.refs;
-  s.num_new = args.views;
-  s.res = res;
-  s.origin = "magma-bench --train";
-  s.ref_pts = random(args.refs * px * 3);
-  s.src_pts = random(args.views * px * 3);
-  s.vggt_tokens = random(v * grid * c.vggt_dim);
-  s.pose_tokens = random(static_cast<std::size_t>(v) * c.num_pose_tokens * c.vggt_dim);
-  s.salad_tokens = random(v * grid * c.salad_dim);
   s.gt_cam_pts = random(v * px * 3);
   for (std::size_t i = 2; i < s.gt_cam_pts.size(); i += 3) s.gt_cam_pts[i] = 2.0f + std::abs(s.gt_cam_pts[i]);
   s.gt_pts = s.gt_cam_pts;
@@ -172,23 +194,7 @@ void RunMagmaBench(const MagmaBenchArgs& args) {
   const double load_s = load_timer.Seconds();
   const std::int64_t rss_model = CurrentRssBytes();
   const MagmaConfig& c = runner->config();
-  const int v = args.refs + args.views;
-  const std::size_t res2 = static_cast<std::size_t>(c.l2w_res) * c.l2w_res, grid = c.num_tokens();
-  std::mt19937 rng(0);
-  std::normal_distribution<float> normal;
-  auto random = [&](std::size_t n) {
-    std::vector<float> x(n);
-    for (float& e : x) e = normal(rng);
-    return x;
-  };
-  MagmaInput in;
-  in.num_refs = args.refs;
-  in.num_new = args.views;
-  in.ref_pts = random(args.refs * res2 * 3);
-  in.src_pts = random(args.views * res2 * 3);
-  in.vggt_tokens = random(v * grid * c.vggt_dim);
-  in.pose_tokens = random(static_cast<std::size_t>(v) * c.num_pose_tokens * c.vggt_dim);
-  in.salad_tokens = random(v * grid * c.salad_dim);
+  const MagmaInput in = RandomMerge(c, args.refs, args.views);
   std::printf("magma-bench: %s weights, %lld parameters, device %s, %d references + %d new views\n",
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.refs, args.views);

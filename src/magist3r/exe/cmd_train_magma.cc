@@ -328,14 +328,7 @@ void RunMagmaEval(TrainArgs a, const std::string& weights, const std::string& ou
   std::vector<double> rot, centre, total, reg, pose, geo, baseline;
   for (std::size_t i = 0; i < pool.samples.size(); ++i) {
     const MagmaTrainSample& s = pool.samples[i];
-    MagmaInput in;
-    in.num_refs = s.num_refs;
-    in.num_new = s.num_new;
-    in.ref_pts = s.ref_pts;
-    in.src_pts = s.src_pts;
-    in.vggt_tokens = s.vggt_tokens;
-    in.pose_tokens = s.pose_tokens;
-    in.salad_tokens = s.salad_tokens;
+    const MagmaInput in = s.ToMagmaInput();
     const MagmaResult r = runner->Run(in);
     const training::NewViewErrors e = training::MagmaNewViewErrors(s, r.pts3d);
     rot.insert(rot.end(), e.rotation_deg.begin(), e.rotation_deg.end());

@@ -16,10 +16,6 @@
 namespace magist3r {
 namespace {
 
-Eigen::Matrix<double, 7, 7> Covariance(const Eigen::Matrix<double, 7, 7>& information) {
-  return information.completeOrthogonalDecomposition().pseudoInverse();
-}
-
 
 class JointMerger final : public LoopMerger {
  public:
@@ -81,8 +77,8 @@ LoopMergeResult JointMerger::Merge(const LoopMergeInput& input) {
   //   = query_from_candidate Exp(Ad(candidate_from_J) (d1 - d2)).
   const Eigen::Matrix<double, 7, 7> A = Sim3Adjoint(ac.target_from_source);
   const Eigen::Matrix<double, 7, 7> cov =
-      A * (Covariance(aq.information) + Covariance(ac.information)) * A.transpose();
-  out.information = Covariance(cov);
+      A * (CovarianceOf(aq.information) + CovarianceOf(ac.information)) * A.transpose();
+  out.information = CovarianceOf(cov);
   out.information = 0.5 * (out.information + out.information.transpose()).eval();
   out.failure = FeatureDisagreement(out.query_from_candidate, input, options_, "joint");
   if (!out.failure.empty()) return out;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Dense>
+
 #include "magist3r/geometry/lie.h"
 #include "magist3r/util/check.h"
 
@@ -72,6 +74,10 @@ Submap OneFrameSubmap(const WindowPrediction& p, std::size_t i, int frame) {
   sf.submap_from_cam = f.window_from_cam;
   s.frames.push_back(sf);
   return s;
+}
+
+Eigen::Matrix<double, 7, 7> CovarianceOf(const Eigen::Matrix<double, 7, 7>& information) {
+  return information.completeOrthogonalDecomposition().pseudoInverse();
 }
 
 std::string FeatureDisagreement(const Sim3d& j, const LoopMergeInput& input, const LoopMergerOptions& options,

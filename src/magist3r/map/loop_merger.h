@@ -106,6 +106,8 @@ using MagmaPredictor = std::function<MagmaMergePrediction(const MagmaMergeReques
 std::vector<int> FramesNearKeyframe(const Submap& submap, int count);
 // Frame `i` of a prediction as a one-frame submap (frame id `frame`).
 Submap OneFrameSubmap(const WindowPrediction& prediction, std::size_t i, int frame);
+// The covariance of an estimate with this information (pseudo-inverse).
+Eigen::Matrix<double, 7, 7> CovarianceOf(const Eigen::Matrix<double, 7, 7>& information);
 // "" when `estimate` agrees with the verified feature matches within the
 // joint_* limits, else why not (prefixed with `strategy`).
 std::string FeatureDisagreement(const Sim3d& estimate, const LoopMergeInput& input, const LoopMergerOptions& options,

@@ -24,8 +24,6 @@ namespace {
 
 using Mat7 = Eigen::Matrix<double, 7, 7>;
 
-Mat7 CovarianceOf(const Mat7& information) { return information.completeOrthogonalDecomposition().pseudoInverse(); }
-
 class MagmaLoopMerger final : public LoopMerger {
  public:
   MagmaLoopMerger(const LoopMergerOptions& options, MagmaPredictor magma)

@@ -80,7 +80,9 @@ TEST(MagmaSamples, MergesFromAGeneratedSceneAreConsistentAndCovisible) {
     // The primary reference is the global frame.
     for (int k = 0; k < 16; ++k) EXPECT_NEAR(s.gt_c2w[k], k % 5 == 0 ? 1.0 : 0.0, 1e-6);
     for (std::size_t i = 0; i < px * 3; ++i)
-      if (s.gt_valid[i / 3]) EXPECT_NEAR(s.gt_pts[i], s.gt_cam_pts[i], 1e-5);
+      if (s.gt_valid[i / 3]) {
+        EXPECT_NEAR(s.gt_pts[i], s.gt_cam_pts[i], 1e-5);
+      }
     // Inputs: the references' points follow the ground truth up to the
     // window's scale (and the source's errors): correlation close to 1.
     double sxy = 0, sxx = 0, syy = 0;
@@ -175,14 +177,7 @@ TEST(MagmaTiny, TheShippedWeightsLoadAndPlaceNewViewsOfAGeneratedMerge) {
   auto median_rotation = [&](MagmaRunner& runner) {
     std::vector<double> rot;
     for (const MagmaTrainSample& s : samples) {
-      MagmaInput in;
-      in.num_refs = s.num_refs;
-      in.num_new = s.num_new;
-      in.ref_pts = s.ref_pts;
-      in.src_pts = s.src_pts;
-      in.vggt_tokens = s.vggt_tokens;
-      in.pose_tokens = s.pose_tokens;
-      in.salad_tokens = s.salad_tokens;
+      const MagmaInput in = s.ToMagmaInput();
       const NewViewErrors e = MagmaNewViewErrors(s, runner.Run(in).pts3d);
       rot.insert(rot.end(), e.rotation_deg.begin(), e.rotation_deg.end());
     }

@@ -169,6 +169,18 @@ std::string StateKey(const torch::Tensor& p) {
 
 }  // namespace
 
+MagmaInput MagmaTrainSample::ToMagmaInput() const {
+  MagmaInput in;
+  in.num_refs = num_refs;
+  in.num_new = num_new;
+  in.ref_pts = ref_pts;
+  in.src_pts = src_pts;
+  in.vggt_tokens = vggt_tokens;
+  in.pose_tokens = pose_tokens;
+  in.salad_tokens = salad_tokens;
+  return in;
+}
+
 void MagmaTrainSample::Check(const MagmaConfig& c) const {
   const std::size_t v = num_views(), px = static_cast<std::size_t>(res) * res, g2 = c.num_tokens();
   MAGIST3R_REQUIRE(num_refs >= 1 && num_new >= 1, origin, ": a training sample needs references and new views, got ",

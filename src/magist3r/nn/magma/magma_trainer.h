@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "magist3r/nn/magma/magma_config.h"
+#include "magist3r/nn/magma/magma_runner.h"
 
 namespace magist3r {
 
@@ -50,6 +51,8 @@ struct MagmaTrainSample {
   std::string origin;             // for messages: scene, agent, frames
 
   int num_views() const { return num_refs + num_new; }
+  // The merge alone, for MagmaRunner.
+  MagmaInput ToMagmaInput() const;
   // Throws magist3r::Error naming the origin and the array whose size is wrong.
   void Check(const MagmaConfig& config) const;
 };
