@@ -39,6 +39,16 @@ const std::vector<Row>& Rows() {
       {"vggt config embed_dim 10^12", {"vggt-bench", "--config", "TMP/huge.json"}, 1, {"huge.json", "embed_dim"}, true},
       {"vggt weights a FIFO", {"vggt", "--weights", "TMP/fifo", "--input", "TMP/fifo", "--output", "TMP/o"}, 1,
        {"TMP/fifo", "not a regular file"}, true},
+      {"train-magma without data", {"train-magma", "--out", "TMP/new", "--vggt-omega-weights", "w", "--salad-weights",
+       "s"}, 1, {"no training data", "--data", "--generate"}, true},
+      {"train-magma lr 0", {"train-magma", "--out", "TMP/new", "--vggt-omega-weights", "w", "--salad-weights", "s",
+       "--generate", "1", "--lr", "0"}, 1, {"--lr must be in (0, 1)"}, true},
+      {"train-magma into a folder that holds a run", {"train-magma", "--out", "TMP/run", "--vggt-omega-weights", "w",
+       "--salad-weights", "s", "--generate", "1"}, 1, {"TMP/run already holds a training run", "--resume"}, true},
+      {"train-magma resume without a checkpoint", {"train-magma", "--out", "TMP/full", "--vggt-omega-weights", "w",
+       "--salad-weights", "s", "--generate", "1", "--resume"}, 1, {"--resume: no checkpoint in TMP/full"}, true},
+      {"magma-eval config missing", {"magma-eval", "--config", "TMP/none.json", "--vggt-omega-weights", "w",
+       "--salad-weights", "s", "--data", "TMP/full"}, 1, {"none.json"}, true},
       {"vggt input /dev/zero", {"vggt", "--weights", "/dev/zero", "--input", "/dev/zero", "--output", "TMP/o"}, 1,
        {"/dev/zero", "not a regular file"}, true},
   };
@@ -61,6 +71,8 @@ TEST_P(CliBadInput, ExitCodeMessageAndNothingTouched) {
   Scratch tmp("cli_" + std::to_string(GetParam()));
   fs::create_directories(tmp.path() / "full");
   WriteFile(tmp / "full/mine.txt", "x");
+  fs::create_directories(tmp.path() / "run");
+  WriteFile(tmp / "run/checkpoint.safetensors", "x");
   WriteFile(tmp / "depth.json", R"({"depth": 4.5})");
   WriteFile(tmp / "huge.json", R"({"embed_dim": 1000000000000})");
   ASSERT_EQ(::mkfifo((tmp.path() / "fifo").c_str(), 0600), 0);

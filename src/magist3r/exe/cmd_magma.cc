@@ -106,16 +106,19 @@ void RunMagma(const MagmaArgs& args) {
   std::printf("wrote %s\n", args.output.c_str());
 }
 
+// n standard normal values.
+std::vector<float> NormalValues(std::mt19937& rng, std::size_t n) {
+  std::normal_distribution<float> normal;
+  std::vector<float> x(n);
+  for (float& e : x) e = normal(rng);
+  return x;
+}
+
 // A merge of standard normal inputs at the configuration's sizes (seeded).
 MagmaInput RandomMerge(const MagmaConfig& c, int refs, int views) {
   const std::size_t v = refs + views, res2 = static_cast<std::size_t>(c.l2w_res) * c.l2w_res, grid = c.num_tokens();
   std::mt19937 rng(0);
-  std::normal_distribution<float> normal;
-  auto random = [&](std::size_t n) {
-    std::vector<float> x(n);
-    for (float& e : x) e = normal(rng);
-    return x;
-  };
+  auto random = [&](std::size_t n) { return NormalValues(rng, n); };
   MagmaInput in;
   in.num_refs = refs;
   in.num_new = views;
@@ -153,12 +156,7 @@ void RunMagmaTrainBench(const MagmaBenchArgs& args) {
   s.pose_tokens = merge.pose_tokens;
   s.salad_tokens = merge.salad_tokens;
   std::mt19937 rng(1);
-  std::normal_distribution<float> normal;
-  auto random = [&](std::size_t n) {
-    std::vector<float> x(n);
-    for (float& e : x) e = normal(rng);
-    return x;
-  };
+  auto random = [&](std::size_t n) { return NormalValues(rng, n); };
   s.gt_cam_pts = random(v * px * 3);
   for (std::size_t i = 2; i < s.gt_cam_pts.size(); i += 3) s.gt_cam_pts[i] = 2.0f + std::abs(s.gt_cam_pts[i]);
   s.gt_pts = s.gt_cam_pts;

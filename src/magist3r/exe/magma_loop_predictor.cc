@@ -7,7 +7,6 @@
 #include "magist3r/official/backbone_features.h"
 #include "magist3r/official/magma_merger.h"
 #include "magist3r/official/point_map_features.h"
-#include "magist3r/official/registration.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r::cli {
@@ -40,12 +39,7 @@ Group PredictGroup(const MagmaLoopNetworks& n, const JointWindowRequest& r) {
   points.LeaveMissingTokensEmpty();
   g.features = points.FeaturesOf(g.prediction, frames);
   official::BackbonesFeatureSource tokens(*n.backbones, seq, n.backbone_resolution, c.l2w_res);
-  std::vector<official::FrameFeatures> t = tokens.Predict(frames);
-  for (std::size_t k = 0; k < t.size(); ++k) {
-    g.features[k].vggt_tokens = std::move(t[k].vggt_tokens);
-    g.features[k].pose_tokens = std::move(t[k].pose_tokens);
-    g.features[k].salad_tokens = std::move(t[k].salad_tokens);
-  }
+  official::TakeTokens(tokens.Predict(frames), &g.features);
   return g;
 }
 
@@ -58,27 +52,11 @@ MagmaPredictor MakeMagmaLoopPredictor(MagmaLoopNetworks networks) {
     std::lock_guard<std::mutex> lock(*mutex);
     Group refs = PredictGroup(*n, request.references);
     Group news = PredictGroup(*n, request.new_views);
-    const std::size_t px = refs.features.empty() ? 0 : refs.features[0].depth_conf.size();
-    std::vector<std::vector<bool>> ref_valid, new_valid;
-    std::vector<official::MergeView> ref_views, new_views;
-    for (const auto& f : refs.features)
-      ref_valid.push_back(official::TopRatioMask(std::vector<double>(f.depth_conf.begin(), f.depth_conf.end()),
-                                                 n->ref_keep_ratio));
-    for (const auto& f : news.features) {
-      new_valid.emplace_back(px);
-      for (std::size_t i = 0; i < px; ++i)
-        new_valid.back()[i] = f.depth_conf[i] > n->depth_conf_thres && f.cam_points[i].allFinite();
-    }
-    for (std::size_t k = 0; k < refs.features.size(); ++k) {
-      const auto& f = refs.features[k];
-      ref_views.push_back({&f.world_points, &ref_valid[k], &f.vggt_tokens, &f.pose_tokens, &f.salad_tokens});
-    }
-    for (std::size_t k = 0; k < news.features.size(); ++k) {
-      const auto& f = news.features[k];
-      new_views.push_back({&f.cam_points, &new_valid[k], &f.vggt_tokens, &f.pose_tokens, &f.salad_tokens});
-    }
     official::MergeInput in;
-    const double s = official::PrepareMergeInput(ref_views, new_views, &in);
+    std::vector<std::vector<bool>> new_valid;
+    const double s = official::PrepareWindowMerge(refs.features, news.features, n->ref_keep_ratio,
+                                                  n->depth_conf_thres, &in, &new_valid);
+    const std::size_t px = refs.features[0].depth_conf.size();
     official::MagmaMerger merger(*n->magma);
     const official::MergeOutput out = merger.Merge(in);
     MagmaMergePrediction p;

@@ -94,6 +94,17 @@ class BackbonesFeatureSource : public FeatureSource {
   int resolution_, res_;
 };
 
+// MAGMA's tokens and the SALAD descriptor of `from` moved into `to`, frame by frame.
+inline void TakeTokens(std::vector<FrameFeatures> from, std::vector<FrameFeatures>* to) {
+  MAGIST3R_REQUIRE(from.size() == to->size(), "token source: ", from.size(), " frames for ", to->size());
+  for (std::size_t k = 0; k < from.size(); ++k) {
+    (*to)[k].vggt_tokens = std::move(from[k].vggt_tokens);
+    (*to)[k].pose_tokens = std::move(from[k].pose_tokens);
+    (*to)[k].salad_tokens = std::move(from[k].salad_tokens);
+    (*to)[k].descriptor = std::move(from[k].descriptor);
+  }
+}
+
 // Point maps, confidences and cameras of `points` (e.g. the simulated
 // source through PointMapFeatureSource), MAGMA's tokens and the SALAD
 // descriptor of the backbones on the same frames: how the magma-tiny model is
@@ -103,14 +114,7 @@ class BackboneTokensSource : public FeatureSource {
   BackboneTokensSource(FeatureSource& points, BackbonesFeatureSource& tokens) : points_(points), tokens_(tokens) {}
   std::vector<FrameFeatures> Predict(const std::vector<int>& frames) override {
     std::vector<FrameFeatures> out = points_.Predict(frames);
-    std::vector<FrameFeatures> t = tokens_.Predict(frames);
-    MAGIST3R_REQUIRE(out.size() == t.size(), "token source: ", t.size(), " frames for ", out.size());
-    for (std::size_t k = 0; k < out.size(); ++k) {
-      out[k].vggt_tokens = std::move(t[k].vggt_tokens);
-      out[k].pose_tokens = std::move(t[k].pose_tokens);
-      out[k].salad_tokens = std::move(t[k].salad_tokens);
-      out[k].descriptor = std::move(t[k].descriptor);
-    }
+    TakeTokens(tokens_.Predict(frames), &out);
     return out;
   }
 

@@ -101,6 +101,29 @@ double PrepareMergeInput(const std::vector<MergeView>& refs, const std::vector<M
   return s;
 }
 
+double PrepareWindowMerge(const std::vector<FrameFeatures>& refs, const std::vector<FrameFeatures>& news,
+                          double ref_keep_ratio, double depth_conf_thres, MergeInput* out,
+                          std::vector<std::vector<bool>>* new_valid) {
+  std::vector<std::vector<bool>> ref_mask, new_mask;
+  for (const FrameFeatures& f : refs)
+    ref_mask.push_back(TopRatioMask(std::vector<double>(f.depth_conf.begin(), f.depth_conf.end()), ref_keep_ratio));
+  for (const FrameFeatures& f : news) {
+    new_mask.emplace_back(f.depth_conf.size());
+    for (std::size_t i = 0; i < f.depth_conf.size(); ++i)
+      new_mask.back()[i] = f.depth_conf[i] > depth_conf_thres && f.cam_points[i].allFinite();
+  }
+  std::vector<MergeView> ref_views, new_views;
+  for (std::size_t k = 0; k < refs.size(); ++k)
+    ref_views.push_back({&refs[k].world_points, &ref_mask[k], &refs[k].vggt_tokens, &refs[k].pose_tokens,
+                         &refs[k].salad_tokens});
+  for (std::size_t k = 0; k < news.size(); ++k)
+    new_views.push_back({&news[k].cam_points, &new_mask[k], &news[k].vggt_tokens, &news[k].pose_tokens,
+                         &news[k].salad_tokens});
+  const double s = PrepareMergeInput(ref_views, new_views, out);
+  if (new_valid) *new_valid = std::move(new_mask);
+  return s;
+}
+
 void OfficialOptions::Check() const {
   MAGIST3R_REQUIRE(res >= 1 && res <= 4096, "official option res must be in [1, 4096], got ", res);
   MAGIST3R_REQUIRE(win_len >= 2 && win_len <= 256, "official option win_len must be in [2, 256], got ", win_len);

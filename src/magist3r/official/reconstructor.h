@@ -79,6 +79,14 @@ struct MergeView {
 // their multi-view scale (returned), each new view's valid points by its own
 // scale, invalid pixels 0; tokens references first.
 double PrepareMergeInput(const std::vector<MergeView>& refs, const std::vector<MergeView>& news, MergeInput* out);
+// The same for two groups predicted on their own (training merges, the
+// inter-agent MAGMA merge): the references' window frame is the primary
+// reference's (its first frame), their pixels the top ref_keep_ratio of
+// confidence; a new view's pixels those above depth_conf_thres with a finite
+// point (returned in new_valid when given).
+double PrepareWindowMerge(const std::vector<FrameFeatures>& refs, const std::vector<FrameFeatures>& news,
+                          double ref_keep_ratio, double depth_conf_thres, MergeInput* out,
+                          std::vector<std::vector<bool>>* new_valid = nullptr);
 
 class Merger {
  public:

@@ -124,7 +124,6 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const S
                    "agent ", seq.name(), ": ", seq.NumFrames(), " frames are too few for ", o.num_refs,
                    " references and ", o.num_new, " new views in the ", MagmaRegimeName(o.regime), " regime");
   std::mt19937_64 rng(seed);
-  const std::size_t px = static_cast<std::size_t>(o.res) * o.res;
   std::vector<MagmaTrainSample> out;
   for (int n = 0; n < count; ++n) {
     std::vector<int> window, refs;
@@ -152,24 +151,8 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const S
     s.num_new = o.num_new;
     s.res = o.res;
     s.origin = StrCat("agent ", seq.name(), " references ", Frames(refs), " new views ", Frames(window));
-    // References: the window frame is the primary reference's (frame 0 of the prediction).
-    std::vector<std::vector<bool>> ref_valid, new_valid;
-    for (const auto& f : rf)
-      ref_valid.push_back(official::TopRatioMask(std::vector<double>(f.depth_conf.begin(), f.depth_conf.end()),
-                                                 o.ref_keep_ratio));
-    for (const auto& f : nf) {
-      new_valid.emplace_back(px);
-      for (std::size_t i = 0; i < px; ++i) new_valid.back()[i] = f.depth_conf[i] > o.depth_conf_thres;
-    }
-    std::vector<official::MergeView> ref_views, new_views;
-    for (std::size_t k = 0; k < rf.size(); ++k)
-      ref_views.push_back({&rf[k].world_points, &ref_valid[k], &rf[k].vggt_tokens, &rf[k].pose_tokens,
-                           &rf[k].salad_tokens});
-    for (std::size_t k = 0; k < nf.size(); ++k)
-      new_views.push_back({&nf[k].cam_points, &new_valid[k], &nf[k].vggt_tokens, &nf[k].pose_tokens,
-                           &nf[k].salad_tokens});
     official::MergeInput in;
-    official::PrepareMergeInput(ref_views, new_views, &in);
+    official::PrepareWindowMerge(rf, nf, o.ref_keep_ratio, o.depth_conf_thres, &in);
     s.ref_pts = std::move(in.ref_pts);
     s.src_pts = std::move(in.src_pts);
     s.vggt_tokens = std::move(in.vggt_tokens);

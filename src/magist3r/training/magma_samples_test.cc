@@ -94,7 +94,7 @@ TEST(MagmaSamples, MergesFromAGeneratedSceneAreConsistentAndCovisible) {
     }
     EXPECT_GT(sxy / std::sqrt(sxx * syy), 0.95);
   }
-  // References from the even frames, new views from the odd ones.
+  // Every merge names its references and new views (the split itself: the test above).
   for (const MagmaTrainSample& s : samples) {
     const std::string refs = s.origin.substr(s.origin.find("references ") + 11);
     EXPECT_THAT(s.origin, HasSubstr("new views "));
