@@ -182,6 +182,7 @@ void RunTrain(TrainArgs a) {
   MAGIST3R_REQUIRE(a.generate >= 0 && a.generate <= 1000 && a.val_generate >= 0 && a.val_generate <= 1000,
                    "--generate and --val-generate must be in [0, 1000]");
   MAGIST3R_REQUIRE(!a.data.empty() || a.generate > 0, "no training data: give --data DIR ... or --generate N");
+  training::ParseMagmaRegime(a.regime);  // before any scene is generated
   MAGIST3R_REQUIRE(a.scene_frames >= 2 * (a.refs + a.views) && a.scene_size >= a.resolution / 2,
                    "--scene-frames must be >= 2 (refs + views) and --scene-size >= half the backbone resolution");
   MAGIST3R_REQUIRE(a.resolution % 16 == 0 && a.resolution >= 32, "--backbone-resolution must be a multiple of 16 "
@@ -304,6 +305,9 @@ double MedianOf(std::vector<double> v) {
 
 // `magist3r magma-eval`: MAGMA weights on merges of held-out data.
 void RunMagmaEval(TrainArgs a, const std::string& weights, const std::string& out_json) {
+  MAGIST3R_REQUIRE(!a.data.empty() || a.generate > 0, "no data: give --data DIR ... or --generate N");
+  if (a.generate > 0) MAGIST3R_REQUIRE(!a.out.empty(), "--generate needs --out (where the scenes are written)");
+  training::ParseMagmaRegime(a.regime);  // before any scene is generated
   MagmaRunnerOptions ro;
   ro.weights = weights;
   ro.config = a.train.config;
@@ -316,8 +320,6 @@ void RunMagmaEval(TrainArgs a, const std::string& weights, const std::string& ou
   a.backbones.l2w_res = config.l2w_res;
   a.backbones.l2w_grid = config.l2w_grid;
   a.backbones.num_threads = a.train.num_threads;
-  MAGIST3R_REQUIRE(!a.data.empty() || a.generate > 0, "no data: give --data DIR ... or --generate N");
-  if (a.generate > 0) MAGIST3R_REQUIRE(!a.out.empty(), "--generate needs --out (where the scenes are written)");
   for (int i = 0; i < a.generate; ++i)
     a.data.push_back(GenerateScene(a.out + "/scenes/scene_" + std::to_string(a.scene_seed + i), a.scene_seed + i,
                                    a.scene_frames, a.scene_size, a.quiet));
