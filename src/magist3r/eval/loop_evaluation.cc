@@ -110,6 +110,13 @@ LoopEvaluation EvaluateLoops(const std::vector<LoopGroundTruthKeyframe>& keyfram
       e.false_positive_overlaps.push_back(overlap[i][j]);
     }
   }
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (!excluded(i, j) && overlap[i][j] >= options.min_overlap && !seen.count({i, j})) {
+        e.missed_pairs.push_back({keyframes[i].agent, keyframes[i].submap_id, keyframes[j].agent,
+                                  keyframes[j].submap_id});
+        e.missed_overlaps.push_back(overlap[i][j]);
+      }
   e.precision = e.detected > 0 ? static_cast<double>(e.true_positives) / e.detected : 1.0;
   e.recall = e.true_loops > 0 ? static_cast<double>(e.true_positives) / e.true_loops : 1.0;
   return e;

@@ -68,6 +68,10 @@ struct LoopEvaluation {
   double recall = 1;        // true_positives / true_loops (1 when there are none)
   std::vector<LoopPair> false_positive_pairs;
   std::vector<double> false_positive_overlaps;
+  // True loops that were not detected, with their overlaps (where recall is
+  // lost: join them with run.json's server.loops to see why).
+  std::vector<LoopPair> missed_pairs;
+  std::vector<double> missed_overlaps;
   std::string Summary() const;
 };
 

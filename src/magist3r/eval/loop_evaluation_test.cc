@@ -1,3 +1,5 @@
+#include <string>
+
 #include <gtest/gtest.h>
 
 #include "magist3r/eval/loop_evaluation.h"
@@ -60,6 +62,16 @@ TEST(EvaluateLoops, CountsTruePositivesFalsePositivesAndMisses) {
   EXPECT_NEAR(e.recall, 0.5, 1e-12);
   ASSERT_EQ(e.false_positive_pairs.size(), 1u);
   EXPECT_EQ(e.false_positive_pairs[0].submap_b, 1);
+  // The true loops not detected: a0-a5 and a5-b0, with their overlaps.
+  ASSERT_EQ(e.missed_pairs.size(), 2u);
+  EXPECT_EQ(e.missed_pairs[0].agent_a + std::to_string(e.missed_pairs[0].submap_a) + e.missed_pairs[0].agent_b +
+                std::to_string(e.missed_pairs[0].submap_b),
+            "a0a5");
+  EXPECT_EQ(e.missed_pairs[1].agent_a + std::to_string(e.missed_pairs[1].submap_a) + e.missed_pairs[1].agent_b +
+                std::to_string(e.missed_pairs[1].submap_b),
+            "a5b0");
+  ASSERT_EQ(e.missed_overlaps.size(), 2u);
+  for (double v : e.missed_overlaps) EXPECT_GE(v, o.min_overlap);
 }
 
 TEST(EvaluateLoops, InterAgentOnlyLeavesOutSameAgentPairs) {

@@ -75,6 +75,15 @@ std::string TickLabel(double v, double step) {
   return Fmt(v, decimals);
 }
 
+nlohmann::ordered_json PairsJson(const std::vector<LoopPair>& pairs, const std::vector<double>& overlaps) {
+  nlohmann::ordered_json out = nlohmann::ordered_json::array();
+  for (std::size_t i = 0; i < pairs.size(); ++i)
+    out.push_back({{"a", {pairs[i].agent_a, pairs[i].submap_a}},
+                   {"b", {pairs[i].agent_b, pairs[i].submap_b}},
+                   {"overlap", overlaps[i]}});
+  return out;
+}
+
 nlohmann::ordered_json LoopJson(const LoopEvaluation& e, double min_overlap) {
   return nlohmann::ordered_json{{"pairs", e.num_pairs},
                                 {"true_loops", e.true_loops},
@@ -83,7 +92,9 @@ nlohmann::ordered_json LoopJson(const LoopEvaluation& e, double min_overlap) {
                                 {"false_positives", e.false_positives},
                                 {"precision", e.precision},
                                 {"recall", e.recall},
-                                {"min_overlap", min_overlap}};
+                                {"min_overlap", min_overlap},
+                                {"missed", PairsJson(e.missed_pairs, e.missed_overlaps)},
+                                {"false_positive_pairs", PairsJson(e.false_positive_pairs, e.false_positive_overlaps)}};
 }
 
 // Rows of the loop table: label and evaluation.
