@@ -69,6 +69,8 @@ void CheckRunArgs(const RunArgs& a) {
                    "--submap-points must be in [100, 100000000], got ", o.pipeline.submap.max_points);
   MAGIST3R_REQUIRE(o.server.merger.joint_frames_per_side >= 1 && o.server.merger.joint_frames_per_side <= 64,
                    "--joint-frames must be in [1, 64], got ", o.server.merger.joint_frames_per_side);
+  MAGIST3R_REQUIRE(o.pipeline.submap.min_voxel_frames >= 1 && o.pipeline.submap.min_voxel_frames <= 1000,
+                   "--min-voxel-frames must be in [1, 1000], got ", o.pipeline.submap.min_voxel_frames);
   MAGIST3R_REQUIRE(std::isfinite(o.pipeline.submap.min_confidence) && o.pipeline.submap.min_confidence >= 0 &&
                        o.pipeline.submap.min_confidence <= 1e6,
                    "--min-conf must be in [0, 1e6], got ", o.pipeline.submap.min_confidence);
@@ -235,6 +237,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"conf_percentile", opt.pipeline.submap.confidence_percentile},
       {"min_conf", opt.pipeline.submap.min_confidence},
       {"submap_points", opt.pipeline.submap.max_points},
+      {"min_voxel_frames", opt.pipeline.submap.min_voxel_frames},
       {"width", opt.source.simulated.width},
       {"seed", opt.source.simulated.seed},
       {"sim_preset", args->sim_preset},
@@ -385,6 +388,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--min-conf", o.pipeline.submap.min_confidence, "Absolute confidence threshold")
       ->capture_default_str();
+  cmd->add_option("--min-voxel-frames", o.pipeline.submap.min_voxel_frames,
+                  "Submap cloud: keep a voxel only when this many frames of the window put a point in it "
+                  "(1: all; 2 drops per-frame depth outliers floating in free space)")
+      ->capture_default_str();
   cmd->add_option("--submap-points", o.pipeline.submap.max_points, "Point budget per submap")
       ->capture_default_str();
   cmd->add_option("--width", o.source.simulated.width, "simulated source: prediction width (0 = native)")
@@ -455,6 +462,9 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--free-space-max-violation", o.server.free_space.max_violation,
                   "Link validation: largest share of points in another view's free space")
+      ->capture_default_str();
+  cmd->add_option("--free-space-max-view-violation", o.server.free_space.max_view_violation,
+                  "Link validation: largest share of the other side's points in one view's free space")
       ->capture_default_str();
   cmd->add_option("--free-space-max-views", o.server.free_space.max_views,
                   "Link validation: submaps per side nearest to the loop that take part")

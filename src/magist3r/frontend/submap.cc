@@ -18,6 +18,7 @@ void SubmapOptions::Check() const {
                    "option voxel_fraction must be in (0, 1), got ", voxel_fraction);
   MAGIST3R_REQUIRE(max_points >= 100, "--submap-points must be >= 100, got ",
                    max_points);
+  MAGIST3R_REQUIRE(min_voxel_frames >= 1, "--min-voxel-frames must be >= 1, got ", min_voxel_frames);
 }
 
 const DenseFrame* Submap::Dense(int frame) const {
@@ -85,6 +86,7 @@ Submap BuildSubmap(WindowPrediction prediction, const Window& window, const Agen
 
   PointCloud all;
   std::vector<float> depths;
+  std::vector<int> source_frame;  // per point of `all`: its frame in the window
   for (FramePrediction& f : prediction.frames) {
     SubmapFrame sf;
     sf.frame = f.frame;
@@ -100,6 +102,7 @@ Submap BuildSubmap(WindowPrediction prediction, const Window& window, const Agen
       all.colors.emplace_back(f.rgb.data[3 * i], f.rgb.data[3 * i + 1], f.rgb.data[3 * i + 2]);
       all.confidence.push_back(c);
       depths.push_back(f.depth.data[i]);
+      source_frame.push_back(static_cast<int>(s.frames.size()) - 1);
     }
   }
   if (!depths.empty()) {
@@ -108,7 +111,14 @@ Submap BuildSubmap(WindowPrediction prediction, const Window& window, const Agen
   }
   if (!all.empty()) {
     const double voxel = std::max(1e-9, options.voxel_fraction * s.median_depth);
-    s.points = VoxelDownsampleToBudget(all, voxel, options.max_points, &s.voxel_size);
+    // Support is counted on a grid of at least three pixel footprints at the
+    // median depth, so that a surface keeps its points at any resolution
+    // (a 1 % voxel holds less than one pixel of a frame at 128 px focal).
+    double focal = 0;
+    for (const SubmapFrame& f : s.frames) focal += 0.5 * (f.camera.fx + f.camera.fy) / s.frames.size();
+    const double support_voxel = focal > 0 ? std::max(voxel, 3.0 * s.median_depth / focal) : voxel;
+    s.points = VoxelDownsampleToBudget(KeepSupportedPoints(all, source_frame, support_voxel, options.min_voxel_frames),
+                                       voxel, options.max_points, &s.voxel_size);
   }
 
   const int key_frame_index = window.frames[window.keyframe];

@@ -33,6 +33,16 @@ struct SubmapOptions {
   double voxel_fraction = 0.01;
   // Maximum points kept per submap (the voxel grows until it fits).
   int max_points = 60000;
+  // A point of the submap cloud is kept only when at least this many of the
+  // window's frames put a confident point in its cell (1: every point; cells
+  // of the voxel or three pixel footprints at the median depth, the larger). A network's
+  // per-pixel depth outliers land alone in free space; a surface is seen by
+  // several frames of a window. Without this filter 1.5 % outlier pixels
+  // (the simulated source's vggt-like rate) made 17-25 % of the points that
+  // the map server's free-space check compares contradict true links (an
+  // 8-agent office of the tuning split); with 2 frames 8-12 %, with 3 2-6 %
+  // (docs/benchmarks.md, "Linking").
+  int min_voxel_frames = 3;
 
   void Check() const;
 };

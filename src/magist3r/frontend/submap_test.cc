@@ -1,3 +1,7 @@
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "magist3r/util/check.h"
@@ -9,7 +13,7 @@
 namespace magist3r {
 namespace {
 
-Submap MakeSubmap(const AgentSequence& seq, const Window& w, const SubmapOptions& opt) {
+WindowPrediction Predict(const AgentSequence& seq, const Window& w, const SimulatedSourceOptions& so) {
   WindowInput in;
   in.sequence = &seq;
   in.frames = w.frames;
@@ -17,10 +21,14 @@ Submap MakeSubmap(const AgentSequence& seq, const Window& w, const SubmapOptions
     in.rgb.push_back(seq.ReadRgb(f));
     in.depth.push_back(seq.ReadDepth(f));
   }
+  SimulatedSource source(so);
+  return source.Predict(in);
+}
+
+Submap MakeSubmap(const AgentSequence& seq, const Window& w, const SubmapOptions& opt) {
   SimulatedSourceOptions so;
   so.width = 64;
-  SimulatedSource source(so);
-  return BuildSubmap(source.Predict(in), w, seq, {w.frames.back()}, opt, 0);
+  return BuildSubmap(Predict(seq, w, so), w, seq, {w.frames.back()}, opt, 0);
 }
 
 TEST(BuildSubmap, FiltersByConfidencePercentileAndKeepsDenseFrames) {
@@ -31,6 +39,7 @@ TEST(BuildSubmap, FiltersByConfidencePercentileAndKeepsDenseFrames) {
   SubmapOptions opt;
   opt.max_points = 1000000;
   opt.voxel_fraction = 1e-6;  // effectively no downsampling
+  opt.min_voxel_frames = 1;   // (so every voxel holds one point of one frame)
   const Submap s = MakeSubmap(*seq, w, opt);
   ASSERT_EQ(s.frames.size(), 5u);
   EXPECT_EQ(s.Keyframe().frame, 4);
@@ -44,6 +53,53 @@ TEST(BuildSubmap, FiltersByConfidencePercentileAndKeepsDenseFrames) {
   EXPECT_NEAR(kept, 0.75, 0.03);
   for (float c : s.points.confidence) EXPECT_GE(c, s.confidence_threshold);
   EXPECT_GT(s.median_depth, 0);
+}
+
+// Depth outliers of single pixels (a tenth of the pixels, 10 % to 100 % off)
+// float in front of and behind the box's walls; kept only where three frames
+// put a point, few points float in front of what the keyframe saw.
+TEST(BuildSubmap, PointsThatOnlyOneFrameSupportsAreDropped) {
+  testing::BoxRoomOptions room;
+  room.width = 320;  // a pixel footprint well under the outliers' 10 % or more
+  room.height = 240;
+  const auto seq = testing::MakeBoxRoomSequence(room);
+  Window w;
+  w.frames = {0, 1, 2, 3, 4, 5};
+  w.keyframe = 2;
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+  so.width = 0;
+  so.difficulty_gain = 0;
+  so.outlier_fraction = 0.1;
+  SubmapOptions opt;
+  opt.confidence_percentile = 0;
+  // The share of the points the keyframe sees that float in front of what it
+  // saw (nearer than 90 % of the median depth of the 3x3 pixels around).
+  auto floating_share = [&](const Submap& s) {
+    const DenseFrame& kf = *s.Dense(s.Keyframe().frame);
+    const Rigid3d cam_from_submap = kf.submap_from_cam.Inverse();
+    int seen = 0, floating = 0;
+    for (const Eigen::Vector3f& p : s.points.points) {
+      const Eigen::Vector3d c = cam_from_submap * p.cast<double>();
+      if (c.z() <= 0) continue;
+      const Eigen::Vector2d uv = kf.camera.Project(c);
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      if (u < 1 || v < 1 || u >= kf.depth.width - 1 || v >= kf.depth.height - 1) continue;
+      std::vector<float> d;
+      for (int dv = -1; dv <= 1; ++dv)
+        for (int du = -1; du <= 1; ++du) d.push_back(kf.depth.at(u + du, v + dv));
+      std::nth_element(d.begin(), d.begin() + 4, d.end());
+      ++seen;
+      floating += c.z() < 0.9 * d[4];
+    }
+    return static_cast<double>(floating) / std::max(1, seen);
+  };
+  opt.min_voxel_frames = 1;
+  const Submap all = BuildSubmap(Predict(*seq, w, so), w, *seq, {}, opt, 0);
+  opt.min_voxel_frames = 3;
+  const Submap supported = BuildSubmap(Predict(*seq, w, so), w, *seq, {}, opt, 0);
+  EXPECT_GT(floating_share(all), 0.02);
+  EXPECT_LT(floating_share(supported), 0.25 * floating_share(all));
+  EXPECT_GT(supported.points.size(), all.points.size() / 3);
 }
 
 TEST(BuildSubmap, PointBudgetBoundsMemory) {

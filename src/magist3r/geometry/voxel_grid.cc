@@ -63,6 +63,38 @@ PointCloud VoxelDownsample(const PointCloud& cloud, double voxel_size) {
   return out;
 }
 
+PointCloud KeepSupportedPoints(const PointCloud& cloud, const std::vector<int>& sources, double voxel_size,
+                               int min_sources) {
+  MAGIST3R_CHECK(sources.size() == cloud.size());
+  if (min_sources <= 1) return cloud;
+  MAGIST3R_REQUIRE(voxel_size > 0 && std::isfinite(voxel_size), "voxel size must be positive, got ", voxel_size);
+  const double inv = 1.0 / voxel_size;
+  struct Support {
+    int sources = 0;
+    int last = -1;
+  };
+  std::unordered_map<std::uint64_t, Support> voxels;
+  voxels.reserve(cloud.size() / 4 + 16);
+  std::vector<std::uint64_t> keys(cloud.size(), 0);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!cloud.points[i].allFinite()) continue;
+    keys[i] = VoxelKey(cloud.points[i], inv);
+    Support& s = voxels[keys[i]];
+    if (sources[i] != s.last) {
+      s.last = sources[i];
+      ++s.sources;
+    }
+  }
+  PointCloud out;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (!cloud.points[i].allFinite() || voxels[keys[i]].sources < min_sources) continue;
+    out.points.push_back(cloud.points[i]);
+    if (cloud.HasColors()) out.colors.push_back(cloud.colors[i]);
+    if (cloud.HasConfidence()) out.confidence.push_back(cloud.confidence[i]);
+  }
+  return out;
+}
+
 PointCloud VoxelDownsampleToBudget(const PointCloud& cloud, double initial_voxel,
                                    std::size_t max_points, double* used_voxel) {
   MAGIST3R_REQUIRE(max_points > 0, "point budget must be positive");

@@ -1,3 +1,5 @@
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "magist3r/geometry/voxel_grid.h"
@@ -29,6 +31,38 @@ TEST(VoxelDownsample, BudgetIsRespected) {
   EXPECT_LE(d.size(), 500u);
   EXPECT_GT(d.size(), 100u);
   EXPECT_GT(voxel, 0.005);
+}
+
+// A surface seen by three frames keeps its points; points that one frame
+// alone puts in a voxel (depth outliers in free space) are dropped, however
+// many that frame puts there.
+TEST(KeepSupportedPoints, PointsOfVoxelsSeenByTooFewSourcesAreDropped) {
+  PointCloud c;
+  std::vector<int> frame;
+  for (int f = 0; f < 3; ++f) {
+    for (int i = 0; i < 10; ++i) {
+      c.points.emplace_back(0.1f * i + 0.05f, 0.05f, 0.f);
+      c.confidence.push_back(static_cast<float>(f));
+      frame.push_back(f);
+    }
+    if (f == 1) {  // two outliers of frame 1 in one voxel, one in another
+      c.points.emplace_back(0.55f, 0.55f, 0.5f);
+      c.points.emplace_back(0.56f, 0.55f, 0.5f);
+      c.points.emplace_back(0.25f, 0.35f, 0.8f);
+      c.confidence.insert(c.confidence.end(), {9.f, 9.f, 9.f});
+      frame.insert(frame.end(), {1, 1, 1});
+    }
+  }
+  EXPECT_EQ(KeepSupportedPoints(c, frame, 0.1, 1).size(), 33u);
+  const PointCloud d = KeepSupportedPoints(c, frame, 0.1, 2);
+  ASSERT_EQ(d.size(), 30u);
+  ASSERT_EQ(d.confidence.size(), 30u);
+  for (const Eigen::Vector3f& p : d.points) EXPECT_FLOAT_EQ(p.z(), 0.f);
+  for (float conf : d.confidence) EXPECT_LT(conf, 9.f);
+  EXPECT_EQ(KeepSupportedPoints(c, frame, 0.1, 3).size(), 30u);
+  EXPECT_EQ(KeepSupportedPoints(c, frame, 0.1, 4).size(), 0u);
+  // A coarser grid gathers the outliers with the surface's voxels.
+  EXPECT_EQ(KeepSupportedPoints(c, frame, 10.0, 2).size(), 33u);
 }
 
 }  // namespace

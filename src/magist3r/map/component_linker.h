@@ -71,6 +71,7 @@ struct LinkCheck {
   bool ok = true;
   double violation = -1;  // -1: not measured
   std::string failure;
+  double worst_view_violation = -1;  // the largest share of one view (-1: not measured)
 };
 
 struct LinkDecision {

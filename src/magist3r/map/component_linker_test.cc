@@ -213,6 +213,37 @@ TEST(LinkValidator, CostIsBoundedByTheViewsNearestTheLoop) {
   EXPECT_LE(r.comparable, 2 * 4 * 192);
 }
 
+// Twenty keyframes of the fixed side see the moved side's wall where it is;
+// one more looked through that place at a wall 1 m farther. Pooled, the one
+// view that contradicts is diluted below the pooled limit; per view it is
+// refused, and with the per-view rule off (a view needs more comparable
+// points than it has) the link passes.
+TEST(LinkValidator, OneViewThatSawThroughTheLinkRefusesIt) {
+  const Submap near = Wall(2.0), far = Wall(3.0);
+  Submap dense = Wall(2.0);
+  dense.points.points.clear();
+  const PinholeCamera& cam = dense.frames[0].camera;
+  for (int v = 0; v < 24; ++v)
+    for (int u = 0; u < 32; ++u) dense.points.points.push_back(cam.Unproject(Eigen::Vector2d(u, v), 2.0).cast<float>());
+  std::vector<LinkView> fixed(20, LinkView{&near, Sim3d()});
+  fixed.push_back({&far, Sim3d()});
+  const std::vector<LinkView> moved{{&dense, Sim3d()}};
+  LinkValidatorOptions o;
+  o.max_views = 32;
+  const LinkValidation r = LinkValidator(o).Validate(fixed, moved, Sim3d(), Eigen::Vector3d::Zero(),
+                                                     Eigen::Vector3d::Zero());
+  EXPECT_LT(r.violation, o.max_violation);
+  EXPECT_GT(r.violation, 0.0);
+  EXPECT_DOUBLE_EQ(r.worst_view_violation, 1.0);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.failure.find("one view"), std::string::npos) << r.failure;
+  o.min_view_points = 32 * 24 + 1;
+  const LinkValidation pooled = LinkValidator(o).Validate(fixed, moved, Sim3d(), Eigen::Vector3d::Zero(),
+                                                          Eigen::Vector3d::Zero());
+  EXPECT_TRUE(pooled.ok) << pooled.failure;
+  EXPECT_DOUBLE_EQ(pooled.worst_view_violation, 0.0);
+}
+
 // A wall whose left half is confident and right; its right half, of low
 // confidence, floats 0.8 m in front (what a 3R model does with a surface it
 // sees poorly). Pooled, the right half contradicts the fixed wall; leaving out

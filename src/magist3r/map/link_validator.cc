@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <cstdio>
 #include <numeric>
+#include <string>
 
 #include "magist3r/alignment/depth_consistency.h"
 #include "magist3r/util/check.h"
@@ -15,6 +17,9 @@ void LinkValidatorOptions::Check() const {
                    tolerance);
   MAGIST3R_REQUIRE(max_violation >= 0 && max_violation <= 1,
                    "--free-space-max-violation must be in [0, 1], got ", max_violation);
+  MAGIST3R_REQUIRE(max_view_violation >= 0 && max_view_violation <= 1,
+                   "--free-space-max-view-violation must be in [0, 1], got ", max_view_violation);
+  MAGIST3R_REQUIRE(min_view_points >= 1, "option free_space_min_view_points must be >= 1, got ", min_view_points);
   MAGIST3R_REQUIRE(max_views >= 1, "--free-space-max-views must be >= 1, got ", max_views);
   MAGIST3R_REQUIRE(max_points_per_submap >= 1, "option free_space_max_points must be >= 1, got ",
                    max_points_per_submap);
@@ -25,6 +30,12 @@ void LinkValidatorOptions::Check() const {
 LinkValidator::LinkValidator(const LinkValidatorOptions& options) : options_(options) { options_.Check(); }
 
 namespace {
+
+std::string Percent(double share) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f", 100 * share);
+  return buf;
+}
 
 // The views of a side nearest to `anchor` (by their submap origin), in `T`'s frame.
 std::vector<LinkView> Nearest(const std::vector<LinkView>& views, const Eigen::Vector3d& anchor,
@@ -53,8 +64,11 @@ float ConfidenceFloor(const PointCloud& cloud, double quantile) {
   return c[k];
 }
 
+// Every point of `points` against every view of `views`: the pooled counts,
+// and per view its own (appended to `per_view`).
 DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views,
-                         double tolerance, int max_points, double quantile) {
+                         double tolerance, int max_points, double quantile,
+                         std::vector<DepthConsistency>* per_view) {
   std::vector<float> floors;
   for (const LinkView& p : points) floors.push_back(ConfidenceFloor(p.submap->points, quantile));
   DepthConsistency c;
@@ -62,6 +76,7 @@ DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<
     const DenseFrame* kf = v.submap->Dense(v.submap->Keyframe().frame);
     if (kf == nullptr || kf->depth.empty()) continue;
     const Sim3d cam_from_world = (v.world_from_submap * Sim3d(kf->submap_from_cam)).Inverse();
+    DepthConsistency view;
     for (std::size_t j = 0; j < points.size(); ++j) {
       const PointCloud& cloud = points[j].submap->points;
       const Sim3d to_cam = cam_from_world * points[j].world_from_submap;
@@ -69,9 +84,11 @@ DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<
       const std::size_t step = std::max<std::size_t>(1, cloud.size() / max_points);
       for (std::size_t i = 0; i < cloud.size(); i += step) {
         if (filter && cloud.confidence[i] < floors[j]) continue;
-        c.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), kf->camera, kf->depth, tolerance));
+        view.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), kf->camera, kf->depth, tolerance));
       }
     }
+    c.Add(view);
+    per_view->push_back(view);
   }
   return c;
 }
@@ -84,17 +101,24 @@ LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const
   const std::vector<LinkView> f = Nearest(fixed, fixed_anchor, options_.max_views, Sim3d());
   const std::vector<LinkView> m = Nearest(moved, moved_anchor, options_.max_views, T);
   const double q = options_.min_confidence_quantile;
-  DepthConsistency c = Project(m, f, options_.tolerance, options_.max_points_per_submap, q);
-  c.Add(Project(f, m, options_.tolerance, options_.max_points_per_submap, q));
+  std::vector<DepthConsistency> per_view;
+  DepthConsistency c = Project(m, f, options_.tolerance, options_.max_points_per_submap, q, &per_view);
+  c.Add(Project(f, m, options_.tolerance, options_.max_points_per_submap, q, &per_view));
   LinkValidation out;
   out.views_fixed = static_cast<int>(f.size());
   out.views_moved = static_cast<int>(m.size());
   out.comparable = c.Comparable();
   out.violation = c.ViolationRatio();
-  out.ok = out.violation <= options_.max_violation;
-  if (!out.ok)
-    out.failure = StrCat("link refused: ", static_cast<int>(100 * out.violation),
+  for (const DepthConsistency& v : per_view)
+    if (v.Comparable() >= options_.min_view_points)
+      out.worst_view_violation = std::max(out.worst_view_violation, v.ViolationRatio());
+  out.ok = out.violation <= options_.max_violation && out.worst_view_violation <= options_.max_view_violation;
+  if (out.violation > options_.max_violation)
+    out.failure = StrCat("link refused: ", Percent(out.violation),
                          "% of the points contradict what the other side saw");
+  else if (!out.ok)
+    out.failure = StrCat("link refused: one view has ", Percent(out.worst_view_violation),
+                         "% of the other side's points in its free space");
   return out;
 }
 

@@ -23,8 +23,24 @@
 namespace magist3r {
 
 struct LinkValidatorOptions {
-  double tolerance = 0.1;
-  double max_violation = 0.15;
+  // A point violates a view's free space when it lies in front of what the
+  // view saw by more than this share of the depth. 0.2: the vggt-like
+  // source's depth errors of two submaps (noise, distortion, bias) reach 10 %
+  // together; a false link cuts through walls and furniture by far more.
+  double tolerance = 0.2;
+  // The link is refused when more than this share of all comparable points
+  // (both directions pooled) contradict it ...
+  double max_violation = 0.05;
+  // ... or when one view (a keyframe of either side, with at least
+  // min_view_points comparable points) has more than this share of the other
+  // side's points in its free space. A look-alike place agrees inside the
+  // repeated room and contradicts through its doors: pooled, the views that
+  // see the difference are diluted by those that do not. Chosen on the tuning
+  // split and the look-alike scenes (docs/benchmarks.md, "Linking"): true
+  // links read up to 4 % pooled and 18 % in their worst view, look-alike
+  // ones 6.5-12 % pooled and 32-38 % in their worst view.
+  double max_view_violation = 0.25;
+  int min_view_points = 200;
   int max_views = 16;
   int max_points_per_submap = 2000;
   // Only points whose confidence is at least this quantile of their submap's
@@ -45,6 +61,8 @@ struct LinkValidation {
   bool ok = true;
   double violation = 0;     // share of comparable points that contradict the link
   std::int64_t comparable = 0;
+  // The largest share of one view (with min_view_points comparable points).
+  double worst_view_violation = 0;
   int views_fixed = 0, views_moved = 0;  // submaps that took part per side
   std::string failure;
 };

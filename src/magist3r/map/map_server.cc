@@ -284,6 +284,7 @@ LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T
   LinkCheck c;
   c.ok = v.ok;
   c.violation = v.violation;
+  c.worst_view_violation = v.worst_view_violation;
   c.failure = v.failure;
   return c;
 }
@@ -299,6 +300,7 @@ void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
   const LinkDecision d = linker_.AddLoop(
       loop, [this](int f, int m, const Sim3d& T, int fn, int mn) { return ValidateLink(f, m, T, fn, mn); });
   rec.free_space_violation = d.check.violation;
+  rec.free_space_worst_view = d.check.worst_view_violation;
   for (int id : d.entered) {
     LoopRecord& r = report_.loops[id];
     r.in_graph = true;

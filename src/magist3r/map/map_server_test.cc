@@ -459,7 +459,7 @@ TEST(MapServer, FeaturesComputedByTheAgentGiveTheSameRunWithSmallerMessages) {
   const MessageOptions needs = on_agent.MessageNeeds();
   ASSERT_NE(needs.descriptor, nullptr);
   EXPECT_FALSE(needs.keyframe_dense);
-  std::size_t bytes_server = 0, bytes_agent = 0;
+  std::size_t bytes_server = 0, bytes_agent = 0, cloud_server = 0, cloud_agent = 0;
   for (MapServer* server : {&on_server, &on_agent}) {
     for (const auto& s : seqs) server->RegisterAgent(s->name());
     for (const auto& s : seqs) {
@@ -472,13 +472,19 @@ TEST(MapServer, FeaturesComputedByTheAgentGiveTheSameRunWithSmallerMessages) {
           EXPECT_TRUE(kf->rgb.empty() && kf->point_map.empty() && kf->confidence.empty());
         }
         (server == &on_agent ? bytes_agent : bytes_server) += MessageBytes(m);
+        (server == &on_agent ? cloud_agent : cloud_server) +=
+            m.submap.points.size() * (sizeof(Eigen::Vector3f) + 3 + sizeof(float));
         server->Submit(std::move(m));
       }
       server->FinishAgent(s->name());
     }
     server->Finish();
   }
-  EXPECT_LT(bytes_agent, bytes_server / 2);
+  // The same clouds travel both ways; what differs is the keyframe's dense
+  // data against its features.
+  EXPECT_EQ(cloud_agent, cloud_server);
+  // Measured 3.8 MB against 17.7 MB (2026-12-17).
+  EXPECT_LT(bytes_agent - cloud_agent, (bytes_server - cloud_server) / 4);
   EXPECT_EQ(on_agent.report().bytes_received, static_cast<std::int64_t>(bytes_agent));
   ASSERT_GT(on_server.report().accepted_inter, 0);
   EXPECT_EQ(on_agent.report().candidates, on_server.report().candidates);

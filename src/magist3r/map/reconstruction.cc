@@ -283,6 +283,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"rejected", l.rejected},
                      {"in_graph", l.in_graph},
                      {"free_space_violation", l.free_space_violation},
+                     {"free_space_worst_view", l.free_space_worst_view},
                      {"inliers", l.inliers},
                      {"failure", l.failure}});
   }
