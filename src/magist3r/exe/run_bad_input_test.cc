@@ -76,6 +76,10 @@ const std::vector<Row>& Rows() {
       {"min-conf 1e308", nullptr, {"--min-conf", "1e308", "--out", "OUT"}, 1, {"--min-conf"}},
       {"overlap as large as the window", nullptr, {"--overlap", "6", "--out", "OUT"}, 1, {"--overlap", "--window"}},
       {"inbox capacity -1", nullptr, {"--inbox-capacity", "-1", "--out", "OUT"}, 1, {"--inbox-capacity", "got -1"}},
+      {"min voxel frames 0", nullptr, {"--min-voxel-frames", "0", "--out", "OUT"}, 1,
+       {"--min-voxel-frames", "[1, 1000]", "got 0"}},
+      {"free-space view violation 2", nullptr, {"--free-space-max-view-violation", "2", "--out", "OUT"}, 1,
+       {"--free-space-max-view-violation", "[0, 1]", "got 2"}},
       {"replay order from a missing run", nullptr, {"--replay-order", "SCENE/nothing_here", "--out", "OUT"}, 1,
        {"--replay-order", "nothing_here"}},
       {"replay order from a run.json without one", [](const fs::path& root) {

@@ -9,6 +9,7 @@ magist3r_library(io
     image_io.cc
     ply.cc
     replica_dataset.cc
+    scannet_dataset.cc
     safetensors.cc
     trajectory.cc
     tum_dataset.cc

@@ -19,6 +19,16 @@
 //   frame). Depth = value / 5000. Default camera fr1 (517.3 516.5 318.6 255.3,
 //   640x480), overridden by camera.json in the folder. One agent named after
 //   the folder.
+// "scannet" (ScanNet's SensReader export; ScanNet++ and others exported the
+//   same way): SCENE/color/<n>.jpg, SCENE/depth/<n>.png (16-bit millimetres),
+//   SCENE/pose/<n>.txt (camera-to-world 4x4; -inf entries: no pose for that
+//   frame, no ground truth), SCENE/intrinsic/intrinsic_color.txt and
+//   intrinsic_depth.txt (4x4, fx 0 cx / 0 fy cy). The agent's camera is the
+//   depth camera at the depth maps' size; colour frames of another size or
+//   intrinsics (ScanNet: 1296x968 against 640x480) are resampled into it
+//   (registered sensors: one centre and orientation). Frames are the numbered
+//   colour images; each needs its depth map and pose file. Timestamps n / fps.
+//   One agent named after the folder. Auto-detected by the four folders.
 // "images": the .jpg/.jpeg/.png files of a folder sorted by name, one agent
 //   named after the folder; camera.json in the folder, else a centred camera
 //   with default_hfov_deg; timestamps index / fps.
@@ -46,6 +56,7 @@ namespace magist3r {
 std::unique_ptr<Dataset> OpenReplicaDataset(const std::string& scene, const std::string& format,
                                             const DatasetOptions& options);
 std::unique_ptr<Dataset> OpenTumDataset(const std::string& folder, const DatasetOptions& options);
+std::unique_ptr<Dataset> OpenScanNetDataset(const std::string& scene, const DatasetOptions& options);
 std::unique_ptr<Dataset> OpenImageFolderDataset(const std::string& folder,
                                                 const DatasetOptions& options);
 std::unique_ptr<Dataset> OpenVideoDataset(const std::string& path, const DatasetOptions& options);

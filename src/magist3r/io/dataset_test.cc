@@ -559,6 +559,116 @@ TEST(VideoDatasetErrors, VideoThatEndsEarlyReportsWhatDecodes) {
                         "past the end");
 }
 
+// A ScanNet export in miniature: colour 80x60 with its own intrinsics (the
+// principal point 4 px off centre), depth 40x30, a frame without a pose.
+// The colour is a linear function of the ray direction, so the colour the
+// reader resamples into the depth camera is known at every depth pixel.
+std::string WriteScanNetScene(const TempDir& tmp, const std::string& name) {
+  const std::string dir = tmp / name;
+  const PinholeCamera depth_cam(30, 30, 19.5, 14.5, 40, 30), color_cam(60, 60, 43.5, 29.5, 80, 60);
+  auto matrix = [](const Eigen::Matrix4d& m) {
+    std::string t;
+    for (int r = 0; r < 4; ++r)
+      t += StrCat(FormatDouble(m(r, 0)), " ", FormatDouble(m(r, 1)), " ", FormatDouble(m(r, 2)), " ",
+                  FormatDouble(m(r, 3)), "\n");
+    return t;
+  };
+  auto intrinsic = [&](const PinholeCamera& c) {
+    Eigen::Matrix4d K = Eigen::Matrix4d::Identity();
+    K(0, 0) = c.fx;
+    K(1, 1) = c.fy;
+    K(0, 2) = c.cx;
+    K(1, 2) = c.cy;
+    return matrix(K);
+  };
+  WriteText(dir + "/intrinsic/intrinsic_color.txt", intrinsic(color_cam));
+  WriteText(dir + "/intrinsic/intrinsic_depth.txt", intrinsic(depth_cam));
+  for (int i = 0; i < 3; ++i) {
+    RgbImage rgb(color_cam.width, color_cam.height, 3);
+    for (int v = 0; v < rgb.height; ++v)
+      for (int u = 0; u < rgb.width; ++u) {
+        const double x = (u - color_cam.cx) / color_cam.fx, y = (v - color_cam.cy) / color_cam.fy;
+        rgb.at(u, v, 0) = static_cast<std::uint8_t>(std::lround(128 + 100 * x));
+        rgb.at(u, v, 1) = static_cast<std::uint8_t>(std::lround(128 + 100 * y));
+        rgb.at(u, v, 2) = static_cast<std::uint8_t>(40 * i);
+      }
+    fs::create_directories(dir + "/color");
+    WriteRgbImage(StrCat(dir, "/color/", i, ".png"), rgb);
+    fs::create_directories(dir + "/depth");
+    WriteDepthPng(StrCat(dir, "/depth/", i, ".png"), DepthImage(40, 30, 1, 1.5f + 0.25f * i), 1000.0);
+    if (i == 1)
+      WriteText(StrCat(dir, "/pose/", i, ".txt"), "-inf -inf -inf -inf\n-inf -inf -inf -inf\n"
+                                                  "-inf -inf -inf -inf\n-inf -inf -inf -inf\n");
+    else
+      WriteText(StrCat(dir, "/pose/", i, ".txt"), matrix(AgentPose(0, i).ToMatrix4()));
+  }
+  return dir;
+}
+
+TEST(ScanNetDataset, ColourIntoTheDepthCameraPosesAndDepth) {
+  TempDir tmp;
+  const std::string dir = WriteScanNetScene(tmp, "scene0000_00");
+  const auto d = OpenDataset(dir);  // auto-detected by its four folders
+  ASSERT_EQ(d->agents.size(), 1u);
+  const AgentSequence& a = *d->agents[0];
+  EXPECT_EQ(a.name(), "scene0000_00");
+  ASSERT_EQ(a.NumFrames(), 3);
+  EXPECT_EQ(a.Camera().width, 40);
+  EXPECT_DOUBLE_EQ(a.Camera().fx, 30);
+  EXPECT_DOUBLE_EQ(a.Camera().cx, 19.5);
+  EXPECT_TRUE(a.HasDepth());
+  EXPECT_TRUE(a.HasGroundTruth());
+  EXPECT_NEAR(a.Timestamp(2), 2.0 / 30, 1e-12);
+  ASSERT_TRUE(a.GroundTruthWorldFromCam(0).has_value());
+  EXPECT_LT((a.GroundTruthWorldFromCam(2)->translation - AgentPose(0, 2).translation).norm(), 1e-9);
+  EXPECT_FALSE(a.GroundTruthWorldFromCam(1).has_value());  // -inf: no pose
+  EXPECT_NEAR(a.ReadDepth(2).at(7, 9), 2.0f, 1e-3);
+  const RgbImage rgb = a.ReadRgb(1);
+  ASSERT_EQ(rgb.width, 40);
+  ASSERT_EQ(rgb.height, 30);
+  const PinholeCamera& c = a.Camera();
+  for (int v = 3; v < 27; v += 4)
+    for (int u = 3; u < 37; u += 4) {
+      const double x = (u - c.cx) / c.fx, y = (v - c.cy) / c.fy;
+      EXPECT_NEAR(rgb.at(u, v, 0), 128 + 100 * x, 2.0) << u << "," << v;
+      EXPECT_NEAR(rgb.at(u, v, 1), 128 + 100 * y, 2.0) << u << "," << v;
+      EXPECT_EQ(rgb.at(u, v, 2), 40);
+    }
+  DatasetOptions every_other;
+  every_other.stride = 2;
+  every_other.format = "scannet";
+  EXPECT_EQ(OpenDataset(dir, every_other)->agents[0]->NumFrames(), 2);
+}
+
+TEST(ScanNetDatasetErrors, NameTheFileAndTheProblem) {
+  TempDir tmp;
+  {
+    const std::string dir = WriteScanNetScene(tmp, "no_intrinsic");
+    fs::remove(dir + "/intrinsic/intrinsic_depth.txt");
+    EXPECT_ERROR_CONTAINS(OpenDataset(dir), "intrinsic_depth.txt");
+  }
+  {
+    const std::string dir = WriteScanNetScene(tmp, "short_pose");
+    WriteText(dir + "/pose/2.txt", "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0\n");
+    EXPECT_ERROR_CONTAINS(OpenDataset(dir), "pose/2.txt", "16 numbers", "got 15");
+  }
+  {
+    const std::string dir = WriteScanNetScene(tmp, "not_a_rotation");
+    WriteText(dir + "/pose/0.txt", "2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
+    EXPECT_ERROR_CONTAINS(OpenDataset(dir), "pose/0.txt", "not a rotation");
+  }
+  {
+    const std::string dir = WriteScanNetScene(tmp, "no_depth");
+    fs::remove(dir + "/depth/2.png");
+    EXPECT_ERROR_CONTAINS(OpenDataset(dir), "depth/2.png", "colour frame");
+  }
+  {
+    const std::string dir = WriteScanNetScene(tmp, "bad_number");
+    WriteText(dir + "/pose/0.txt", "1 0 0 x\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
+    EXPECT_ERROR_CONTAINS(OpenDataset(dir), "pose/0.txt", "x");
+  }
+}
+
 TEST(DatasetOptions, CheckNamesTheField) {
   DatasetOptions o;
   o.stride = 0;

@@ -35,6 +35,12 @@ std::optional<Rigid3d> FileSequence::GroundTruthWorldFromCam(int frame) const {
 RgbImage FileSequence::ReadRgb(int frame) const {
   const FileFrame& f = At(frame);
   RgbImage image = ReadRgbImage(f.rgb_path);
+  if (rgb_camera_) {
+    MAGIST3R_REQUIRE(image.width == rgb_camera_->width && image.height == rgb_camera_->height, f.rgb_path,
+                     ": image is ", image.width, "x", image.height, " but the colour camera of agent '", name_,
+                     "' is ", rgb_camera_->width, "x", rgb_camera_->height);
+    return ResampleIntoCamera(image, *rgb_camera_, camera_);
+  }
   MAGIST3R_REQUIRE(image.width == camera_.width && image.height == camera_.height, f.rgb_path,
                    ": image is ", image.width, "x", image.height, " but the camera of agent '",
                    name_, "' is ", camera_.width, "x", camera_.height);

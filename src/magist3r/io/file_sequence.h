@@ -24,6 +24,11 @@ class FileSequence : public AgentSequence {
   // when every frame has a depth path. Frames must not be empty.
   FileSequence(std::string name, PinholeCamera camera, double depth_scale,
                std::vector<FileFrame> frames);
+  // RGB-D whose colour images have their own intrinsics (ScanNet: 1296x968
+  // colour, 640x480 depth, registered: one centre and orientation): ReadRgb
+  // resamples the colour image into `camera` (bilinear, each depth pixel's
+  // ray projected into the colour camera; black outside it).
+  void SetRgbCamera(const PinholeCamera& rgb_camera) { rgb_camera_ = rgb_camera; }
 
   std::string name() const override { return name_; }
   int NumFrames() const override { return static_cast<int>(frames_.size()); }
@@ -42,6 +47,7 @@ class FileSequence : public AgentSequence {
 
   std::string name_;
   PinholeCamera camera_;
+  std::optional<PinholeCamera> rgb_camera_;
   double depth_scale_;
   std::vector<FileFrame> frames_;
   bool has_depth_ = false;

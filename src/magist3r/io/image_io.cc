@@ -333,6 +333,34 @@ RgbImage ResizeRgb(const RgbImage& image, int width, int height) {
   return RgbFromCvMat(out);
 }
 
+RgbImage ResampleIntoCamera(const RgbImage& image, const PinholeCamera& from, const PinholeCamera& to) {
+  MAGIST3R_CHECK(!image.empty() && image.width == from.width && image.height == from.height && to.width > 0 &&
+                 to.height > 0 && from.fx > 0 && from.fy > 0 && to.fx > 0 && to.fy > 0);
+  cv::Mat src = ToCvMat(image);
+  PinholeCamera f = from;
+  // Shrinking by much: average first (bilinear samples of a much finer image
+  // alias), with the camera scaled alike (pixel centres at +0.5).
+  const double sx = to.fx / from.fx, sy = to.fy / from.fy;
+  if (sx < 0.9 && sy < 0.9) {
+    const int w = std::max(1, static_cast<int>(std::lround(from.width * sx)));
+    const int h = std::max(1, static_cast<int>(std::lround(from.height * sy)));
+    cv::Mat small;
+    cv::resize(src, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+    const double ax = static_cast<double>(w) / from.width, ay = static_cast<double>(h) / from.height;
+    f = PinholeCamera(from.fx * ax, from.fy * ay, (from.cx + 0.5) * ax - 0.5, (from.cy + 0.5) * ay - 0.5, w, h);
+    src = small;
+  }
+  cv::Mat map_x(to.height, to.width, CV_32FC1), map_y(to.height, to.width, CV_32FC1);
+  for (int v = 0; v < to.height; ++v)
+    for (int u = 0; u < to.width; ++u) {
+      map_x.at<float>(v, u) = static_cast<float>(f.fx * (u - to.cx) / to.fx + f.cx);
+      map_y.at<float>(v, u) = static_cast<float>(f.fy * (v - to.cy) / to.fy + f.cy);
+    }
+  cv::Mat out;
+  cv::remap(src, out, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
+  return RgbFromCvMat(out);
+}
+
 void ReadImageSize(const std::string& path, int* width, int* height) {
   const cv::Mat mat = DecodeFile(path, cv::IMREAD_UNCHANGED);
   *width = mat.cols;

@@ -15,6 +15,7 @@
 
 #include <string>
 
+#include "magist3r/geometry/camera.h"
 #include "magist3r/io/image.h"
 
 namespace magist3r {
@@ -35,6 +36,10 @@ void WriteFloatImage(const std::string& path, const Image<float>& image);
 
 // Resizes (area averaging when shrinking, bilinear when enlarging).
 RgbImage ResizeRgb(const RgbImage& image, int width, int height);
+// The image seen by camera `from`, as camera `to` with the same centre and
+// orientation sees it: each pixel of `to` takes the bilinear sample where its
+// ray meets `from`'s image (black outside it).
+RgbImage ResampleIntoCamera(const RgbImage& image, const PinholeCamera& from, const PinholeCamera& to);
 
 // Width and height of an image file without keeping the pixels (decodes it).
 void ReadImageSize(const std::string& path, int* width, int* height);

@@ -8,6 +8,7 @@
 #include "magist3r/io/file_sequence.h"
 #include "magist3r/io/file_utils.h"
 #include "magist3r/io/image_io.h"
+#include "magist3r/io/trajectory.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/logging.h"
 #include "magist3r/util/strings.h"
@@ -46,13 +47,7 @@ std::vector<Rigid3d> ReadReplicaPoses(const std::string& path) {
                      f.size());
     Eigen::Matrix4d m;
     for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = ParseDouble(f[i], where);
-    const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
-    const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-    MAGIST3R_REQUIRE(ortho < 1e-2 && R.determinant() > 0, where,
-                     ": the upper-left 3x3 block is not a rotation matrix");
-    MAGIST3R_REQUIRE((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-6,
-                     where, ": the last row of the 4x4 matrix must be 0 0 0 1");
-    poses.push_back(Rigid3d::FromMatrix4(m));
+    poses.push_back(WorldFromCamMatrix(m, where));
   }
   return poses;
 }

@@ -9,6 +9,16 @@
 
 namespace magist3r {
 
+Rigid3d WorldFromCamMatrix(const Eigen::Matrix4d& m, const std::string& where) {
+  const Eigen::Matrix3d R = m.topLeftCorner<3, 3>();
+  const double ortho = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  MAGIST3R_REQUIRE(ortho < 1e-2 && R.determinant() > 0, where,
+                   ": the upper-left 3x3 block is not a rotation matrix");
+  MAGIST3R_REQUIRE((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() < 1e-6, where,
+                   ": the last row of the 4x4 matrix must be 0 0 0 1");
+  return Rigid3d::FromMatrix4(m);
+}
+
 Trajectory ReadTumTrajectory(const std::string& path) {
   RequireFile(path, "trajectory file");
   Trajectory trajectory;

@@ -67,7 +67,12 @@ SequenceGroundTruth::SequenceGroundTruth(const AgentSequence& seq, int res) : re
   const std::size_t px = static_cast<std::size_t>(res) * res;
   for (int f = 0; f < seq.NumFrames(); ++f) {
     const std::optional<Rigid3d> pose = seq.GroundTruthWorldFromCam(f);
-    MAGIST3R_REQUIRE(pose.has_value(), seq.FrameSource(f), ": no ground-truth pose for this frame");
+    has_pose_.push_back(pose.has_value());
+    if (!pose) {
+      c2w_.push_back(Eigen::Matrix4d::Constant(kNaN));
+      cam_.emplace_back(px, Eigen::Vector3f(kNaN, kNaN, kNaN));
+      continue;
+    }
     c2w_.push_back(pose->ToMatrix4());
     const DepthImage depth = seq.ReadDepth(f);
     MAGIST3R_REQUIRE(depth.width == cam.width && depth.height == cam.height, seq.FrameSource(f), ": depth map is ",
@@ -87,6 +92,8 @@ SequenceGroundTruth::SequenceGroundTruth(const AgentSequence& seq, int res) : re
     }
     cam_.push_back(std::move(pts));
   }
+  MAGIST3R_REQUIRE(std::find(has_pose_.begin(), has_pose_.end(), true) != has_pose_.end(), "agent ", seq.name(),
+                   ": no frame has a ground-truth pose (", seq.FrameSource(0), ")");
 }
 
 double SequenceGroundTruth::Covisibility(int f, int c) const {
@@ -117,11 +124,18 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const S
   MAGIST3R_REQUIRE(gt.res() == o.res, "ground truth at ", gt.res(), " px for samples at ", o.res);
   MAGIST3R_REQUIRE(gt.num_frames() == seq.NumFrames(), "ground truth of ", gt.num_frames(), " frames for agent ",
                    seq.name(), " with ", seq.NumFrames());
-  const TrajectorySplit split = SplitTrajectory(seq.NumFrames(), o.regime);
+  // The paper's split over the frames with a pose (all of them, unless the
+  // dataset marks some unknown).
+  std::vector<int> posed;
+  for (int f = 0; f < seq.NumFrames(); ++f)
+    if (gt.has_pose(f)) posed.push_back(f);
+  TrajectorySplit split = SplitTrajectory(static_cast<int>(posed.size()), o.regime);
+  for (std::vector<int>* part : {&split.a, &split.b})
+    for (int& f : *part) f = posed[f];
   const std::vector<int>& reg = o.regime == MagmaRegime::kMultiAgent ? split.b : split.a;
   const int min_frames = o.regime == MagmaRegime::kMultiAgent ? std::max(o.num_refs, o.num_new) : o.num_refs + o.num_new;
   MAGIST3R_REQUIRE(static_cast<int>(reg.size()) >= o.num_new && static_cast<int>(split.a.size()) >= min_frames,
-                   "agent ", seq.name(), ": ", seq.NumFrames(), " frames are too few for ", o.num_refs,
+                   "agent ", seq.name(), ": ", posed.size(), " frames with a pose are too few for ", o.num_refs,
                    " references and ", o.num_new, " new views in the ", MagmaRegimeName(o.regime), " regime");
   std::mt19937_64 rng(seed);
   std::vector<MagmaTrainSample> out;

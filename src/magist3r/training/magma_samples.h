@@ -68,9 +68,11 @@ TrajectorySplit SplitTrajectory(int num_frames, MagmaRegime regime);
 // Ground truth of every frame at res x res (centre square, nearest pixel).
 class SequenceGroundTruth {
  public:
-  // Throws magist3r::Error naming the sequence's file when a depth map or a
-  // pose is missing or unreadable.
+  // Throws magist3r::Error naming the sequence's file when a depth map is
+  // missing or unreadable, or when no frame has a pose. Frames without a
+  // ground-truth pose (ScanNet's -inf poses) are kept out of every merge.
   SequenceGroundTruth(const AgentSequence& sequence, int res);
+  bool has_pose(int frame) const { return has_pose_[frame]; }
   int res() const { return res_; }
   int num_frames() const { return static_cast<int>(c2w_.size()); }
   const Eigen::Matrix4d& c2w(int frame) const { return c2w_[frame]; }
@@ -85,6 +87,7 @@ class SequenceGroundTruth {
   int res_;
   Eigen::Matrix3d k_;
   std::vector<Eigen::Matrix4d> c2w_;
+  std::vector<bool> has_pose_;
   std::vector<std::vector<Eigen::Vector3f>> cam_;
 };
 

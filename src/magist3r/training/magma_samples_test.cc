@@ -4,9 +4,13 @@
 // the errors for a dataset with a missing depth or pose file.
 #include "magist3r/training/magma_samples.h"
 
+#include <cctype>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
+#include <sstream>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -103,6 +107,58 @@ TEST(MagmaSamples, MergesFromAGeneratedSceneAreConsistentAndCovisible) {
   // Different seeds give different merges; the same seed the same.
   const auto again = MakeMagmaSamples(seq, gt, *f.source, o, 1, 11);
   EXPECT_EQ(again[0].origin, samples[0].origin);
+}
+
+// A sequence whose every third frame has no ground-truth pose (as ScanNet
+// marks frames its tracking lost), the rest as the wrapped one.
+class WithoutSomePoses : public AgentSequence {
+ public:
+  explicit WithoutSomePoses(const AgentSequence& s) : s_(s) {}
+  std::string name() const override { return s_.name(); }
+  int NumFrames() const override { return s_.NumFrames(); }
+  double Timestamp(int f) const override { return s_.Timestamp(f); }
+  PinholeCamera Camera() const override { return s_.Camera(); }
+  bool HasDepth() const override { return s_.HasDepth(); }
+  bool HasGroundTruth() const override { return true; }
+  std::optional<Rigid3d> GroundTruthWorldFromCam(int f) const override {
+    if (f % 3 == 1) return std::nullopt;
+    return s_.GroundTruthWorldFromCam(f);
+  }
+  RgbImage ReadRgb(int f) const override { return s_.ReadRgb(f); }
+  DepthImage ReadDepth(int f) const override { return s_.ReadDepth(f); }
+  std::string FrameSource(int f) const override { return s_.FrameSource(f); }
+
+ private:
+  const AgentSequence& s_;
+};
+
+TEST(MagmaSamples, FramesWithoutAPoseTakeNoPartInAnyMerge) {
+  const std::string dir = e2e::GeneratedScene("magma_samples", 1, 1, 60, 0.5, 7, 96, 64);
+  Fixture f = Open(dir);
+  const WithoutSomePoses seq(*f.dataset->agents[0]);
+  MagmaSampleOptions o;
+  o.num_refs = 3;
+  o.num_new = 4;
+  o.res = f.config.l2w_res;
+  o.min_covisibility = 0.3;
+  const SequenceGroundTruth gt(seq, o.res);
+  EXPECT_FALSE(gt.has_pose(1));
+  EXPECT_TRUE(gt.has_pose(2));
+  const std::vector<MagmaTrainSample> samples = MakeMagmaSamples(seq, gt, *f.source, o, 4, 11);
+  ASSERT_EQ(samples.size(), 4u);
+  int frames = 0;
+  for (const MagmaTrainSample& s : samples) {
+    SCOPED_TRACE(s.origin);
+    EXPECT_NO_THROW(s.Check(f.config));
+    for (std::size_t i = 0; i < s.gt_c2w.size(); ++i) EXPECT_TRUE(std::isfinite(s.gt_c2w[i]));
+    // The frame numbers the merge names.
+    std::string digits = s.origin.substr(s.origin.find("references "));
+    for (char& c : digits)
+      if (!std::isdigit(static_cast<unsigned char>(c))) c = ' ';
+    std::istringstream in(digits);
+    for (int n; in >> n; ++frames) EXPECT_NE(n % 3, 1) << "frame " << n << " has no pose";
+  }
+  EXPECT_EQ(frames, 4 * (3 + 4));
 }
 
 TEST(MagmaSamples, MissingDepthOrPoseFilesAreNamed) {
