@@ -252,6 +252,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"final_ricp", opt.final_ricp_baseline},
       {"tau_loop", opt.server.loop.database.tau_loop},
       {"loop_inliers", opt.server.loop.verification.min_inliers},
+      {"loop_guided_min_inliers", opt.server.loop.verification.guided_min_inliers},
       {"orb_features", opt.server.loop.orb.max_features},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
@@ -334,7 +335,7 @@ void AddRunCommand(CLI::App& app) {
   auto* cmd = app.add_subcommand("run", "Reconstruct the agents of a dataset (trajectories, map, run.json)");
   RunOptions& o = args->options;
   cmd->add_option("--dataset", args->dataset, "Dataset folder (or video file)")->required();
-  cmd->add_option("--format", args->format, "Dataset layout: auto, replica, aria, tum, images, video")
+  cmd->add_option("--format", args->format, "Dataset layout: auto, replica, aria, tum, scannet, images, video")
       ->capture_default_str();
   cmd->add_option("--agents", args->agents, "Comma-separated agent names, or 'all'")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();
@@ -495,6 +496,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--loop-inliers", o.server.loop.verification.min_inliers,
                   "Geometric verification: minimum RANSAC inliers")
+      ->capture_default_str();
+  cmd->add_option("--loop-guided-min-inliers", o.server.loop.verification.guided_min_inliers,
+                  "Geometric verification: below --loop-inliers but with at least this many inliers, match again "
+                  "near RANSAC's model and count again (0: off)")
       ->capture_default_str();
   cmd->add_option("--orb-features", o.server.loop.orb.max_features, "ORB features per keyframe")
       ->capture_default_str();

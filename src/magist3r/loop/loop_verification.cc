@@ -34,6 +34,11 @@ void LoopVerificationOptions::Check() const {
                    "LoopVerificationOptions.min_depth_consistency must be in [0, 1], got ", min_depth_consistency);
   MAGIST3R_REQUIRE(min_overlap_pixels >= 0, "LoopVerificationOptions.min_overlap_pixels must be >= 0, got ",
                    min_overlap_pixels);
+  MAGIST3R_REQUIRE(guided_min_inliers >= 0, "--loop-guided-min-inliers must be >= 0, got ", guided_min_inliers);
+  MAGIST3R_REQUIRE(guided_radius_relative > 0 && guided_radius_relative < 1,
+                   "LoopVerificationOptions.guided_radius_relative must be in (0, 1), got ", guided_radius_relative);
+  MAGIST3R_REQUIRE(guided_max_hamming >= 0 && guided_max_hamming <= 256,
+                   "LoopVerificationOptions.guided_max_hamming must be in [0, 256], got ", guided_max_hamming);
   MAGIST3R_REQUIRE(information_effective_points >= 1,
                    "LoopVerificationOptions.information_effective_points must be >= 1, got ",
                    information_effective_points);
@@ -77,6 +82,44 @@ std::vector<std::pair<int, int>> MatchOrb(const std::vector<OrbDescriptor>& quer
 }
 
 namespace {
+
+// Correspondences near the model `query_from_candidate`: per query keypoint
+// with a point, the candidate keypoint (with a point the model puts within
+// `radius` of it) of the nearest descriptor, at most `max_hamming`; a
+// candidate keypoint claimed twice goes to the nearer descriptor.
+std::vector<std::pair<int, int>> GuidedMatches(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                                               const Sim3d& query_from_candidate, double radius, int max_hamming) {
+  std::vector<Eigen::Vector3d> moved(candidate.points.size());
+  for (std::size_t c = 0; c < moved.size(); ++c)
+    moved[c] = candidate.points[c].allFinite() ? query_from_candidate * candidate.points[c].cast<double>()
+                                              : Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  const double r2 = radius * radius;
+  std::vector<int> owner(candidate.points.size(), -1), owner_d(candidate.points.size(), 257);
+  std::vector<int> best(query.points.size(), -1);
+  for (std::size_t q = 0; q < query.points.size(); ++q) {
+    if (!query.points[q].allFinite()) continue;
+    const Eigen::Vector3d pq = query.points[q].cast<double>();
+    int bd = max_hamming + 1, bc = -1;
+    for (std::size_t c = 0; c < moved.size(); ++c) {
+      if (!((moved[c] - pq).squaredNorm() <= r2)) continue;
+      const int d = HammingDistance(query.orb.descriptors[q], candidate.orb.descriptors[c]);
+      if (d < bd) {
+        bd = d;
+        bc = static_cast<int>(c);
+      }
+    }
+    if (bc < 0) continue;
+    best[q] = bc;
+    if (bd < owner_d[bc]) {
+      owner_d[bc] = bd;
+      owner[bc] = static_cast<int>(q);
+    }
+  }
+  std::vector<std::pair<int, int>> out;
+  for (std::size_t q = 0; q < best.size(); ++q)
+    if (best[q] >= 0 && owner[best[q]] == static_cast<int>(q)) out.emplace_back(static_cast<int>(q), best[q]);
+  return out;
+}
 
 // Moves `from`'s coarse depth into `to`'s camera with to_submap_from_from_submap
 // and compares it with `to`'s coarse depth (alignment/depth_consistency).
@@ -122,7 +165,10 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
     dst.push_back(pq.cast<double>());
   }
   r.num_lifted = static_cast<int>(src.size());
-  if (r.num_lifted < options.min_inliers) {
+  // (With guided matching a model from fewer matches can still be tried.)
+  const int min_lifted = options.guided_min_inliers > 0 ? std::max(3, options.guided_min_inliers)
+                                                        : options.min_inliers;
+  if (r.num_lifted < min_lifted) {
     r.failure = StrCat("too few matches with 3D points: ", r.num_lifted, " (", r.num_matches,
                        " matches), need ", options.min_inliers);
     return r;
@@ -172,21 +218,66 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
       if (a.success) T = a.dst_from_src;
     }
   }
-  r.query_submap_from_candidate_submap = T;
-  const std::vector<double> res = AlignmentResiduals(T, src, dst);
+  // Inliers of T on (src, dst): their sources and the sum of squares.
+  auto count = [&](const Sim3d& model, std::vector<Eigen::Vector3d>* sources, double* sum_sq) {
+    sources->clear();
+    *sum_sq = 0;
+    const std::vector<double> res = AlignmentResiduals(model, src, dst);
+    for (std::size_t i = 0; i < res.size(); ++i)
+      if (res[i] <= threshold) {
+        sources->push_back(src[i]);
+        *sum_sq += res[i] * res[i];
+      }
+  };
   std::vector<Eigen::Vector3d> inlier_src;
   double sq = 0;
-  for (std::size_t i = 0; i < res.size(); ++i)
-    if (res[i] <= threshold) {
-      inlier_src.push_back(src[i]);
-      sq += res[i] * res[i];
+  count(T, &inlier_src, &sq);
+  int denominator = r.num_lifted;
+  if (options.guided_min_inliers > 0 && static_cast<int>(inlier_src.size()) < options.min_inliers &&
+      static_cast<int>(inlier_src.size()) >= options.guided_min_inliers && T.scale > 0 && std::isfinite(T.scale)) {
+    for (int round = 0; round < 2; ++round) {
+      const auto guided = GuidedMatches(query, candidate, T, options.guided_radius_relative * query.median_depth,
+                                        options.guided_max_hamming);
+      if (static_cast<int>(guided.size()) < 3) break;
+      src.clear();
+      dst.clear();
+      for (const auto& [q, c] : guided) {
+        src.push_back(candidate.points[c].cast<double>());
+        dst.push_back(query.points[q].cast<double>());
+      }
+      r.num_guided = static_cast<int>(guided.size());
+      denominator = r.num_guided;
+      // Robust fit on all of them, then again on its inliers alone.
+      RobustAlignmentOptions rao;
+      rao.huber_threshold = options.huber_relative * query.median_depth;
+      for (int fit = 0; fit < 2; ++fit) {
+        std::vector<Eigen::Vector3d> fs, fd;
+        const std::vector<double> res = AlignmentResiduals(T, src, dst);
+        for (std::size_t i = 0; i < src.size(); ++i)
+          if (fit == 0 || res[i] <= threshold) {
+            fs.push_back(src[i]);
+            fd.push_back(dst[i]);
+          }
+        if (fs.size() < 3) break;
+        if (metric) {
+          const auto a = EstimateRigid3Robust(fs, fd, rao);
+          if (a.success) T = Sim3d(a.dst_from_src);
+        } else {
+          const auto a = EstimateSim3Robust(fs, fd, rao);
+          if (a.success) T = a.dst_from_src;
+        }
+      }
     }
+    count(T, &inlier_src, &sq);
+  }
+  r.query_submap_from_candidate_submap = T;
   r.num_inliers = static_cast<int>(inlier_src.size());
-  r.inlier_ratio = static_cast<double>(r.num_inliers) / r.num_lifted;
+  r.inlier_ratio = static_cast<double>(r.num_inliers) / std::max(1, denominator);
   r.rms = r.num_inliers > 0 ? std::sqrt(sq / r.num_inliers) : 0.0;
   r.relative_rms = r.rms / query.median_depth;
   if (r.num_inliers < options.min_inliers) {
-    r.failure = StrCat("too few inliers: ", r.num_inliers, " of ", r.num_lifted, ", need ", options.min_inliers);
+    r.failure = StrCat("too few inliers: ", r.num_inliers, " of ", r.num_guided > 0 ? r.num_guided : r.num_lifted,
+                       r.num_guided > 0 ? " guided matches" : "", ", need ", options.min_inliers);
     return r;
   }
   if (r.inlier_ratio < options.min_inlier_ratio) {

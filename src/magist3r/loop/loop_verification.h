@@ -59,6 +59,19 @@ struct LoopVerificationOptions {
   int min_overlap_pixels = 100;
   // Information matrix: correspondences counted as independent at most.
   int information_effective_points = 200;
+  // Guided matching (ORB-SLAM's search by projection after a loop's Sim(3),
+  // here in 3D): when RANSAC's model has fewer than min_inliers but at least
+  // guided_min_inliers inliers, every query keypoint with a point is matched
+  // again against the candidate keypoints whose points the model puts within
+  // guided_radius_relative (of the query's median depth) of it, the nearest
+  // descriptor up to guided_max_hamming winning; the model is refined on
+  // those and the inliers counted again (twice). At wide baselines or low
+  // resolution the ratio test keeps few of the true matches; a wrong model
+  // finds few matches near it, and the dense check still follows.
+  // guided_min_inliers 0: off.
+  int guided_min_inliers = 0;
+  double guided_radius_relative = 0.05;
+  int guided_max_hamming = 100;
 
   // Throws magist3r::Error naming the bad field.
   void Check() const;
@@ -72,7 +85,8 @@ struct LoopVerification {
   int num_matches = 0;  // after the ratio test
   int num_lifted = 0;   // with a valid 3D point on both sides
   int num_inliers = 0;
-  double inlier_ratio = 0;  // num_inliers / num_lifted
+  int num_guided = 0;       // correspondences of the guided matching (0: not run)
+  double inlier_ratio = 0;  // num_inliers / num_lifted (num_guided when it ran)
   double rms = 0;           // RMS of the inliers, query submap units
   double relative_rms = 0;  // rms / query median depth
   // Dense consistency, the smaller of the two directions, and the pixels it

@@ -108,6 +108,42 @@ TEST(VerifyLoop, ExactWithANoiseFreeSource) {
   EXPECT_LT(r.relative_rms, 0.02);  // keypoints are rounded to pixels
 }
 
+// A strict ratio test keeps only a few of the true matches (as wide
+// baselines and small images do): RANSAC's model has too few inliers.
+// Matching again near that model finds the rest, and the Sim(3) is the true
+// one; for keyframes of different places it finds nothing that verifies.
+TEST(VerifyLoop, GuidedMatchingRecoversAModelWithTooFewInliers) {
+  const TwoAgents& t = BoxRoomAgents();
+  LoopVerificationOptions strict;
+  strict.max_hamming_distance = 8;
+  LoopVerificationOptions guided = strict;
+  guided.guided_min_inliers = 5;
+  int recovered = 0;
+  for (int k : {1, 2, 3}) {
+    const KeyframeFeatures q = ExtractKeyframeFeatures(t.b[k], OrbOptions());
+    const KeyframeFeatures c = ExtractKeyframeFeatures(t.a[k], OrbOptions());
+    const LoopVerification plain = VerifyLoop(q, c, strict);
+    const LoopVerification r = VerifyLoop(q, c, guided);
+    std::printf("submap %d: strict %d of %d inliers (%s); guided %d of %d\n", k, plain.num_inliers,
+                plain.num_lifted, plain.failure.c_str(), r.num_inliers, r.num_guided);
+    if (plain.verified) continue;
+    EXPECT_NE(plain.failure.find("too few"), std::string::npos) << plain.failure;
+    ASSERT_TRUE(r.verified) << "submap " << k << ": " << r.failure;
+    EXPECT_GT(r.num_guided, plain.num_lifted);
+    EXPECT_GE(r.num_inliers, guided.min_inliers);
+    const Sim3d truth = TrueQueryFromCandidate(t.b[k], *t.seq_b, t.a[k], *t.seq_a);
+    const Sim3d& est = r.query_submap_from_candidate_submap;
+    EXPECT_NEAR(est.scale / truth.scale, 1.0, 0.05) << k;
+    EXPECT_LT(RotationAngle(est.rotation, truth.rotation), 2.0 * M_PI / 180) << k;
+    EXPECT_LT((est.translation - truth.translation).norm() / q.median_depth, 0.07) << k;
+    ++recovered;
+  }
+  EXPECT_GE(recovered, 1) << "the strict ratio test left no pair to recover: the test checks nothing";
+  const LoopVerification apart =
+      VerifyLoop(ExtractKeyframeFeatures(t.b[0], OrbOptions()), ExtractKeyframeFeatures(t.a[4], OrbOptions()), guided);
+  EXPECT_FALSE(apart.verified);
+}
+
 TEST(VerifyLoop, DifferentPlacesAreNotVerified) {
   const TwoAgents& t = BoxRoomAgents();
   // Keyframes 40 frames apart look at walls about 115 degrees apart.
