@@ -68,8 +68,11 @@ struct LoopVerificationOptions {
   // those and the inliers counted again (twice). At wide baselines or low
   // resolution the ratio test keeps few of the true matches; a wrong model
   // finds few matches near it, and the dense check still follows.
-  // guided_min_inliers 0: off.
-  int guided_min_inliers = 0;
+  // guided_min_inliers 0: off. 6 on the tuning split (docs/benchmarks.md,
+  // "Linking"): 46 -> 52 of 68 agents in the world frame, aria-like coverage
+  // 33 -> 71 %, inter-agent loop precision 98 -> 92 % in the office, no
+  // false link on the look-alike scenes.
+  int guided_min_inliers = 6;
   double guided_radius_relative = 0.05;
   int guided_max_hamming = 100;
 

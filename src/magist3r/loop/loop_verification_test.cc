@@ -116,6 +116,7 @@ TEST(VerifyLoop, GuidedMatchingRecoversAModelWithTooFewInliers) {
   const TwoAgents& t = BoxRoomAgents();
   LoopVerificationOptions strict;
   strict.max_hamming_distance = 8;
+  strict.guided_min_inliers = 0;
   LoopVerificationOptions guided = strict;
   guided.guided_min_inliers = 5;
   int recovered = 0;
