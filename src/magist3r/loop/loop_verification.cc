@@ -207,17 +207,19 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
       in_src.push_back(src[i]);
       in_dst.push_back(dst[i]);
     }
-  if (static_cast<int>(in_src.size()) >= 3) {
+  // T from a robust fit (IRLS, Huber) on the correspondences, if it succeeds.
+  auto refit = [&](const std::vector<Eigen::Vector3d>& s, const std::vector<Eigen::Vector3d>& d) {
     RobustAlignmentOptions rao;
     rao.huber_threshold = options.huber_relative * query.median_depth;
     if (metric) {
-      const auto a = EstimateRigid3Robust(in_src, in_dst, rao);
+      const auto a = EstimateRigid3Robust(s, d, rao);
       if (a.success) T = Sim3d(a.dst_from_src);
     } else {
-      const auto a = EstimateSim3Robust(in_src, in_dst, rao);
+      const auto a = EstimateSim3Robust(s, d, rao);
       if (a.success) T = a.dst_from_src;
     }
-  }
+  };
+  if (static_cast<int>(in_src.size()) >= 3) refit(in_src, in_dst);
   // Inliers of T on (src, dst): their sources and the sum of squares.
   auto count = [&](const Sim3d& model, std::vector<Eigen::Vector3d>* sources, double* sum_sq) {
     sources->clear();
@@ -248,8 +250,6 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
       r.num_guided = static_cast<int>(guided.size());
       denominator = r.num_guided;
       // Robust fit on all of them, then again on its inliers alone.
-      RobustAlignmentOptions rao;
-      rao.huber_threshold = options.huber_relative * query.median_depth;
       for (int fit = 0; fit < 2; ++fit) {
         std::vector<Eigen::Vector3d> fs, fd;
         const std::vector<double> res = AlignmentResiduals(T, src, dst);
@@ -259,13 +259,7 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
             fd.push_back(dst[i]);
           }
         if (fs.size() < 3) break;
-        if (metric) {
-          const auto a = EstimateRigid3Robust(fs, fd, rao);
-          if (a.success) T = Sim3d(a.dst_from_src);
-        } else {
-          const auto a = EstimateSim3Robust(fs, fd, rao);
-          if (a.success) T = a.dst_from_src;
-        }
+        refit(fs, fd);
       }
     }
     count(T, &inlier_src, &sq);

@@ -65,15 +65,21 @@ Fixture Open(const std::string& dir) {
   return f;
 }
 
+// Merges of 3 references and 4 new views at the configuration's resolution.
+MagmaSampleOptions ThreePlusFour(const MagmaConfig& config) {
+  MagmaSampleOptions o;
+  o.num_refs = 3;
+  o.num_new = 4;
+  o.res = config.l2w_res;
+  o.min_covisibility = 0.3;
+  return o;
+}
+
 TEST(MagmaSamples, MergesFromAGeneratedSceneAreConsistentAndCovisible) {
   const std::string dir = e2e::GeneratedScene("magma_samples", 1, 1, 60, 0.5, 7, 96, 64);
   Fixture f = Open(dir);
   const AgentSequence& seq = *f.dataset->agents[0];
-  MagmaSampleOptions o;
-  o.num_refs = 3;
-  o.num_new = 4;
-  o.res = f.config.l2w_res;
-  o.min_covisibility = 0.3;
+  const MagmaSampleOptions o = ThreePlusFour(f.config);
   const SequenceGroundTruth gt(seq, o.res);
   const std::vector<MagmaTrainSample> samples = MakeMagmaSamples(seq, gt, *f.source, o, 3, 11);
   ASSERT_EQ(samples.size(), 3u);
@@ -136,11 +142,7 @@ TEST(MagmaSamples, FramesWithoutAPoseTakeNoPartInAnyMerge) {
   const std::string dir = e2e::GeneratedScene("magma_samples", 1, 1, 60, 0.5, 7, 96, 64);
   Fixture f = Open(dir);
   const WithoutSomePoses seq(*f.dataset->agents[0]);
-  MagmaSampleOptions o;
-  o.num_refs = 3;
-  o.num_new = 4;
-  o.res = f.config.l2w_res;
-  o.min_covisibility = 0.3;
+  const MagmaSampleOptions o = ThreePlusFour(f.config);
   const SequenceGroundTruth gt(seq, o.res);
   EXPECT_FALSE(gt.has_pose(1));
   EXPECT_TRUE(gt.has_pose(2));
