@@ -78,6 +78,8 @@ const std::vector<Row>& Rows() {
       {"inbox capacity -1", nullptr, {"--inbox-capacity", "-1", "--out", "OUT"}, 1, {"--inbox-capacity", "got -1"}},
       {"min voxel frames 0", nullptr, {"--min-voxel-frames", "0", "--out", "OUT"}, 1,
        {"--min-voxel-frames", "[1, 1000]", "got 0"}},
+      {"loop guided min inliers -1", nullptr, {"--loop-guided-min-inliers", "-1", "--out", "OUT"}, 1,
+       {"--loop-guided-min-inliers", "got -1"}},
       {"free-space view violation 2", nullptr, {"--free-space-max-view-violation", "2", "--out", "OUT"}, 1,
        {"--free-space-max-view-violation", "[0, 1]", "got 2"}},
       {"replay order from a missing run", nullptr, {"--replay-order", "SCENE/nothing_here", "--out", "OUT"}, 1,

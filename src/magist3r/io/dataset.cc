@@ -1,5 +1,6 @@
 #include "magist3r/io/dataset.h"
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 
@@ -50,6 +51,14 @@ bool HasVideoExtension(const std::string& path) {
 bool HasImageExtension(const std::string& path) {
   const std::string ext = LowerExtension(path);
   return ext == ".jpg" || ext == ".jpeg" || ext == ".png";
+}
+
+long long NumberedName(const fs::path& file, const std::string& prefix) {
+  const std::string stem = file.stem().string();
+  if (!StartsWith(stem, prefix) || stem.size() == prefix.size() || stem.size() - prefix.size() > 18) return -1;
+  for (std::size_t i = prefix.size(); i < stem.size(); ++i)
+    if (!std::isdigit(static_cast<unsigned char>(stem[i]))) return -1;
+  return std::stoll(stem.substr(prefix.size()));
 }
 
 namespace {

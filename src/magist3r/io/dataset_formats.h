@@ -45,6 +45,7 @@
 // source frame's time).
 #pragma once
 
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -66,5 +67,8 @@ std::unique_ptr<Dataset> OpenVideoDataset(const std::string& path, const Dataset
 bool HasVideoExtension(const std::string& path);
 // True for .jpg, .jpeg and .png (any case).
 bool HasImageExtension(const std::string& path);
+// "frame000012.jpg" with prefix "frame" -> 12 ("12.jpg" with prefix "" -> 12);
+// -1 if the name does not match or the number has more than 18 digits.
+long long NumberedName(const std::filesystem::path& file, const std::string& prefix);
 
 }  // namespace magist3r

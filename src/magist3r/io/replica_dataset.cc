@@ -23,15 +23,6 @@ constexpr double kReplicaDepthScale = 6553.5;
 PinholeCamera ReplicaCamera() { return PinholeCamera(600, 600, 599.5, 339.5, 1200, 680); }
 PinholeCamera AriaCamera() { return PinholeCamera(280, 280, 255.5, 255.5, 512, 512); }
 
-// "frame000012.jpg" with prefix "frame" -> 12; -1 if the name does not match.
-long long NumberedName(const fs::path& file, const std::string& prefix) {
-  const std::string stem = file.stem().string();
-  if (!StartsWith(stem, prefix) || stem.size() == prefix.size()) return -1;
-  for (std::size_t i = prefix.size(); i < stem.size(); ++i)
-    if (!std::isdigit(static_cast<unsigned char>(stem[i]))) return -1;
-  return std::stoll(stem.substr(prefix.size()));
-}
-
 struct Numbered {
   long long index;
   std::string path;

@@ -1,7 +1,6 @@
 // ScanNet reader, the layout of ScanNet's SensReader export (see
 // dataset_formats.h).
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <filesystem>
 
@@ -21,15 +20,6 @@ namespace {
 
 constexpr double kScanNetDepthScale = 1000.0;  // millimetres
 
-// "12.jpg" -> 12; -1 when the stem is not a number.
-long long NumberOf(const fs::path& file) {
-  const std::string stem = file.stem().string();
-  if (stem.empty() || stem.size() > 12) return -1;
-  for (char c : stem)
-    if (!std::isdigit(static_cast<unsigned char>(c))) return -1;
-  return std::stoll(stem);
-}
-
 // Sixteen numbers of a 4x4 matrix, whitespace-separated over any lines.
 Eigen::Matrix4d ReadMatrix4(const std::string& path) {
   RequireFile(path, "4x4 matrix file");
@@ -41,16 +31,11 @@ Eigen::Matrix4d ReadMatrix4(const std::string& path) {
   Eigen::Matrix4d m;
   for (int i = 0; i < 16; ++i) {
     // ScanNet marks frames without a pose with -inf (or nan) entries.
-    const std::string& s = numbers[i];
-    const std::string lower = [&] {
-      std::string l = s;
-      std::transform(l.begin(), l.end(), l.begin(), [](unsigned char c) { return std::tolower(c); });
-      return l;
-    }();
+    const std::string lower = ToLower(numbers[i]);
     if (lower == "-inf" || lower == "inf" || lower == "nan" || lower == "-nan")
       m(i / 4, i % 4) = std::nan("");
     else
-      m(i / 4, i % 4) = ParseDouble(s, path);
+      m(i / 4, i % 4) = ParseDouble(numbers[i], path);
   }
   return m;
 }
@@ -80,7 +65,7 @@ std::unique_ptr<Dataset> OpenScanNetDataset(const std::string& scene, const Data
   };
   std::vector<Numbered> color;
   for (const fs::path& f : ListFiles(dir / "color")) {
-    const long long i = HasImageExtension(f.string()) ? NumberOf(f) : -1;
+    const long long i = HasImageExtension(f.string()) ? NumberedName(f, "") : -1;
     if (i >= 0) color.push_back({i, f.string()});
   }
   std::sort(color.begin(), color.end(), [](const Numbered& a, const Numbered& b) { return a.index < b.index; });

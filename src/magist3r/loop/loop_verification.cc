@@ -170,7 +170,7 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
                                                         : options.min_inliers;
   if (r.num_lifted < min_lifted) {
     r.failure = StrCat("too few matches with 3D points: ", r.num_lifted, " (", r.num_matches,
-                       " matches), need ", options.min_inliers);
+                       " matches), need ", min_lifted);
     return r;
   }
   const bool metric = query.metric_scale && candidate.metric_scale;
@@ -220,20 +220,22 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
     }
   };
   if (static_cast<int>(in_src.size()) >= 3) refit(in_src, in_dst);
-  // Inliers of T on (src, dst): their sources and the sum of squares.
-  auto count = [&](const Sim3d& model, std::vector<Eigen::Vector3d>* sources, double* sum_sq) {
-    sources->clear();
-    *sum_sq = 0;
-    const std::vector<double> res = AlignmentResiduals(model, src, dst);
+  // Inliers of T on (src, dst): both ends and the sum of squared residuals.
+  std::vector<Eigen::Vector3d> inlier_src, inlier_dst;
+  double sq = 0;
+  auto count = [&] {
+    inlier_src.clear();
+    inlier_dst.clear();
+    sq = 0;
+    const std::vector<double> res = AlignmentResiduals(T, src, dst);
     for (std::size_t i = 0; i < res.size(); ++i)
       if (res[i] <= threshold) {
-        sources->push_back(src[i]);
-        *sum_sq += res[i] * res[i];
+        inlier_src.push_back(src[i]);
+        inlier_dst.push_back(dst[i]);
+        sq += res[i] * res[i];
       }
   };
-  std::vector<Eigen::Vector3d> inlier_src;
-  double sq = 0;
-  count(T, &inlier_src, &sq);
+  count();
   int denominator = r.num_lifted;
   if (options.guided_min_inliers > 0 && static_cast<int>(inlier_src.size()) < options.min_inliers &&
       static_cast<int>(inlier_src.size()) >= options.guided_min_inliers && T.scale > 0 && std::isfinite(T.scale)) {
@@ -250,19 +252,11 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
       r.num_guided = static_cast<int>(guided.size());
       denominator = r.num_guided;
       // Robust fit on all of them, then again on its inliers alone.
-      for (int fit = 0; fit < 2; ++fit) {
-        std::vector<Eigen::Vector3d> fs, fd;
-        const std::vector<double> res = AlignmentResiduals(T, src, dst);
-        for (std::size_t i = 0; i < src.size(); ++i)
-          if (fit == 0 || res[i] <= threshold) {
-            fs.push_back(src[i]);
-            fd.push_back(dst[i]);
-          }
-        if (fs.size() < 3) break;
-        refit(fs, fd);
-      }
+      refit(src, dst);
+      count();
+      if (inlier_src.size() >= 3) refit(inlier_src, inlier_dst);
     }
-    count(T, &inlier_src, &sq);
+    count();
   }
   r.query_submap_from_candidate_submap = T;
   r.num_inliers = static_cast<int>(inlier_src.size());

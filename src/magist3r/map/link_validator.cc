@@ -64,14 +64,12 @@ float ConfidenceFloor(const PointCloud& cloud, double quantile) {
   return c[k];
 }
 
-// Every point of `points` against every view of `views`: the pooled counts,
-// and per view its own (appended to `per_view`).
-DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views,
-                         double tolerance, int max_points, double quantile,
-                         std::vector<DepthConsistency>* per_view) {
+// Every point of `points` against every view of `views`: one count per view,
+// appended to `per_view`.
+void Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views, double tolerance,
+             int max_points, double quantile, std::vector<DepthConsistency>* per_view) {
   std::vector<float> floors;
   for (const LinkView& p : points) floors.push_back(ConfidenceFloor(p.submap->points, quantile));
-  DepthConsistency c;
   for (const LinkView& v : views) {
     const DenseFrame* kf = v.submap->Dense(v.submap->Keyframe().frame);
     if (kf == nullptr || kf->depth.empty()) continue;
@@ -87,10 +85,8 @@ DepthConsistency Project(const std::vector<LinkView>& points, const std::vector<
         view.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), kf->camera, kf->depth, tolerance));
       }
     }
-    c.Add(view);
     per_view->push_back(view);
   }
-  return c;
 }
 
 }  // namespace
@@ -102,8 +98,10 @@ LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const
   const std::vector<LinkView> m = Nearest(moved, moved_anchor, options_.max_views, T);
   const double q = options_.min_confidence_quantile;
   std::vector<DepthConsistency> per_view;
-  DepthConsistency c = Project(m, f, options_.tolerance, options_.max_points_per_submap, q, &per_view);
-  c.Add(Project(f, m, options_.tolerance, options_.max_points_per_submap, q, &per_view));
+  Project(m, f, options_.tolerance, options_.max_points_per_submap, q, &per_view);
+  Project(f, m, options_.tolerance, options_.max_points_per_submap, q, &per_view);
+  DepthConsistency c;  // pooled
+  for (const DepthConsistency& v : per_view) c.Add(v);
   LinkValidation out;
   out.views_fixed = static_cast<int>(f.size());
   out.views_moved = static_cast<int>(m.size());
