@@ -51,6 +51,12 @@ if(TARGET Ceres::ceres)
   list(FILTER _ceres_libs EXCLUDE REGEX "/lib(f77blas|atlas|cblas)\\.so")
   set_target_properties(Ceres::ceres PROPERTIES INTERFACE_LINK_LIBRARIES "${_ceres_libs}")
 endif()
+# Agents over the network (src/magist3r/net) and the durable map (store).
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_program(MAGIST3R_PROTOC protoc REQUIRED)
+find_program(MAGIST3R_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 if(MAGIST3R_BUILD_TESTS)
   find_package(GTest REQUIRED)
   include(GoogleTest)
@@ -72,7 +78,7 @@ endif()
 
 # One library per folder; lower layers never include higher ones. A folder is
 # added once it has a CMakeLists.txt, in dependency order.
-set(MAGIST3R_LAYERS util geometry io synthetic nn frontend alignment loop backend official map eval testing training exe)
+set(MAGIST3R_LAYERS util store geometry io synthetic nn frontend alignment loop backend official map net eval testing training exe)
 foreach(layer IN LISTS MAGIST3R_LAYERS)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/magist3r/${layer}/CMakeLists.txt")
     add_subdirectory(src/magist3r/${layer})

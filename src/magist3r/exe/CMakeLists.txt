@@ -1,7 +1,7 @@
 find_package(CLI11 REQUIRED)
 # Every library the command line uses. Folders that exist are linked.
 set(_magist3r_exe_deps magist3r_util magist3r_geometry)
-foreach(lib io synthetic nn frontend alignment loop backend official map eval training)
+foreach(lib store io synthetic nn frontend alignment loop backend official map net eval training)
   if(TARGET magist3r_${lib})
     list(APPEND _magist3r_exe_deps magist3r_${lib})
   endif()

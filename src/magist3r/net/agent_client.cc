@@ -1,0 +1,213 @@
+#include "magist3r/net/agent_client.h"
+
+#include <chrono>
+#include <cmath>
+#include <functional>
+
+#include <grpcpp/grpcpp.h>
+
+#include "magist3r/net/codec.h"
+#include "magist3r/net/magist3r.grpc.pb.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/logging.h"
+
+namespace magist3r::net {
+
+void AgentClientOptions::Check() const {
+  MAGIST3R_REQUIRE(!server.empty(), "--server: expected HOST:PORT");
+  MAGIST3R_REQUIRE(server.find(':') != std::string::npos, "--server: expected HOST:PORT, got '", server, "'");
+  CheckAgentName(agent, "--agent");
+  MAGIST3R_REQUIRE(std::isfinite(deadline_seconds) && deadline_seconds > 0 && deadline_seconds <= 86400,
+                   "--deadline must be in (0, 86400] seconds, got ", deadline_seconds);
+  MAGIST3R_REQUIRE(std::isfinite(retry_seconds) && retry_seconds >= 0 && retry_seconds <= 86400 * 7,
+                   "--retry-for must be in [0, 604800] seconds, got ", retry_seconds);
+}
+
+struct AgentClient::Impl {
+  AgentClientOptions options;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::MapService::Stub> stub;
+  mutable std::mutex mutex;
+  ClientStats stats;
+  PublishedPoses latest;
+  std::atomic<bool> stop{false};
+  std::thread poses;
+  std::shared_ptr<grpc::ClientContext> stream_context;
+
+  void Prepare(grpc::ClientContext* ctx) const {
+    ctx->set_deadline(std::chrono::system_clock::now() +
+                      std::chrono::microseconds(static_cast<std::int64_t>(options.deadline_seconds * 1e6)));
+    if (!options.token.empty()) ctx->AddMetadata("authorization", "Bearer " + options.token);
+  }
+
+  static bool Retryable(const grpc::Status& s) {
+    return s.error_code() == grpc::StatusCode::UNAVAILABLE || s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ||
+           s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED || s.error_code() == grpc::StatusCode::ABORTED;
+  }
+
+  // Runs `call` until it succeeds, fails for good, or the retry budget ends.
+  void Call(const char* what, const std::function<grpc::Status(grpc::ClientContext*)>& call) {
+    const auto start = std::chrono::steady_clock::now();
+    double backoff = 0.05;
+    for (;;) {
+      grpc::ClientContext ctx;
+      Prepare(&ctx);
+      const grpc::Status s = call(&ctx);
+      if (s.ok()) return;
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      if (!Retryable(s))
+        ThrowError("map server ", options.server, " refused ", what, " of agent '", options.agent, "': ",
+                   s.error_message());
+      MAGIST3R_REQUIRE(elapsed + backoff <= options.retry_seconds, "map server ", options.server, ": ", what,
+                       " of agent '", options.agent, "' failed for ", static_cast<int>(elapsed),
+                       " s (--retry-for ", options.retry_seconds, "): ", s.error_message());
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        ++stats.retries;
+      }
+      MAGIST3R_LOG(WARNING) << "agent " << options.agent << ": " << what << ": " << s.error_message() << "; retrying in "
+                            << backoff << " s";
+      std::this_thread::sleep_for(std::chrono::duration<double>(backoff));
+      backoff = std::min(2.0, backoff * 2);
+    }
+  }
+};
+
+AgentClient::AgentClient(const AgentClientOptions& options) : impl_(std::make_unique<Impl>()) {
+  options.Check();
+  impl_->options = options;
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(options.max_message_bytes);
+  args.SetMaxSendMessageSize(options.max_message_bytes);
+  // Reconnect quickly after a server restart.
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (!options.tls_ca_pem.empty()) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = options.tls_ca_pem;
+    creds = grpc::SslCredentials(ssl);
+  }
+  impl_->channel = grpc::CreateCustomChannel(options.server, creds, args);
+  impl_->stub = v1::MapService::NewStub(impl_->channel);
+}
+
+AgentClient::~AgentClient() { StopPoseStream(); }
+
+HelloResult AgentClient::Hello() {
+  v1::HelloRequest req;
+  req.set_agent(impl_->options.agent);
+  req.set_protocol_version(kProtocolVersion);
+  v1::HelloReply reply;
+  impl_->Call("Hello", [&](grpc::ClientContext* ctx) {
+    ctx->set_wait_for_ready(true);  // the server may not be up yet
+    return impl_->stub->Hello(ctx, req, &reply);
+  });
+  HelloResult r;
+  r.descriptor = reply.descriptor_name();
+  r.descriptor_dimension = reply.descriptor_dimension();
+  r.orb = DecodeOrbOptions(reply.orb());
+  r.keyframe_dense = reply.keyframe_dense();
+  r.durable_submaps = reply.durable_submaps();
+  return r;
+}
+
+bool AgentClient::Submit(const SubmapMessage& message) {
+  v1::SubmitRequest req;
+  EncodeSubmapMessage(message, &req);
+  v1::SubmitReply reply;
+  impl_->Call("Submit", [&](grpc::ClientContext* ctx) {
+    ctx->set_wait_for_ready(true);
+    return impl_->stub->Submit(ctx, req, &reply);
+  });
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->stats.bytes_sent += static_cast<std::int64_t>(req.ByteSizeLong());
+  if (reply.result() == v1::SubmitReply::DUPLICATE) {
+    ++impl_->stats.duplicates;
+    return false;
+  }
+  ++impl_->stats.accepted;
+  return true;
+}
+
+void AgentClient::Finish(const AgentRunStats& s) {
+  v1::FinishRequest req;
+  req.set_agent(impl_->options.agent);
+  v1::AgentStats* st = req.mutable_stats();
+  st->set_frames_total(s.frames_total);
+  st->set_frames_used(s.frames_used);
+  st->set_frames_skipped(s.frames_skipped);
+  st->set_windows(s.windows);
+  st->set_submaps(s.submaps);
+  st->set_failed_merges(s.failed_merges);
+  st->set_segments(s.segments);
+  st->set_seconds(s.seconds);
+  v1::FinishReply reply;
+  impl_->Call("Finish", [&](grpc::ClientContext* ctx) {
+    ctx->set_wait_for_ready(true);
+    return impl_->stub->Finish(ctx, req, &reply);
+  });
+}
+
+void AgentClient::StartPoseStream() {
+  if (impl_->poses.joinable()) return;
+  impl_->stop = false;
+  impl_->poses = std::thread([impl = impl_.get()] {
+    std::int64_t last = 0;
+    while (!impl->stop) {
+      auto ctx = std::make_shared<grpc::ClientContext>();
+      if (!impl->options.token.empty()) ctx->AddMetadata("authorization", "Bearer " + impl->options.token);
+      ctx->set_wait_for_ready(true);
+      {
+        std::lock_guard<std::mutex> lock(impl->mutex);
+        if (impl->stop) break;
+        impl->stream_context = ctx;
+      }
+      v1::PosesRequest req;
+      req.set_agent(impl->options.agent);
+      req.set_after_version(last);
+      auto reader = impl->stub->Poses(ctx.get(), req);
+      v1::PoseUpdate update;
+      while (reader->Read(&update)) {
+        try {
+          PublishedPoses p = DecodePoses(update);
+          std::lock_guard<std::mutex> lock(impl->mutex);
+          last = p.version;
+          impl->latest = std::move(p);
+          ++impl->stats.pose_updates;
+        } catch (const Error& e) {
+          MAGIST3R_LOG(WARNING) << "agent " << impl->options.agent << ": a pose update did not decode: " << e.what();
+        }
+      }
+      reader->Finish();
+      {
+        std::lock_guard<std::mutex> lock(impl->mutex);
+        impl->stream_context.reset();
+      }
+      // A server restart publishes versions from 1 again.
+      last = 0;
+      if (!impl->stop) std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+  });
+}
+
+void AgentClient::StopPoseStream() {
+  impl_->stop = true;
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    if (impl_->stream_context) impl_->stream_context->TryCancel();
+  }
+  if (impl_->poses.joinable()) impl_->poses.join();
+}
+
+PublishedPoses AgentClient::LatestPoses() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->latest;
+}
+
+ClientStats AgentClient::stats() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->stats;
+}
+
+}  // namespace magist3r::net

@@ -1,0 +1,81 @@
+// An agent's side of the map service: Hello, Submit with retries, Finish,
+// and a background stream of its optimised poses.
+//
+// Faults a robot meets are retried with exponential back-off up to
+// `retry_seconds` in all: the server unreachable or restarting (UNAVAILABLE),
+// a call past its deadline, the agent's inbox full (RESOURCE_EXHAUSTED). A
+// retried Submit is harmless: the server answers DUPLICATE for a submap it
+// already holds. What the server refuses (a bad message, a wrong token, a
+// newer protocol) is not retried: it throws magist3r::Error with the
+// server's message.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "magist3r/map/agent_pipeline.h"
+#include "magist3r/map/map_server.h"
+#include "magist3r/map/messages.h"
+
+namespace grpc {
+class Channel;
+}
+
+namespace magist3r::net {
+
+struct AgentClientOptions {
+  std::string server;  // host:port
+  std::string agent;
+  std::string token;       // sent as "authorization: Bearer <token>" (empty: none)
+  std::string tls_ca_pem;  // TLS with this root certificate (PEM contents); empty: plaintext
+  double deadline_seconds = 60;  // per call
+  double retry_seconds = 120;    // retries of one call stop after this long
+  int max_message_bytes = 256 << 20;
+
+  void Check() const;
+};
+
+struct HelloResult {
+  std::string descriptor;  // the server's retrieval descriptor
+  int descriptor_dimension = 0;
+  OrbOptions orb;
+  bool keyframe_dense = false;
+  int durable_submaps = 0;
+};
+
+struct ClientStats {
+  int accepted = 0;
+  int duplicates = 0;
+  int retries = 0;
+  std::int64_t bytes_sent = 0;  // encoded submit messages, before compression
+  std::int64_t pose_updates = 0;
+};
+
+class AgentClient {
+ public:
+  explicit AgentClient(const AgentClientOptions& options);
+  ~AgentClient();
+
+  HelloResult Hello();
+  // Returns true when the server took it, false when it already had it.
+  bool Submit(const SubmapMessage& message);
+  void Finish(const AgentRunStats& stats);
+
+  // Reads the pose stream in a thread until StopPoseStream (reconnecting
+  // when the server restarts).
+  void StartPoseStream();
+  void StopPoseStream();
+  PublishedPoses LatestPoses() const;
+
+  ClientStats stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace magist3r::net

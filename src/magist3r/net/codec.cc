@@ -1,0 +1,440 @@
+#include "magist3r/net/codec.h"
+
+#include <cmath>
+
+#include "magist3r/util/check.h"
+
+namespace magist3r::net {
+namespace {
+
+void CheckFinite(double v, const std::string& field) {
+  MAGIST3R_REQUIRE(std::isfinite(v), field, ": must be finite, got ", v);
+}
+
+void EncodeCamera(const PinholeCamera& c, v1::Camera* out) {
+  out->set_fx(c.fx);
+  out->set_fy(c.fy);
+  out->set_cx(c.cx);
+  out->set_cy(c.cy);
+  out->set_width(c.width);
+  out->set_height(c.height);
+}
+
+PinholeCamera DecodeCamera(const v1::Camera& c, const std::string& field, const DecodeLimits& limits) {
+  for (const auto& [v, name] : {std::pair{c.fx(), "fx"}, {c.fy(), "fy"}, {c.cx(), "cx"}, {c.cy(), "cy"}})
+    CheckFinite(v, field + "." + name);
+  MAGIST3R_REQUIRE(c.fx() > 0 && c.fy() > 0, field, ": focal lengths must be > 0, got fx ", c.fx(), ", fy ", c.fy());
+  MAGIST3R_REQUIRE(c.width() >= 1 && c.width() <= limits.max_image_side && c.height() >= 1 &&
+                       c.height() <= limits.max_image_side,
+                   field, ": image size must be in [1, ", limits.max_image_side, "], got ", c.width(), "x", c.height());
+  return PinholeCamera(c.fx(), c.fy(), c.cx(), c.cy(), c.width(), c.height());
+}
+
+void EncodeRigid(const Eigen::Quaterniond& q, const Eigen::Vector3d& t, v1::Rigid* out) {
+  out->set_qw(q.w());
+  out->set_qx(q.x());
+  out->set_qy(q.y());
+  out->set_qz(q.z());
+  out->set_tx(t.x());
+  out->set_ty(t.y());
+  out->set_tz(t.z());
+}
+
+Rigid3d DecodeRigid(const v1::Rigid& r, const std::string& field) {
+  const double v[7] = {r.qw(), r.qx(), r.qy(), r.qz(), r.tx(), r.ty(), r.tz()};
+  for (double x : v) CheckFinite(x, field);
+  const Eigen::Quaterniond q(r.qw(), r.qx(), r.qy(), r.qz());
+  MAGIST3R_REQUIRE(std::abs(q.norm() - 1.0) < 1e-3, field, ": the rotation must be a unit quaternion, its norm is ",
+                   q.norm());
+  return Rigid3d(q, Eigen::Vector3d(r.tx(), r.ty(), r.tz()));
+}
+
+void EncodeSim(const Sim3d& s, v1::Sim* out) {
+  out->set_scale(s.scale);
+  EncodeRigid(s.rotation, s.translation, out->mutable_rigid());
+}
+
+Sim3d DecodeSim(const v1::Sim& s, const std::string& field) {
+  MAGIST3R_REQUIRE(std::isfinite(s.scale()) && s.scale() > 0, field, ".scale: must be finite and > 0, got ", s.scale());
+  const Rigid3d r = DecodeRigid(s.rigid(), field + ".rigid");
+  return Sim3d(s.scale(), r.rotation, r.translation);
+}
+
+template <typename Image, typename Out>
+void EncodeImage(const Image& im, Out* out) {
+  out->set_width(im.width);
+  out->set_height(im.height);
+  out->set_channels(im.channels);
+  if constexpr (std::is_same_v<Out, v1::ByteImage>)
+    out->set_data(std::string(im.data.begin(), im.data.end()));
+  else
+    out->mutable_data()->Add(im.data.begin(), im.data.end());
+}
+
+// An empty image (0 x 0) is allowed: the field was not sent.
+template <typename T, typename In>
+Image<T> DecodeImage(const In& in, const std::string& field, const DecodeLimits& limits) {
+  Image<T> im;
+  if (in.width() == 0 && in.height() == 0 && in.data().empty()) return im;
+  MAGIST3R_REQUIRE(in.width() >= 1 && in.width() <= limits.max_image_side && in.height() >= 1 &&
+                       in.height() <= limits.max_image_side && in.channels() >= 1 && in.channels() <= 4,
+                   field, ": size must be in [1, ", limits.max_image_side, "] with 1-4 channels, got ", in.width(), "x",
+                   in.height(), "x", in.channels());
+  const std::size_t n = static_cast<std::size_t>(in.width()) * in.height() * in.channels();
+  MAGIST3R_REQUIRE(static_cast<std::size_t>(in.data().size()) == n, field, ": ", in.width(), "x", in.height(), "x",
+                   in.channels(), " needs ", n, " values, got ", in.data().size());
+  im.width = in.width();
+  im.height = in.height();
+  im.channels = in.channels();
+  im.data.assign(in.data().begin(), in.data().end());
+  return im;
+}
+
+void EncodePoints(const std::vector<Eigen::Vector3f>& points, google::protobuf::RepeatedField<float>* out) {
+  out->Reserve(static_cast<int>(points.size() * 3));
+  for (const Eigen::Vector3f& p : points) {
+    out->Add(p.x());
+    out->Add(p.y());
+    out->Add(p.z());
+  }
+}
+
+std::vector<Eigen::Vector3f> DecodePoints(const google::protobuf::RepeatedField<float>& in, const std::string& field,
+                                          bool allow_nan, std::int64_t max_points) {
+  MAGIST3R_REQUIRE(in.size() % 3 == 0, field, ": x y z per point, got ", in.size(), " values (not a multiple of 3)");
+  MAGIST3R_REQUIRE(in.size() / 3 <= max_points, field, ": at most ", max_points, " points, got ", in.size() / 3);
+  std::vector<Eigen::Vector3f> out(in.size() / 3);
+  for (int i = 0; i < in.size(); ++i) {
+    const float v = in.Get(i);
+    MAGIST3R_REQUIRE(std::isfinite(v) || (allow_nan && std::isnan(v)), field, "[", i / 3, "]: must be ",
+                     allow_nan ? "finite or NaN" : "finite", ", got ", v);
+    out[i / 3][i % 3] = v;
+  }
+  return out;
+}
+
+void CheckFiniteValues(const google::protobuf::RepeatedField<float>& in, const std::string& field) {
+  for (int i = 0; i < in.size(); ++i)
+    MAGIST3R_REQUIRE(std::isfinite(in.Get(i)), field, "[", i, "]: must be finite, got ", in.Get(i));
+}
+
+void EncodeSubmap(const Submap& s, v1::Submap* out) {
+  out->set_id(s.id);
+  out->set_window_index(s.window_index);
+  out->set_metric_scale(s.metric_scale);
+  for (const SubmapFrame& f : s.frames) {
+    v1::Frame* o = out->add_frames();
+    o->set_frame(f.frame);
+    o->set_timestamp(f.timestamp);
+    EncodeCamera(f.camera, o->mutable_camera());
+    EncodeRigid(f.submap_from_cam.rotation, f.submap_from_cam.translation, o->mutable_submap_from_cam());
+  }
+  out->set_keyframe(s.keyframe);
+  out->set_shared_with_previous(s.shared_with_previous);
+  EncodePoints(s.points.points, out->mutable_points());
+  std::string colors;
+  colors.reserve(s.points.colors.size() * 3);
+  for (const Color3u8& c : s.points.colors) colors.append(reinterpret_cast<const char*>(c.data()), 3);
+  out->set_colors(std::move(colors));
+  out->mutable_confidence()->Add(s.points.confidence.begin(), s.points.confidence.end());
+  out->set_voxel_size(s.voxel_size);
+  out->set_median_depth(s.median_depth);
+  out->set_confidence_threshold(s.confidence_threshold);
+  for (const DenseFrame& d : s.dense) {
+    v1::DenseFrame* o = out->add_dense();
+    o->set_frame(d.frame);
+    EncodeCamera(d.camera, o->mutable_camera());
+    EncodeRigid(d.submap_from_cam.rotation, d.submap_from_cam.translation, o->mutable_submap_from_cam());
+    EncodeImage(d.depth, o->mutable_depth());
+    EncodeImage(d.confidence, o->mutable_confidence());
+    EncodeImage(d.rgb, o->mutable_rgb());
+    EncodePoints(d.point_map, o->mutable_point_map());
+  }
+  for (const FeatureTensor& t : s.keyframe_features) {
+    v1::Tensor* o = out->add_keyframe_features();
+    o->set_name(t.name);
+    o->mutable_shape()->Add(t.shape.begin(), t.shape.end());
+    o->mutable_data()->Add(t.data.begin(), t.data.end());
+  }
+}
+
+Submap DecodeSubmap(const v1::Submap& in, const std::string& agent, const DecodeLimits& limits) {
+  Submap s;
+  s.agent = agent;
+  MAGIST3R_REQUIRE(in.id() >= 0, "submap.id: must be >= 0, got ", in.id());
+  s.id = in.id();
+  s.window_index = in.window_index();
+  s.metric_scale = in.metric_scale();
+  MAGIST3R_REQUIRE(in.frames_size() >= 1 && in.frames_size() <= limits.max_frames, "submap.frames: 1 to ",
+                   limits.max_frames, " frames, got ", in.frames_size());
+  for (int i = 0; i < in.frames_size(); ++i) {
+    const v1::Frame& f = in.frames(i);
+    const std::string field = StrCat("submap.frames[", i, "]");
+    SubmapFrame o;
+    MAGIST3R_REQUIRE(f.frame() >= 0, field, ".frame: must be >= 0, got ", f.frame());
+    MAGIST3R_REQUIRE(i == 0 || f.frame() > s.frames.back().frame, field, ".frame: frames must be in increasing order, ",
+                     f.frame(), " follows ", i > 0 ? s.frames.back().frame : 0);
+    o.frame = f.frame();
+    CheckFinite(f.timestamp(), field + ".timestamp");
+    o.timestamp = f.timestamp();
+    o.camera = DecodeCamera(f.camera(), field + ".camera", limits);
+    o.submap_from_cam = DecodeRigid(f.submap_from_cam(), field + ".submap_from_cam");
+    s.frames.push_back(o);
+  }
+  MAGIST3R_REQUIRE(in.keyframe() >= 0 && in.keyframe() < in.frames_size(), "submap.keyframe: must index one of the ",
+                   in.frames_size(), " frames, got ", in.keyframe());
+  s.keyframe = in.keyframe();
+  MAGIST3R_REQUIRE(in.shared_with_previous() >= 0 && in.shared_with_previous() <= in.frames_size(),
+                   "submap.shared_with_previous: must be in [0, ", in.frames_size(), "], got ",
+                   in.shared_with_previous());
+  s.shared_with_previous = in.shared_with_previous();
+  s.points.points = DecodePoints(in.points(), "submap.points", false, limits.max_points);
+  const std::size_t n = s.points.points.size();
+  MAGIST3R_REQUIRE(in.colors().empty() || in.colors().size() == 3 * n, "submap.colors: R G B for each of the ", n,
+                   " points (", 3 * n, " bytes) or none, got ", in.colors().size(), " bytes");
+  for (std::size_t i = 0; i < in.colors().size() / 3; ++i)
+    s.points.colors.emplace_back(static_cast<std::uint8_t>(in.colors()[3 * i]),
+                               static_cast<std::uint8_t>(in.colors()[3 * i + 1]),
+                               static_cast<std::uint8_t>(in.colors()[3 * i + 2]));
+  MAGIST3R_REQUIRE(in.confidence().empty() || static_cast<std::size_t>(in.confidence_size()) == n,
+                   "submap.confidence: one per point (", n, ") or none, got ", in.confidence_size());
+  CheckFiniteValues(in.confidence(), "submap.confidence");
+  s.points.confidence.assign(in.confidence().begin(), in.confidence().end());
+  for (const auto& [v, name] : {std::pair{in.voxel_size(), "submap.voxel_size"},
+                                {in.median_depth(), "submap.median_depth"},
+                                {in.confidence_threshold(), "submap.confidence_threshold"}})
+    CheckFinite(v, name);
+  MAGIST3R_REQUIRE(in.voxel_size() >= 0 && in.median_depth() >= 0, "submap.voxel_size and submap.median_depth: must be "
+                   ">= 0, got ", in.voxel_size(), " and ", in.median_depth());
+  s.voxel_size = in.voxel_size();
+  s.median_depth = in.median_depth();
+  s.confidence_threshold = in.confidence_threshold();
+  for (int i = 0; i < in.dense_size(); ++i) {
+    const v1::DenseFrame& d = in.dense(i);
+    const std::string field = StrCat("submap.dense[", i, "]");
+    DenseFrame o;
+    o.frame = d.frame();
+    bool known = false;
+    for (const SubmapFrame& f : s.frames) known = known || f.frame == d.frame();
+    MAGIST3R_REQUIRE(known, field, ".frame: ", d.frame(), " is not a frame of the submap");
+    o.camera = DecodeCamera(d.camera(), field + ".camera", limits);
+    o.submap_from_cam = DecodeRigid(d.submap_from_cam(), field + ".submap_from_cam");
+    o.depth = DecodeImage<float>(d.depth(), field + ".depth", limits);
+    o.confidence = DecodeImage<float>(d.confidence(), field + ".confidence", limits);
+    o.rgb = DecodeImage<std::uint8_t>(d.rgb(), field + ".rgb", limits);
+    const std::size_t pixels = static_cast<std::size_t>(o.camera.width) * o.camera.height;
+    for (const auto& [im_w, im_h, im_c, name] :
+         {std::tuple{o.depth.width, o.depth.height, o.depth.channels, "depth"},
+          {o.confidence.width, o.confidence.height, o.confidence.channels, "confidence"},
+          {o.rgb.width, o.rgb.height, o.rgb.channels, "rgb"}}) {
+      if (im_w == 0) continue;
+      MAGIST3R_REQUIRE(im_w == o.camera.width && im_h == o.camera.height, field, ".", name, ": ", im_w, "x", im_h,
+                       " does not match the camera's ", o.camera.width, "x", o.camera.height);
+      MAGIST3R_REQUIRE(im_c == (std::string(name) == "rgb" ? 3 : 1), field, ".", name, ": wrong channel count ", im_c);
+    }
+    for (float v : o.depth.data)
+      MAGIST3R_REQUIRE(std::isfinite(v) && v >= 0, field, ".depth: values must be finite and >= 0, got ", v);
+    for (float v : o.confidence.data) MAGIST3R_REQUIRE(std::isfinite(v), field, ".confidence: must be finite, got ", v);
+    o.point_map = DecodePoints(d.point_map(), field + ".point_map", true, limits.max_points);
+    MAGIST3R_REQUIRE(o.point_map.empty() || o.point_map.size() == pixels, field, ".point_map: one point per pixel (",
+                     pixels, ") or none, got ", o.point_map.size());
+    s.dense.push_back(std::move(o));
+  }
+  for (int i = 0; i < in.keyframe_features_size(); ++i) {
+    const v1::Tensor& t = in.keyframe_features(i);
+    const std::string field = StrCat("submap.keyframe_features[", i, "]");
+    FeatureTensor o;
+    o.name = t.name();
+    std::int64_t count = 1;
+    MAGIST3R_REQUIRE(t.shape_size() >= 1 && t.shape_size() <= 8, field, ".shape: 1 to 8 dimensions, got ",
+                     t.shape_size());
+    for (std::int64_t d : t.shape()) {
+      MAGIST3R_REQUIRE(d >= 0 && d <= limits.max_tensor_values, field, ".shape: dimensions must be in [0, ",
+                       limits.max_tensor_values, "], got ", d);
+      count *= d;
+      MAGIST3R_REQUIRE(count <= limits.max_tensor_values, field, ".shape: more than ", limits.max_tensor_values,
+                       " values");
+    }
+    MAGIST3R_REQUIRE(count == t.data_size(), field, ".data: the shape needs ", count, " values, got ", t.data_size());
+    CheckFiniteValues(t.data(), field + ".data");
+    o.shape.assign(t.shape().begin(), t.shape().end());
+    o.data.assign(t.data().begin(), t.data().end());
+    s.keyframe_features.push_back(std::move(o));
+  }
+  return s;
+}
+
+void EncodeFeatures(const KeyframeFeatures& f, v1::KeyframeFeatures* out) {
+  EncodeCamera(f.camera, out->mutable_camera());
+  EncodeRigid(f.submap_from_cam.rotation, f.submap_from_cam.translation, out->mutable_submap_from_cam());
+  for (const Eigen::Vector2f& k : f.orb.keypoints) {
+    out->add_keypoints(k.x());
+    out->add_keypoints(k.y());
+  }
+  out->mutable_sizes()->Add(f.orb.sizes.begin(), f.orb.sizes.end());
+  for (const OrbDescriptor& d : f.orb.descriptors) out->mutable_descriptors()->Add(d.begin(), d.end());
+  EncodePoints(f.points, out->mutable_points());
+  out->set_median_depth(f.median_depth);
+  EncodeImage(f.coarse_depth, out->mutable_coarse_depth());
+  EncodeCamera(f.coarse_camera, out->mutable_coarse_camera());
+  out->set_metric_scale(f.metric_scale);
+}
+
+KeyframeFeatures DecodeFeatures(const v1::KeyframeFeatures& in, const DecodeLimits& limits) {
+  KeyframeFeatures f;
+  f.camera = DecodeCamera(in.camera(), "features.camera", limits);
+  f.submap_from_cam = DecodeRigid(in.submap_from_cam(), "features.submap_from_cam");
+  MAGIST3R_REQUIRE(in.keypoints_size() % 2 == 0, "features.keypoints: u v per keypoint, got ", in.keypoints_size(),
+                   " values");
+  const int n = in.keypoints_size() / 2;
+  MAGIST3R_REQUIRE(n <= limits.max_keypoints, "features.keypoints: at most ", limits.max_keypoints, ", got ", n);
+  MAGIST3R_REQUIRE(in.sizes_size() == n, "features.sizes: one per keypoint (", n, "), got ", in.sizes_size());
+  MAGIST3R_REQUIRE(in.descriptors_size() == 4 * n, "features.descriptors: 4 words per keypoint (", 4 * n, "), got ",
+                   in.descriptors_size());
+  CheckFiniteValues(in.keypoints(), "features.keypoints");
+  CheckFiniteValues(in.sizes(), "features.sizes");
+  for (int i = 0; i < n; ++i) {
+    f.orb.keypoints.emplace_back(in.keypoints(2 * i), in.keypoints(2 * i + 1));
+    f.orb.sizes.push_back(in.sizes(i));
+    OrbDescriptor d;
+    for (int w = 0; w < 4; ++w) d[w] = in.descriptors(4 * i + w);
+    f.orb.descriptors.push_back(d);
+  }
+  f.points = DecodePoints(in.points(), "features.points", true, limits.max_keypoints);
+  MAGIST3R_REQUIRE(static_cast<int>(f.points.size()) == n, "features.points: one per keypoint (", n, "), got ",
+                   f.points.size());
+  MAGIST3R_REQUIRE(std::isfinite(in.median_depth()) && in.median_depth() >= 0,
+                   "features.median_depth: must be finite and >= 0, got ", in.median_depth());
+  f.median_depth = in.median_depth();
+  f.coarse_depth = DecodeImage<float>(in.coarse_depth(), "features.coarse_depth", limits);
+  if (!f.coarse_depth.empty()) {
+    f.coarse_camera = DecodeCamera(in.coarse_camera(), "features.coarse_camera", limits);
+    MAGIST3R_REQUIRE(f.coarse_depth.width == f.coarse_camera.width && f.coarse_depth.height == f.coarse_camera.height &&
+                         f.coarse_depth.channels == 1,
+                     "features.coarse_depth: ", f.coarse_depth.width, "x", f.coarse_depth.height, "x",
+                     f.coarse_depth.channels, " does not match features.coarse_camera ", f.coarse_camera.width, "x",
+                     f.coarse_camera.height);
+    for (float v : f.coarse_depth.data)
+      MAGIST3R_REQUIRE(std::isfinite(v) && v >= 0, "features.coarse_depth: values must be finite and >= 0, got ", v);
+  }
+  f.metric_scale = in.metric_scale();
+  return f;
+}
+
+}  // namespace
+
+void CheckAgentName(const std::string& agent, const std::string& field) {
+  MAGIST3R_REQUIRE(!agent.empty() && agent.size() <= 64, field, ": an agent name of 1 to 64 characters, got ",
+                   agent.size());
+  MAGIST3R_REQUIRE(agent[0] != '.', field, ": an agent name must not start with '.', got '", agent, "'");
+  for (char c : agent)
+    MAGIST3R_REQUIRE(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.', field,
+                     ": agent names use letters, digits, '_', '-' and '.', got '", agent, "'");
+}
+
+void EncodeSubmapMessage(const SubmapMessage& m, v1::SubmitRequest* out) {
+  out->set_agent(m.agent);
+  EncodeSubmap(m.submap, out->mutable_submap());
+  EncodeSim(m.agent_from_submap, out->mutable_agent_from_submap());
+  if (m.has_edge_to_previous) {
+    v1::Edge* e = out->mutable_edge_to_previous();
+    e->set_target(m.edge_to_previous.target);
+    e->set_source(m.edge_to_previous.source);
+    EncodeSim(m.edge_to_previous.target_from_source, e->mutable_target_from_source());
+    for (int r = 0; r < 7; ++r)
+      for (int c = 0; c < 7; ++c) e->add_information(m.edge_to_previous.information(r, c));
+  }
+  v1::Descriptor* d = out->mutable_retrieval_descriptor();
+  d->set_dimension(m.descriptor.dimension);
+  d->mutable_indices()->Add(m.descriptor.indices.begin(), m.descriptor.indices.end());
+  d->mutable_values()->Add(m.descriptor.values.begin(), m.descriptor.values.end());
+  if (m.features) EncodeFeatures(*m.features, out->mutable_features());
+}
+
+SubmapMessage DecodeSubmapMessage(const v1::SubmitRequest& in, const DecodeLimits& limits) {
+  SubmapMessage m;
+  CheckAgentName(in.agent(), "agent");
+  m.agent = in.agent();
+  MAGIST3R_REQUIRE(in.has_submap(), "submap: missing");
+  m.submap = DecodeSubmap(in.submap(), in.agent(), limits);
+  m.agent_from_submap = DecodeSim(in.agent_from_submap(), "agent_from_submap");
+  m.has_edge_to_previous = in.has_edge_to_previous();
+  if (m.has_edge_to_previous) {
+    const v1::Edge& e = in.edge_to_previous();
+    MAGIST3R_REQUIRE(e.source() == m.submap.id && e.target() >= 0 && e.target() < m.submap.id,
+                     "edge_to_previous: must join an earlier submap (target) to this one (source ", m.submap.id,
+                     "), got target ", e.target(), ", source ", e.source());
+    m.edge_to_previous.target = e.target();
+    m.edge_to_previous.source = e.source();
+    m.edge_to_previous.target_from_source = DecodeSim(e.target_from_source(), "edge_to_previous.target_from_source");
+    MAGIST3R_REQUIRE(e.information_size() == 49, "edge_to_previous.information: 7x7 = 49 values, got ",
+                     e.information_size());
+    for (int i = 0; i < 49; ++i) {
+      CheckFinite(e.information(i), StrCat("edge_to_previous.information[", i, "]"));
+      m.edge_to_previous.information(i / 7, i % 7) = e.information(i);
+    }
+  }
+  const v1::Descriptor& d = in.retrieval_descriptor();
+  MAGIST3R_REQUIRE(d.dimension() >= 0 && d.dimension() <= 100000000, "retrieval_descriptor.dimension: must be in [0, 1e8], got ",
+                   d.dimension());
+  m.descriptor.dimension = d.dimension();
+  if (d.indices_size() > 0) {
+    MAGIST3R_REQUIRE(d.indices_size() == d.values_size(), "retrieval_descriptor: one value per index, got ", d.indices_size(),
+                     " indices and ", d.values_size(), " values");
+    for (int i = 0; i < d.indices_size(); ++i) {
+      MAGIST3R_REQUIRE(d.indices(i) < static_cast<std::uint32_t>(d.dimension()), "retrieval_descriptor.indices[", i, "]: ",
+                       d.indices(i), " is not below the dimension ", d.dimension());
+      MAGIST3R_REQUIRE(i == 0 || d.indices(i) > d.indices(i - 1), "retrieval_descriptor.indices: must be sorted and unique (",
+                       d.indices(i), " at ", i, ")");
+    }
+  } else {
+    MAGIST3R_REQUIRE(d.values_size() == 0 || d.values_size() == d.dimension(), "retrieval_descriptor.values: a dense descriptor has ",
+                     d.dimension(), " values, got ", d.values_size());
+  }
+  CheckFiniteValues(d.values(), "retrieval_descriptor.values");
+  m.descriptor.indices.assign(d.indices().begin(), d.indices().end());
+  m.descriptor.values.assign(d.values().begin(), d.values().end());
+  if (in.has_features()) m.features = std::make_shared<const KeyframeFeatures>(DecodeFeatures(in.features(), limits));
+  return m;
+}
+
+void EncodePoses(const PublishedPoses& p, v1::PoseUpdate* out) {
+  out->set_version(p.version);
+  out->set_clock(p.clock);
+  for (const Sim3d& s : p.world_from_submap) EncodeSim(s, out->add_world_from_submap());
+  for (bool b : p.in_world) out->add_in_world(b);
+}
+
+PublishedPoses DecodePoses(const v1::PoseUpdate& u) {
+  PublishedPoses p;
+  p.version = u.version();
+  p.clock = u.clock();
+  MAGIST3R_REQUIRE(u.in_world_size() == u.world_from_submap_size(), "pose update: ", u.world_from_submap_size(),
+                   " poses but ", u.in_world_size(), " in_world flags");
+  for (int i = 0; i < u.world_from_submap_size(); ++i)
+    p.world_from_submap.push_back(DecodeSim(u.world_from_submap(i), StrCat("world_from_submap[", i, "]")));
+  p.in_world.assign(u.in_world().begin(), u.in_world().end());
+  return p;
+}
+
+void EncodeOrbOptions(const OrbOptions& o, v1::OrbOptions* out) {
+  out->set_max_features(o.max_features);
+  out->set_scale_factor(o.scale_factor);
+  out->set_num_levels(o.num_levels);
+  out->set_fast_threshold(o.fast_threshold);
+  out->set_edge_threshold(o.edge_threshold);
+  out->set_coarse_depth_width(o.coarse_depth_width);
+}
+
+OrbOptions DecodeOrbOptions(const v1::OrbOptions& in) {
+  OrbOptions o;
+  o.max_features = in.max_features();
+  o.scale_factor = in.scale_factor();
+  o.num_levels = in.num_levels();
+  o.fast_threshold = in.fast_threshold();
+  o.edge_threshold = in.edge_threshold();
+  o.coarse_depth_width = in.coarse_depth_width();
+  return o;
+}
+
+}  // namespace magist3r::net

@@ -1,0 +1,42 @@
+// Submap messages and pose updates on the wire (magist3r.proto, version 1).
+//
+// Decoding validates everything a remote agent could get wrong or forge:
+// sizes against shapes, finite values, unit quaternions, positive scales and
+// focal lengths, ids and indices in range, limits on counts. A bad message
+// throws magist3r::Error naming the field ("submap.frames[2].camera.fx: ..."),
+// which the service answers with INVALID_ARGUMENT; nothing reaches the map.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "magist3r/map/map_server.h"
+#include "magist3r/map/messages.h"
+#include "magist3r/net/magist3r.pb.h"
+
+namespace magist3r::net {
+
+constexpr std::uint32_t kProtocolVersion = 1;
+
+struct DecodeLimits {
+  int max_frames = 4096;           // per submap
+  std::int64_t max_points = 20000000;  // per submap cloud
+  int max_image_side = 16384;
+  int max_keypoints = 100000;
+  std::int64_t max_tensor_values = 100000000;
+};
+
+void EncodeSubmapMessage(const SubmapMessage& message, v1::SubmitRequest* out);
+SubmapMessage DecodeSubmapMessage(const v1::SubmitRequest& request, const DecodeLimits& limits = {});
+
+void EncodePoses(const PublishedPoses& poses, v1::PoseUpdate* out);
+PublishedPoses DecodePoses(const v1::PoseUpdate& update);
+
+void EncodeOrbOptions(const OrbOptions& o, v1::OrbOptions* out);
+OrbOptions DecodeOrbOptions(const v1::OrbOptions& o);
+
+// An agent name the server accepts: 1-64 characters of [A-Za-z0-9_.-] (it
+// names output files), not starting with '.'.
+void CheckAgentName(const std::string& agent, const std::string& field);
+
+}  // namespace magist3r::net

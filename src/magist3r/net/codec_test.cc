@@ -1,0 +1,166 @@
+#include "magist3r/net/codec.h"
+
+#include <cmath>
+#include <functional>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "magist3r/frontend/simulated_source.h"
+#include "magist3r/loop/global_descriptor.h"
+#include "magist3r/map/agent_pipeline.h"
+#include "magist3r/testing/testing_scene.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r::net {
+namespace {
+
+// The messages of one box-room agent, features computed on the agent's side.
+std::vector<SubmapMessage> Messages(bool keyframe_dense) {
+  testing::BoxRoomOptions b;
+  b.width = 160;
+  b.height = 120;
+  b.num_frames = 24;
+  auto seq = testing::MakeBoxRoomSequence(b);
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+  so.width = 0;
+  SimulatedSource source(so);
+  AgentPipelineOptions po;
+  po.window.frame_stride = 2;
+  po.window.window_size = 5;
+  po.progress = false;
+  AgentPipeline pipeline(*seq, source, po);
+  MessageOptions mo;
+  mo.descriptor = CreateGlobalDescriptor({});
+  mo.keyframe_dense = keyframe_dense;
+  std::vector<SubmapMessage> out;
+  pipeline.SetSubmapCallback([&](const AgentMap& map, int index) { out.push_back(MakeSubmapMessage(map, index, mo)); });
+  pipeline.Run();
+  return out;
+}
+
+SubmapMessage RoundTrip(const SubmapMessage& m) {
+  v1::SubmitRequest req;
+  EncodeSubmapMessage(m, &req);
+  v1::SubmitRequest parsed;
+  EXPECT_TRUE(parsed.ParseFromString(req.SerializeAsString()));
+  return DecodeSubmapMessage(parsed);
+}
+
+TEST(Codec, SubmapMessagesSurviveTheWireUnchanged) {
+  for (bool dense : {false, true}) {
+    const std::vector<SubmapMessage> messages = Messages(dense);
+    ASSERT_GE(messages.size(), 3u);
+    for (const SubmapMessage& m : messages) {
+      const SubmapMessage r = RoundTrip(m);
+      EXPECT_EQ(r.agent, m.agent);
+      EXPECT_EQ(r.submap.id, m.submap.id);
+      EXPECT_EQ(r.submap.agent, m.agent);
+      ASSERT_EQ(r.submap.frames.size(), m.submap.frames.size());
+      for (std::size_t i = 0; i < m.submap.frames.size(); ++i) {
+        EXPECT_EQ(r.submap.frames[i].frame, m.submap.frames[i].frame);
+        EXPECT_EQ(r.submap.frames[i].camera.fx, m.submap.frames[i].camera.fx);
+        EXPECT_LT((r.submap.frames[i].submap_from_cam.translation - m.submap.frames[i].submap_from_cam.translation).norm(),
+                  1e-12);
+      }
+      EXPECT_EQ(r.submap.keyframe, m.submap.keyframe);
+      EXPECT_EQ(r.submap.points.points, m.submap.points.points);
+      EXPECT_EQ(r.submap.points.colors, m.submap.points.colors);
+      EXPECT_EQ(r.submap.points.confidence, m.submap.points.confidence);
+      EXPECT_EQ(r.submap.median_depth, m.submap.median_depth);
+      ASSERT_EQ(r.submap.dense.size(), m.submap.dense.size());
+      for (std::size_t i = 0; i < m.submap.dense.size(); ++i) {
+        EXPECT_EQ(r.submap.dense[i].depth.data, m.submap.dense[i].depth.data);
+        EXPECT_EQ(r.submap.dense[i].rgb.data, m.submap.dense[i].rgb.data);
+        ASSERT_EQ(r.submap.dense[i].point_map.size(), m.submap.dense[i].point_map.size());
+        for (std::size_t p = 0; p < m.submap.dense[i].point_map.size(); ++p) {
+          const Eigen::Vector3f a = r.submap.dense[i].point_map[p], b = m.submap.dense[i].point_map[p];
+          EXPECT_TRUE((a.array().isNaN() == b.array().isNaN()).all() && (a.hasNaN() || a == b));
+        }
+      }
+      EXPECT_NEAR(r.agent_from_submap.scale, m.agent_from_submap.scale, 1e-15);
+      EXPECT_EQ(r.has_edge_to_previous, m.has_edge_to_previous);
+      if (m.has_edge_to_previous) {
+        EXPECT_EQ(r.edge_to_previous.target, m.edge_to_previous.target);
+        EXPECT_EQ(r.edge_to_previous.information, m.edge_to_previous.information);
+      }
+      EXPECT_EQ(r.descriptor.indices, m.descriptor.indices);
+      EXPECT_EQ(r.descriptor.values, m.descriptor.values);
+      ASSERT_TRUE(r.features && m.features);
+      EXPECT_EQ(r.features->orb.keypoints, m.features->orb.keypoints);
+      EXPECT_EQ(r.features->orb.descriptors, m.features->orb.descriptors);
+      EXPECT_EQ(r.features->coarse_depth.data, m.features->coarse_depth.data);
+      EXPECT_EQ(r.features->points.size(), m.features->points.size());
+      EXPECT_EQ(MessageBytes(r), MessageBytes(m));
+    }
+  }
+}
+
+// Each corruption a remote agent could send, and the field the error names.
+TEST(Codec, EveryBadFieldIsNamed) {
+  const std::vector<SubmapMessage> messages = Messages(true);
+  v1::SubmitRequest good;
+  EncodeSubmapMessage(messages[1], &good);
+  ASSERT_NO_THROW(DecodeSubmapMessage(good));
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  struct Case {
+    const char* field;
+    std::function<void(v1::SubmitRequest&)> corrupt;
+  };
+  const std::vector<Case> cases = {
+      {"agent", [](v1::SubmitRequest& r) { r.set_agent("../etc"); }},
+      {"submap.frames[0].camera.fx", [](v1::SubmitRequest& r) { r.mutable_submap()->mutable_frames(0)->mutable_camera()->set_fx(NAN); }},
+      {"submap.frames[1].submap_from_cam", [](v1::SubmitRequest& r) { r.mutable_submap()->mutable_frames(1)->mutable_submap_from_cam()->set_qw(3); }},
+      {"submap.frames[1].frame", [](v1::SubmitRequest& r) { r.mutable_submap()->mutable_frames(1)->set_frame(-4); }},
+      {"submap.keyframe", [](v1::SubmitRequest& r) { r.mutable_submap()->set_keyframe(99); }},
+      {"submap.points", [](v1::SubmitRequest& r) { r.mutable_submap()->add_points(1.0f); }},
+      {"submap.points[", [nan](v1::SubmitRequest& r) { r.mutable_submap()->set_points(4, nan); }},
+      {"submap.colors", [](v1::SubmitRequest& r) { r.mutable_submap()->mutable_colors()->push_back('x'); }},
+      {"submap.dense[0].depth", [](v1::SubmitRequest& r) { r.mutable_submap()->mutable_dense(0)->mutable_depth()->set_width(7); }},
+      {"submap.dense[0].point_map", [](v1::SubmitRequest& r) { r.mutable_submap()->mutable_dense(0)->mutable_point_map()->RemoveLast(); }},
+      {"agent_from_submap.scale", [](v1::SubmitRequest& r) { r.mutable_agent_from_submap()->set_scale(-1); }},
+      {"edge_to_previous.information", [](v1::SubmitRequest& r) { r.mutable_edge_to_previous()->mutable_information()->RemoveLast(); }},
+      {"edge_to_previous:", [](v1::SubmitRequest& r) { r.mutable_edge_to_previous()->set_target(5); }},
+      {"retrieval_descriptor.indices", [](v1::SubmitRequest& r) {
+         auto* d = r.mutable_retrieval_descriptor();
+         if (d->indices_size() >= 2) d->set_indices(1, d->indices(0));
+       }},
+      {"retrieval_descriptor: one value per index", [](v1::SubmitRequest& r) { r.mutable_retrieval_descriptor()->add_values(0.5f); }},
+      {"features.sizes", [](v1::SubmitRequest& r) { r.mutable_features()->mutable_sizes()->RemoveLast(); }},
+      {"features.descriptors", [](v1::SubmitRequest& r) { r.mutable_features()->add_descriptors(7); }},
+      {"features.coarse_depth", [](v1::SubmitRequest& r) { r.mutable_features()->mutable_coarse_depth()->set_data(0, -1.0f); }},
+  };
+  for (const Case& c : cases) {
+    v1::SubmitRequest bad = good;
+    c.corrupt(bad);
+    try {
+      DecodeSubmapMessage(bad);
+      ADD_FAILURE() << c.field << ": the corrupt message decoded";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(c.field), std::string::npos) << c.field << " not in: " << e.what();
+    }
+  }
+}
+
+TEST(Codec, PoseUpdatesRoundTripAndMismatchedFlagsAreRefused) {
+  PublishedPoses p;
+  p.version = 4;
+  p.clock = 17;
+  p.world_from_submap = {Sim3d(), Sim3d(2.0, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY())),
+                                        Eigen::Vector3d(1, 2, 3))};
+  p.in_world = {true, false};
+  v1::PoseUpdate u;
+  EncodePoses(p, &u);
+  const PublishedPoses r = DecodePoses(u);
+  EXPECT_EQ(r.version, 4);
+  EXPECT_EQ(r.clock, 17);
+  ASSERT_EQ(r.world_from_submap.size(), 2u);
+  EXPECT_NEAR(r.world_from_submap[1].scale, 2.0, 1e-15);
+  EXPECT_LT((r.world_from_submap[1].translation - Eigen::Vector3d(1, 2, 3)).norm(), 1e-15);
+  EXPECT_EQ(r.in_world, p.in_world);
+  u.add_in_world(true);
+  EXPECT_THROW(DecodePoses(u), Error);
+}
+
+}  // namespace
+}  // namespace magist3r::net

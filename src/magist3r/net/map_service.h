@@ -1,0 +1,98 @@
+// The map server over gRPC (magist3r.proto): agents in other processes say
+// Hello, Submit their submaps, Finish, and read their optimised poses as a
+// stream. Every submap is durable in the MapStore before it is acknowledged;
+// a server restarted on the same store replays it (RecoverFromStore) and the
+// agents' retries of unacknowledged submaps are answered DUPLICATE or taken.
+//
+// Remote input never stops the server: a message that does not decode or
+// that the map server refuses is answered INVALID_ARGUMENT (or
+// FAILED_PRECONDITION, RESOURCE_EXHAUSTED, UNAUTHENTICATED) naming the field
+// and counted; the map is untouched.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "magist3r/map/map_server.h"
+#include "magist3r/net/codec.h"
+#include "magist3r/store/map_store.h"
+
+namespace grpc {
+class Server;
+}
+
+namespace magist3r::net {
+
+struct MapServiceOptions {
+  // host:port; port 0 picks a free one (port() tells which).
+  std::string listen = "127.0.0.1:0";
+  // Calls must carry "authorization: Bearer <token>" (empty: no check).
+  std::string token;
+  // TLS (PEM contents, not paths); both empty: plaintext.
+  std::string tls_cert_pem, tls_key_pem;
+  // Largest message the server takes (bytes).
+  int max_message_bytes = 256 << 20;
+  DecodeLimits limits;
+  // How often the published poses are written to the store (seconds).
+  double poses_store_period = 0.5;
+};
+
+// What a restart read back from the store.
+struct Recovery {
+  int agents = 0;
+  int finished_agents = 0;
+  std::int64_t submaps = 0;
+};
+
+// Registers the store's agents in their order, submits every stored submap in
+// arrival order and finishes the agents that had finished. Throws naming the
+// store when a stored submap no longer decodes.
+Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits = {});
+
+class MapService {
+ public:
+  // `server` must outlive the service; `store` may be null (nothing durable:
+  // tests and --store none).
+  MapService(MapServer& server, MapStore* store, const MapServiceOptions& options);
+  ~MapService();
+  MapService(const MapService&) = delete;
+  MapService& operator=(const MapService&) = delete;
+
+  int port() const { return port_; }
+  // Blocks until `agents` agents have finished (<= 0: until `stop` is set),
+  // or `stop` is set. Returns true when the agents finished.
+  bool WaitForAgents(int agents, const std::atomic<bool>& stop);
+  // Stops taking calls (open pose streams end) and writes the last poses.
+  void Shutdown();
+
+  std::int64_t rejected_messages() const { return rejected_.load(); }
+  std::int64_t accepted_submaps() const { return accepted_.load(); }
+  std::int64_t duplicate_submaps() const { return duplicates_.load(); }
+
+  class Impl;
+
+ private:
+  void StorePoses();
+  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<grpc::Server> grpc_;
+  MapServer& server_;
+  MapStore* store_;
+  MapServiceOptions options_;
+  int port_ = 0;
+  std::atomic<std::int64_t> rejected_{0}, accepted_{0}, duplicates_{0};
+  std::atomic<bool> stopping_{false};
+  std::thread poses_thread_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::map<std::string, std::int64_t> stored_versions_;
+  friend class Impl;
+};
+
+}  // namespace magist3r::net

@@ -1,0 +1,283 @@
+#include "magist3r/net/map_service.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <thread>
+
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "magist3r/frontend/simulated_source.h"
+#include "magist3r/map/agent_pipeline.h"
+#include "magist3r/net/agent_client.h"
+#include "magist3r/net/magist3r.grpc.pb.h"
+#include "magist3r/testing/testing_scene.h"
+#include "magist3r/util/check.h"
+
+namespace magist3r::net {
+namespace {
+
+// Two box-room agents that see the same room (they link), each with its
+// messages made as an agent process makes them.
+struct Agent {
+  std::unique_ptr<AgentSequence> seq;
+  std::vector<SubmapMessage> messages;
+  AgentRunStats stats;
+};
+
+MapServerOptions ServerOptions() {
+  MapServerOptions o;
+  o.scheduler.max_wait_seconds = -1;  // lock-step: the same order in every run
+  return o;
+}
+
+std::vector<Agent> TwoAgents(const MessageOptions& needs) {
+  std::vector<Agent> agents(2);
+  for (int i = 0; i < 2; ++i) {
+    testing::BoxRoomOptions b;
+    b.width = 320;
+    b.height = 240;
+    b.num_frames = 40;
+    b.name = i == 0 ? "agent_a" : "agent_b";
+    b.start_angle = i == 0 ? 0.0 : 1.2;
+    agents[i].seq = testing::MakeBoxRoomSequence(b);
+    SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+    so.width = 0;
+    SimulatedSource source(so);
+    AgentPipelineOptions po;
+    po.window.frame_stride = 2;
+    po.window.window_size = 5;
+    po.progress = false;
+    AgentPipeline pipeline(*agents[i].seq, source, po);
+    pipeline.SetSubmapCallback([&, i](const AgentMap& map, int index) {
+      agents[i].messages.push_back(MakeSubmapMessage(map, index, needs));
+    });
+    pipeline.Run();
+    agents[i].stats = pipeline.stats();
+  }
+  return agents;
+}
+
+std::string StorePath(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() / ("magist3r_net_test_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string p = (dir / name).string();
+  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(p + ext);
+  return p;
+}
+
+// The server's final world poses of every agent's submaps.
+std::vector<Sim3d> WorldPoses(const MapServer& server) {
+  std::vector<Sim3d> out;
+  for (const std::string& a : server.agents())
+    for (const Sim3d& s : server.Poses(a).world_from_submap) out.push_back(s);
+  return out;
+}
+
+void ExpectSamePoses(const std::vector<Sim3d>& a, const std::vector<Sim3d>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_NEAR(a[i].scale, b[i].scale, 1e-9) << i;
+    EXPECT_LT((a[i].translation - b[i].translation).norm(), 1e-9) << i;
+  }
+}
+
+// One in-process reference run over the same messages.
+std::vector<Sim3d> DirectRun(std::vector<Agent>& agents, MapServerReport* report = nullptr) {
+  MapServer server(ServerOptions());
+  for (const Agent& a : agents) server.RegisterAgent(a.seq->name());
+  std::vector<std::thread> threads;
+  for (Agent& a : agents)
+    threads.emplace_back([&] {
+      for (const SubmapMessage& m : a.messages) server.Submit(m);
+      server.FinishAgent(a.seq->name());
+    });
+  for (auto& t : threads) t.join();
+  server.Finish();
+  if (report) *report = server.report();
+  return WorldPoses(server);
+}
+
+AgentClientOptions ClientOptions(int port, const std::string& agent) {
+  AgentClientOptions c;
+  c.server = "127.0.0.1:" + std::to_string(port);
+  c.agent = agent;
+  c.deadline_seconds = 20;
+  c.retry_seconds = 30;
+  return c;
+}
+
+TEST(MapService, AgentsOverTheNetworkGiveTheMapOfOneProcess) {
+  MapServer server(ServerOptions());
+  std::vector<Agent> agents = TwoAgents(server.MessageNeeds());
+  MapServerReport direct_report;
+  const std::vector<Sim3d> direct = DirectRun(agents, &direct_report);
+  ASSERT_GT(direct_report.accepted_inter, 0) << "the scene must link the two agents";
+
+  MapStore store(StorePath("two_agents.db"));
+  MapService service(server, &store, {});
+  std::vector<std::thread> threads;
+  std::vector<ClientStats> stats(agents.size());
+  for (std::size_t i = 0; i < agents.size(); ++i)
+    threads.emplace_back([&, i] {
+      AgentClient client(ClientOptions(service.port(), agents[i].seq->name()));
+      const HelloResult hello = client.Hello();
+      EXPECT_EQ(hello.descriptor, "bow-orb");
+      EXPECT_EQ(hello.durable_submaps, 0);
+      client.StartPoseStream();
+      for (const SubmapMessage& m : agents[i].messages) EXPECT_TRUE(client.Submit(m));
+      client.Finish(agents[i].stats);
+      // Wait for the poses of the last submap to arrive on the stream.
+      for (int k = 0; k < 200 && client.LatestPoses().world_from_submap.size() < agents[i].messages.size(); ++k)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      client.StopPoseStream();
+      stats[i] = client.stats();
+    });
+  for (auto& t : threads) t.join();
+  std::atomic<bool> stop{false};
+  EXPECT_TRUE(service.WaitForAgents(2, stop));
+  server.Finish();
+  service.Shutdown();
+  ExpectSamePoses(WorldPoses(server), direct);
+  EXPECT_EQ(server.report().accepted_inter, direct_report.accepted_inter);
+  EXPECT_TRUE(server.InWorld("agent_b"));
+  for (std::size_t i = 0; i < agents.size(); ++i) {
+    EXPECT_EQ(stats[i].accepted, static_cast<int>(agents[i].messages.size()));
+    EXPECT_GT(stats[i].pose_updates, 0);
+    EXPECT_GT(stats[i].bytes_sent, 0);
+  }
+  EXPECT_EQ(service.rejected_messages(), 0);
+  EXPECT_EQ(store.TotalSubmaps(), static_cast<std::int64_t>(agents[0].messages.size() + agents[1].messages.size()));
+  for (const StoredAgent& a : store.Agents()) EXPECT_TRUE(a.finished) << a.name;
+  std::int64_t version = 0, clock = 0;
+  std::string bytes;
+  EXPECT_TRUE(store.GetPoses("agent_a", &version, &clock, &bytes));
+}
+
+TEST(MapService, BadCallsAreRefusedNamingWhatIsWrongAndTheServerGoesOn) {
+  MapServer server(ServerOptions());
+  std::vector<Agent> agents = TwoAgents(server.MessageNeeds());
+  MapServiceOptions so;
+  so.token = "s3cret";
+  MapService service(server, nullptr, so);
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(service.port()), grpc::InsecureChannelCredentials());
+  auto stub = v1::MapService::NewStub(channel);
+  auto call = [&](const v1::SubmitRequest& req, const std::string& token = "s3cret") {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer " + token);
+    v1::SubmitReply reply;
+    return stub->Submit(&ctx, req, &reply);
+  };
+  {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer wrong");
+    v1::HelloRequest hello;
+    hello.set_agent("agent_a");
+    hello.set_protocol_version(kProtocolVersion);
+    v1::HelloReply reply;
+    EXPECT_EQ(stub->Hello(&ctx, hello, &reply).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  }
+  {
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer s3cret");
+    v1::HelloRequest hello;
+    hello.set_agent("agent_a");
+    hello.set_protocol_version(kProtocolVersion + 1);
+    v1::HelloReply reply;
+    const grpc::Status s = stub->Hello(&ctx, hello, &reply);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(s.error_message().find("protocol_version"), std::string::npos) << s.error_message();
+  }
+  v1::SubmitRequest first;
+  EncodeSubmapMessage(agents[0].messages[0], &first);
+  {
+    const grpc::Status s = call(first);  // no Hello yet
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(s.error_message().find("Hello"), std::string::npos) << s.error_message();
+  }
+  AgentClientOptions co = ClientOptions(service.port(), "agent_a");
+  co.token = "s3cret";
+  AgentClient client(co);
+  client.Hello();
+  {
+    v1::SubmitRequest bad = first;
+    bad.mutable_submap()->mutable_frames(0)->mutable_camera()->set_fy(-2);
+    const grpc::Status s = call(bad);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(s.error_message().find("submap.frames[0].camera"), std::string::npos) << s.error_message();
+    EXPECT_EQ(call(first, "wrong").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+    v1::SubmitRequest later;
+    EncodeSubmapMessage(agents[0].messages[2], &later);
+    const grpc::Status gap = call(later);
+    EXPECT_EQ(gap.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_NE(gap.error_message().find("submap.id: 2"), std::string::npos) << gap.error_message();
+  }
+  // The client does not retry what the server refuses: it throws the server's words.
+  SubmapMessage forged = agents[0].messages[0];
+  forged.agent_from_submap.scale = 0;
+  try {
+    client.Submit(forged);
+    ADD_FAILURE() << "a forged message was taken";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("agent_from_submap.scale"), std::string::npos) << e.what();
+  }
+  // After all that, the agent's real messages go in, a repeated one is a duplicate.
+  for (const SubmapMessage& m : agents[0].messages) EXPECT_TRUE(client.Submit(m));
+  EXPECT_FALSE(client.Submit(agents[0].messages[1]));
+  client.Finish(agents[0].stats);
+  EXPECT_GE(service.rejected_messages(), 6);
+  server.Finish();
+  EXPECT_EQ(server.report().submaps, static_cast<int>(agents[0].messages.size()));
+}
+
+// A server that stops (here: destroyed mid-run, as a crash) and restarts on
+// its store holds every acknowledged submap; the agents' resent submaps are
+// duplicates, and the map equals the uninterrupted run's.
+TEST(MapService, ARestartOnTheStoreLosesNothingAcknowledged) {
+  std::vector<Agent> agents;
+  {
+    MapServer probe(ServerOptions());
+    agents = TwoAgents(probe.MessageNeeds());
+  }
+  const std::vector<Sim3d> direct = DirectRun(agents);
+  const std::string path = StorePath("restart.db");
+  std::vector<std::size_t> sent(agents.size());
+  {
+    MapServer server(ServerOptions());
+    MapStore store(path);
+    MapService service(server, &store, {});
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      AgentClient client(ClientOptions(service.port(), agents[i].seq->name()));
+      client.Hello();
+      sent[i] = agents[i].messages.size() / 2 + i;
+      for (std::size_t k = 0; k < sent[i]; ++k) client.Submit(agents[i].messages[k]);
+    }
+    service.Shutdown();
+  }  // no Finish: what the server had in memory is gone
+  MapServer server(ServerOptions());
+  MapStore store(path);
+  const Recovery recovery = RecoverFromStore(store, server);
+  EXPECT_EQ(recovery.agents, 2);
+  EXPECT_EQ(recovery.submaps, static_cast<std::int64_t>(sent[0] + sent[1]));
+  MapService service(server, &store, {});
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < agents.size(); ++i)
+    threads.emplace_back([&, i] {
+      AgentClient client(ClientOptions(service.port(), agents[i].seq->name()));
+      EXPECT_EQ(client.Hello().durable_submaps, static_cast<int>(sent[i]));
+      // The agent resends from where it was not sure: two before the server's count.
+      for (std::size_t k = sent[i] - 2; k < agents[i].messages.size(); ++k) client.Submit(agents[i].messages[k]);
+      client.Finish(agents[i].stats);
+      EXPECT_EQ(client.stats().duplicates, 2);
+    });
+  for (auto& t : threads) t.join();
+  std::atomic<bool> stop{false};
+  EXPECT_TRUE(service.WaitForAgents(2, stop));
+  server.Finish();
+  service.Shutdown();
+  ExpectSamePoses(WorldPoses(server), direct);
+}
+
+}  // namespace
+}  // namespace magist3r::net
