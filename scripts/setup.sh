@@ -11,7 +11,7 @@ PACKAGES=(
   libeigen3-dev libceres-dev libopencv-dev libopen3d-dev libnanoflann-dev libembree-dev
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread
-  libgrpc++-dev protobuf-compiler-grpc protobuf-compiler libprotobuf-dev libsqlite3-dev
+  libgrpc++-dev protobuf-compiler-grpc protobuf-compiler libprotobuf-dev libsqlite3-dev openssl
   clang libclang-rt-14-dev
 )
 

@@ -1,9 +1,13 @@
 #include "magist3r/exe/cli_test_util.h"
 
+#include <fcntl.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
+#include <thread>
 #include <functional>
 #include <fstream>
 #include <mutex>
@@ -43,6 +47,72 @@ CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s) {
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   if (r.code == 137) r.code = 124;  // killed by the timeout
   return r;
+}
+
+BackgroundMagist3r::BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd >= 0) {
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+      ::close(fd);
+    }
+    std::vector<std::string> all = {MAGIST3R_BINARY};
+    all.insert(all.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (std::string& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(MAGIST3R_BINARY, argv.data());
+    ::_exit(127);
+  }
+  pid_ = pid;
+}
+
+BackgroundMagist3r::~BackgroundMagist3r() {
+  if (Running()) {
+    Kill(SIGKILL);
+    Wait(10);
+  }
+}
+
+void BackgroundMagist3r::Kill(int signal) {
+  if (pid_ > 0 && status_ < 0) ::kill(pid_, signal);
+}
+
+bool BackgroundMagist3r::Running() {
+  if (pid_ <= 0 || status_ >= 0) return false;
+  int status = 0;
+  if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+    status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return false;
+  }
+  return true;
+}
+
+int BackgroundMagist3r::Wait(int timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+  while (Running()) {
+    if (std::chrono::steady_clock::now() > end) {
+      Kill(SIGKILL);
+      int status = 0;
+      ::waitpid(pid_, &status, 0);
+      status_ = 124;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return status_;
+}
+
+bool WaitForFile(const std::string& path, double timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  std::error_code ec;
+  while (!fs::exists(path, ec)) {
+    if (std::chrono::steady_clock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return true;
 }
 
 namespace {

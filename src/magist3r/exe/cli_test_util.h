@@ -18,6 +18,25 @@ struct CliResult {
 // Runs build/magist3r with `args` (no shell), at most `timeout_s` seconds.
 CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s = 120);
 
+// The binary in the background (no shell, no timeout wrapper: Kill reaches
+// the binary itself), stdout and stderr to `log`.
+class BackgroundMagist3r {
+ public:
+  BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log);
+  ~BackgroundMagist3r();  // SIGKILL if it still runs
+  void Kill(int signal);
+  // The exit status (128 + signal when killed); SIGKILL and 124 after `timeout_s`.
+  int Wait(int timeout_s);
+  bool Running();
+
+ private:
+  int pid_ = -1;
+  int status_ = -1;
+};
+
+// Waits up to `timeout_s` for `path` to exist; false when it did not.
+bool WaitForFile(const std::string& path, double timeout_s);
+
 // Every file under `root` with its size and content hash; folders as "DIR".
 using Snapshot = std::map<std::string, std::string>;
 Snapshot TakeSnapshot(const std::filesystem::path& root);

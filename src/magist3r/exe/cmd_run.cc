@@ -12,6 +12,7 @@
 #include "magist3r/eval/report.h"
 #include "magist3r/exe/commands.h"
 #include "magist3r/exe/official_run.h"
+#include "magist3r/exe/run_support.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
 #include "magist3r/util/check.h"
@@ -128,20 +129,6 @@ void CheckRunArgs(const RunArgs& a) {
                      "magma (or --preset official, or --merge magma)");
   }
   o.Check();  // the remaining ranges (--overlap, --tau-loop, --orb-features, ...)
-}
-
-// With ground truth, the metrics and the HTML report right away.
-void EvaluateRunFolder(const Dataset& dataset, const std::string& out, const std::vector<std::string>& run_agents) {
-  EvalOptions eval;
-  // Every agent of the run is scored; one outside the world frame counts
-  // as uncovered.
-  for (const std::string& a : run_agents)
-    if (dataset.Agent(a).HasGroundTruth()) eval.agents.push_back(a);
-  if (eval.agents.empty()) return;
-  const EvalResult metrics = EvaluateRun(dataset, out, eval);
-  WriteEvalReports(metrics, out);
-  std::printf("%s%s\n  report: %s/report.html\n", MetricsMarkdown(metrics).c_str(),
-              CoverageSummaryLine(metrics).c_str(), out.c_str());
 }
 
 // Everything after the output folder is checked: open, reconstruct, write,
@@ -282,19 +269,9 @@ void RunCommand(RunArgs* args) {
   opt.server.merge = ParseMergeStrategy(args->merge);
   opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
   opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
-  {
-    // The simulated source: the preset first, then --width, --seed and every
-    // --sim on top.
-    SimulatedSourceOptions sim = SimulatedSourceOptions::Preset(args->sim_preset, "--sim-preset");
-    sim.width = opt.source.simulated.width;
-    sim.seed = opt.source.simulated.seed;
-    for (const std::string& kv : args->sim_sets) {
-      const std::size_t eq = kv.find('=');
-      MAGIST3R_REQUIRE(eq != std::string::npos && eq > 0, "--sim: expected KEY=VALUE, got '", kv, "'");
-      sim.Set(Trim(kv.substr(0, eq)), kv.substr(eq + 1), "--sim " + kv);
-    }
-    opt.source.simulated = sim;
-  }
+  // The simulated source: the preset first, then --width, --seed and every --sim on top.
+  opt.source.simulated =
+      SimulatedOptionsFromFlags(args->sim_preset, opt.source.simulated.width, opt.source.simulated.seed, args->sim_sets);
   // --source vggt-omega: the network's weights from --vggt-omega-weights (or --weights).
   if (args->vggt_omega_weights.empty() && opt.source.name == "vggt-omega") args->vggt_omega_weights = opt.source.vggt.weights;
   opt.source.vggt_omega.runner.weights = args->vggt_omega_weights;

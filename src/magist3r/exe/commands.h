@@ -19,5 +19,7 @@ void AddEvalCommand(CLI::App& app);
 void AddSimulateCommand(CLI::App& app);
 void AddRunCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
+void AddServerCommand(CLI::App& app);
+void AddAgentCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

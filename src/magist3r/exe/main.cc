@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
   magist3r::cli::AddSimulateCommand(app);
   magist3r::cli::AddRunCommand(app);
   magist3r::cli::AddDemoCommand(app);
+  magist3r::cli::AddServerCommand(app);
+  magist3r::cli::AddAgentCommand(app);
   // An unknown command is named (CLI11 would say "A subcommand is required",
   // or print the main help and exit 0 for `bogus --help`).
   if (argc > 1 && argv[1][0] != '-') {

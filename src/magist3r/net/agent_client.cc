@@ -15,7 +15,12 @@ namespace magist3r::net {
 
 void AgentClientOptions::Check() const {
   MAGIST3R_REQUIRE(!server.empty(), "--server: expected HOST:PORT");
-  MAGIST3R_REQUIRE(server.find(':') != std::string::npos, "--server: expected HOST:PORT, got '", server, "'");
+  const std::size_t colon = server.rfind(':');
+  MAGIST3R_REQUIRE(colon != std::string::npos && colon > 0, "--server: expected HOST:PORT, got '", server, "'");
+  const std::string port = server.substr(colon + 1);
+  MAGIST3R_REQUIRE(!port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos &&
+                       std::stoi(port) >= 1 && std::stoi(port) <= 65535,
+                   "--server: the port of '", server, "' must be a number in [1, 65535]");
   CheckAgentName(agent, "--agent");
   MAGIST3R_REQUIRE(std::isfinite(deadline_seconds) && deadline_seconds > 0 && deadline_seconds <= 86400,
                    "--deadline must be in (0, 86400] seconds, got ", deadline_seconds);
@@ -113,6 +118,7 @@ HelloResult AgentClient::Hello() {
 }
 
 bool AgentClient::Submit(const SubmapMessage& message) {
+  const auto start = std::chrono::steady_clock::now();
   v1::SubmitRequest req;
   EncodeSubmapMessage(message, &req);
   v1::SubmitReply reply;
@@ -121,6 +127,7 @@ bool AgentClient::Submit(const SubmapMessage& message) {
     return impl_->stub->Submit(ctx, req, &reply);
   });
   std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->stats.submit_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   impl_->stats.bytes_sent += static_cast<std::int64_t>(req.ByteSizeLong());
   if (reply.result() == v1::SubmitReply::DUPLICATE) {
     ++impl_->stats.duplicates;

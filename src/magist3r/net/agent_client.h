@@ -53,6 +53,7 @@ struct ClientStats {
   int retries = 0;
   std::int64_t bytes_sent = 0;  // encoded submit messages, before compression
   std::int64_t pose_updates = 0;
+  double submit_seconds = 0;  // in Submit: encoding, the calls, their retries
 };
 
 class AgentClient {

@@ -245,6 +245,13 @@ MapService::MapService(MapServer& server, MapStore* store, const MapServiceOptio
       impl_->agents_[a.name] = std::move(state);
     }
   }
+  for (const std::string& name : options.agents) {
+    CheckAgentName(name, "--world-agent");
+    if (impl_->agents_.count(name)) continue;
+    impl_->agents_[name] = std::make_unique<Impl::AgentState>();
+    if (store_) store_->AddAgent(name);
+    server_.RegisterAgent(name);
+  }
   grpc::ServerBuilder builder;
   std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
   if (!options.tls_cert_pem.empty()) {

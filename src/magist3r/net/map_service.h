@@ -40,6 +40,10 @@ struct MapServiceOptions {
   // Largest message the server takes (bytes).
   int max_message_bytes = 256 << 20;
   DecodeLimits limits;
+  // Agents registered at start, in this order, before any Hello (the first
+  // defines the world frame, as agent_0 does in `magist3r run`); others
+  // register as they say Hello. Agents the store holds keep their order.
+  std::vector<std::string> agents;
   // How often the published poses are written to the store (seconds).
   double poses_store_period = 0.5;
 };

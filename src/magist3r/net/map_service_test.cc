@@ -2,7 +2,10 @@
 
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <thread>
 
 #include <grpcpp/grpcpp.h>
@@ -277,6 +280,44 @@ TEST(MapService, ARestartOnTheStoreLosesNothingAcknowledged) {
   server.Finish();
   service.Shutdown();
   ExpectSamePoses(WorldPoses(server), direct);
+}
+
+}  // namespace
+}  // namespace magist3r::net
+
+namespace magist3r::net {
+namespace {
+
+std::string ReadText(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+// TLS with a self-signed certificate for 127.0.0.1 (made with Debian's
+// openssl): an agent that trusts it is served; a plaintext agent is not.
+TEST(MapService, TlsServesAgentsThatTrustTheCertificateOnly) {
+  const std::string dir = std::filesystem::path(StorePath("tls")).parent_path().string();
+  const std::string key = dir + "/tls.key", cert = dir + "/tls.crt";
+  const std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -keyout " + key + " -out " + cert +
+                          " -days 2 -subj /CN=magist3r-test -addext subjectAltName=IP:127.0.0.1 >/dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  MapServer server(ServerOptions());
+  MapServiceOptions so;
+  so.tls_cert_pem = ReadText(cert);
+  so.tls_key_pem = ReadText(key);
+  MapService service(server, nullptr, so);
+  AgentClientOptions good = ClientOptions(service.port(), "agent_a");
+  good.tls_ca_pem = so.tls_cert_pem;
+  AgentClient client(good);
+  EXPECT_EQ(client.Hello().descriptor, "bow-orb");
+  AgentClientOptions plain = ClientOptions(service.port(), "agent_b");
+  plain.retry_seconds = 1;
+  plain.deadline_seconds = 0.5;
+  AgentClient intruder(plain);
+  EXPECT_THROW(intruder.Hello(), Error);
+  service.Shutdown();
 }
 
 }  // namespace

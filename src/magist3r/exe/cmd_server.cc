@@ -1,0 +1,226 @@
+// `magist3r server`: the map server as a process (docs/network.md). Agents
+// (`magist3r agent`) connect over gRPC; every acknowledged submap is in the
+// SQLite store, and a server started again on the same store carries on
+// where it stopped. When --agents agents have finished (or on SIGINT /
+// SIGTERM) it runs the final optimisation and writes what `magist3r run`
+// writes: trajectories, global.ply, run.json (and metrics with --dataset).
+#include <signal.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "magist3r/exe/commands.h"
+#include "magist3r/exe/run_support.h"
+#include "magist3r/io/dataset.h"
+#include "magist3r/map/reconstruction.h"
+#include "magist3r/net/magist3r.pb.h"
+#include "magist3r/net/map_service.h"
+#include "magist3r/util/check.h"
+#include "magist3r/util/timer.h"
+
+namespace magist3r::cli {
+namespace {
+
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop = true; }
+
+struct ServerArgs {
+  std::string listen = "127.0.0.1:50051";
+  std::string store;
+  std::string out;
+  std::string dataset;  // optional: evaluate against its ground truth at the end
+  int agents = 0;
+  std::string token_file, tls_cert, tls_key;
+  std::string port_file;
+  std::string world_agent;
+  std::string merge = "points";
+  bool no_pgo = false;
+  double max_wait = 10.0;
+  int inbox_capacity = 8;
+  int max_message_mb = 256;
+  bool overwrite = false;
+  bool quiet = false;
+};
+
+AgentRunStats StatsFromStore(const std::string& bytes) {
+  AgentRunStats s;
+  magist3r::v1::AgentStats p;
+  if (bytes.empty() || !p.ParseFromString(bytes)) return s;
+  s.frames_total = p.frames_total();
+  s.frames_used = p.frames_used();
+  s.frames_skipped = p.frames_skipped();
+  s.windows = p.windows();
+  s.submaps = p.submaps();
+  s.failed_merges = p.failed_merges();
+  s.segments = p.segments();
+  s.seconds = p.seconds();
+  return s;
+}
+
+void ServerCommand(const ServerArgs& a) {
+  MAGIST3R_REQUIRE(!a.store.empty(), "--store: the map store file is required (SQLite; created when missing)");
+  MAGIST3R_REQUIRE(a.agents >= 0 && a.agents <= 100000, "--agents must be in [0, 100000] (0: run until SIGINT), got ",
+                   a.agents);
+  MAGIST3R_REQUIRE(a.max_message_mb >= 1 && a.max_message_mb <= 2047, "--max-message-mb must be in [1, 2047], got ",
+                   a.max_message_mb);
+  MAGIST3R_REQUIRE(a.tls_cert.empty() == a.tls_key.empty(), "--tls-cert and --tls-key go together");
+  MapServerOptions so;
+  so.merge = ParseMergeStrategy(a.merge);
+  MAGIST3R_REQUIRE(so.merge == MergeStrategy::kPoints || so.merge == MergeStrategy::kRicp, "--merge ", a.merge,
+                   ": over the network the server merges with points or ricp (joint and magma need the agents' "
+                   "frames on the server, not in protocol version 1)");
+  so.optimize = !a.no_pgo;
+  so.scheduler.max_wait_seconds = a.max_wait;
+  so.scheduler.inbox_capacity = a.inbox_capacity;
+  so.Check();
+  net::MapServiceOptions no;
+  no.listen = a.listen;
+  no.max_message_bytes = a.max_message_mb << 20;
+  if (!a.world_agent.empty()) no.agents = {a.world_agent};
+  if (!a.token_file.empty()) no.token = ReadOptionFile(a.token_file, "--token-file", true);
+  if (!a.tls_cert.empty()) {
+    no.tls_cert_pem = ReadOptionFile(a.tls_cert, "--tls-cert", false);
+    no.tls_key_pem = ReadOptionFile(a.tls_key, "--tls-key", false);
+  }
+  std::unique_ptr<Dataset> dataset;
+  if (!a.dataset.empty()) dataset = OpenDataset(a.dataset, {});
+  bool created_out = false;
+  const std::vector<std::string> previous = PrepareRunOutputFolder(a.out, a.dataset, a.overwrite, &created_out);
+
+  Timer timer;
+  MapStore store(a.store);
+  RunResult result;
+  result.server = std::make_unique<MapServer>(so);
+  MapServer& server = *result.server;
+  const net::Recovery recovery = net::RecoverFromStore(store, server, no.limits);
+  if (recovery.submaps > 0 || recovery.agents > 0)
+    std::printf("magist3r server: store %s: %lld submaps of %d agents (%d finished) taken up again\n",
+                a.store.c_str(), static_cast<long long>(recovery.submaps), recovery.agents, recovery.finished_agents);
+  net::MapService service(server, &store, no);
+  std::printf("magist3r server: listening on %s (port %d)%s%s, store %s\n", a.listen.c_str(), service.port(),
+              no.token.empty() ? "" : ", token required", no.tls_cert_pem.empty() ? "" : ", TLS", a.store.c_str());
+  std::fflush(stdout);
+  if (!a.port_file.empty()) {
+    const std::string tmp = a.port_file + ".tmp";
+    {
+      std::ofstream f(tmp);
+      MAGIST3R_REQUIRE(f.good(), "--port-file ", a.port_file, ": cannot write");
+      f << service.port() << "\n";
+    }
+    std::filesystem::rename(tmp, a.port_file);
+  }
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  std::thread status;
+  std::atomic<bool> done{false};
+  if (!a.quiet) status = std::thread([&] {
+    std::int64_t last = -1;
+    while (!done) {
+      for (int i = 0; i < 50 && !done; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      const std::int64_t n = store.TotalSubmaps();
+      if (n != last && !done)
+        std::fprintf(stderr, "magist3r server: %lld submaps durable, %lld refused calls\n", static_cast<long long>(n),
+                     static_cast<long long>(service.rejected_messages()));
+      last = n;
+    }
+  });
+  const bool all_finished = service.WaitForAgents(a.agents, g_stop);
+  done = true;
+  if (status.joinable()) status.join();
+  service.Shutdown();
+  server.Finish();
+  std::vector<std::string> unfinished;
+  for (const StoredAgent& s : store.Agents()) {
+    AgentResult r;
+    r.agent = s.name;
+    r.stats = StatsFromStore(s.stats);
+    const auto& known = server.agents();
+    r.map = std::find(known.begin(), known.end(), s.name) != known.end()
+                ? std::make_unique<AgentMap>(server.agent_map(s.name))
+                : std::make_unique<AgentMap>(s.name);
+    if (!s.finished) unfinished.push_back(s.name);
+    result.agents.push_back(std::move(r));
+  }
+  if (result.agents.empty()) {
+    std::printf("magist3r server: stopped; no agent connected, nothing to write\n");
+    std::error_code ec;
+    if (created_out && std::filesystem::is_empty(a.out, ec)) std::filesystem::remove(a.out, ec);
+    return;
+  }
+  result.seconds = timer.Seconds();
+  result.peak_rss_bytes = PeakRssBytes();
+  RunOptions ro;
+  ro.server = so;
+  const nlohmann::json options_json = {{"command", "server"}, {"listen", a.listen}, {"store", a.store},
+                                       {"agents", a.agents},  {"merge", a.merge},   {"pgo", !a.no_pgo},
+                                       {"server_max_wait", a.max_wait}, {"inbox_capacity", a.inbox_capacity},
+                                       {"dataset", a.dataset}, {"world_agent", a.world_agent}, {"recovered_submaps", recovery.submaps},
+                                       {"accepted_submaps", service.accepted_submaps()},
+                                       {"duplicate_submaps", service.duplicate_submaps()},
+                                       {"refused_calls", service.rejected_messages()}};
+  RemoveRunFiles(a.out, previous);
+  const nlohmann::json run = WriteRunOutputs(a.out, result, ro, options_json);
+  store.PutResult("run.json", run.dump());
+  std::printf("magist3r server: %zu agent%s, %lld submaps (%lld taken up from the store, %lld duplicates, %lld "
+              "refused calls)%s\n%s  outputs in %s\n",
+              result.agents.size(), result.agents.size() == 1 ? "" : "s",
+              static_cast<long long>(store.TotalSubmaps()), static_cast<long long>(recovery.submaps),
+              static_cast<long long>(service.duplicate_submaps()), static_cast<long long>(service.rejected_messages()),
+              all_finished ? "" : "; stopped before every agent finished", RunSummary(result).c_str(), a.out.c_str());
+  if (!unfinished.empty()) {
+    std::string names;
+    for (const std::string& n : unfinished) names += (names.empty() ? "" : ", ") + n;
+    std::printf("  not finished: %s (their submaps are in %s: start the server again on it to go on)\n",
+                names.c_str(), a.store.c_str());
+  }
+  if (dataset) {
+    std::vector<std::string> names;
+    for (const AgentResult& r : result.agents) names.push_back(r.agent);
+    EvaluateRunFolder(*dataset, a.out, names);
+  }
+}
+
+}  // namespace
+
+void AddServerCommand(CLI::App& app) {
+  auto a = std::make_shared<ServerArgs>();
+  auto* cmd = app.add_subcommand("server", "The map server as a process: agents connect over gRPC (magist3r agent)");
+  cmd->add_option("--listen", a->listen, "Address to listen on, HOST:PORT (port 0: any free port; loopback by default)")
+      ->capture_default_str();
+  cmd->add_option("--store", a->store, "The durable map (SQLite file; created when missing, taken up when it exists)")
+      ->required();
+  cmd->add_option("--out", a->out, "Output folder for the final map (as magist3r run writes it)")->required();
+  cmd->add_option("--agents", a->agents,
+                  "Finish and write the map once this many agents have finished (0: run until SIGINT/SIGTERM)")
+      ->capture_default_str();
+  cmd->add_option("--dataset", a->dataset, "Dataset with ground truth: evaluate the final map against it");
+  cmd->add_option("--token-file", a->token_file, "Agents must present the token in this file");
+  cmd->add_option("--tls-cert", a->tls_cert, "TLS: the server's certificate chain (PEM)");
+  cmd->add_option("--tls-key", a->tls_key, "TLS: the server's private key (PEM)");
+  cmd->add_option("--world-agent", a->world_agent,
+                  "This agent defines the world frame (default: the first agent to connect)");
+  cmd->add_option("--port-file", a->port_file, "Write the port listened on to this file once listening");
+  cmd->add_option("--merge", a->merge, "Loop merge strategy: points or ricp")->capture_default_str();
+  cmd->add_flag("--no-pgo", a->no_pgo, "Do not optimise the pose graph (loops still link agents)");
+  cmd->add_option("--server-max-wait", a->max_wait,
+                  "Longest wait (s) for the agent whose turn it is (negative: lock-step)")
+      ->capture_default_str();
+  cmd->add_option("--inbox-capacity", a->inbox_capacity, "Submaps queued per agent before it is told to retry")
+      ->capture_default_str();
+  cmd->add_option("--max-message-mb", a->max_message_mb, "Largest message taken (MiB)")->capture_default_str();
+  cmd->add_flag("--overwrite", a->overwrite, "Replace a previous run in --out");
+  cmd->add_flag("--quiet", a->quiet, "No status lines");
+  cmd->callback([a] { ServerCommand(*a); });
+}
+
+}  // namespace magist3r::cli

@@ -1,0 +1,134 @@
+// `magist3r server` and `magist3r agent` as the processes a user starts:
+// two agents and a server killed with SIGKILL mid-run, then started again on
+// its store; and the bad input of both commands.
+#include <signal.h>
+
+#include <regex>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "magist3r/exe/cli_test_util.h"
+#include "magist3r/store/map_store.h"
+
+namespace magist3r::clitest {
+namespace {
+
+int SumOf(const std::string& text, const std::string& pattern) {
+  int sum = 0;
+  const std::regex re(pattern);
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), re); it != std::sregex_iterator(); ++it)
+    sum += std::stoi((*it)[1].str());
+  return sum;
+}
+
+TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
+  Scratch dir("net_kill");
+  const CliResult sim = RunMagist3r({"simulate", "--rooms", "2", "--agents", "2", "--frames", "120", "--width", "160",
+                                     "--height", "90", "--view-overlap", "0.4", "--seed", "5", "--quiet", "--out",
+                                     dir / "scene"});
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  const std::string store = dir / "map.db", port_file = dir / "port";
+  auto server = std::make_unique<BackgroundMagist3r>(
+      std::vector<std::string>{"server", "--listen", "127.0.0.1:0", "--port-file", port_file, "--store", store, "--out",
+                               dir / "out", "--agents", "2", "--world-agent", "agent_0", "--quiet"},
+      dir / "server1.log");
+  ASSERT_TRUE(WaitForFile(port_file, 60)) << ReadFile(dir / "server1.log");
+  const std::string port = ReadFile(port_file).substr(0, ReadFile(port_file).find('\n'));
+  std::vector<std::unique_ptr<BackgroundMagist3r>> agents;
+  for (const char* name : {"agent_0", "agent_1"})
+    agents.push_back(std::make_unique<BackgroundMagist3r>(
+        std::vector<std::string>{"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene", "--agent", name,
+                                 "--stride", "2", "--width", "96", "--retry-for", "90", "--deadline", "20", "--quiet"},
+        dir / (std::string(name) + ".log")));
+  // Kill the server once it has acknowledged a few submaps.
+  std::int64_t durable = 0;
+  for (int i = 0; i < 1200 && durable < 3; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    MapStore peek(store);
+    durable = peek.TotalSubmaps();
+  }
+  ASSERT_GE(durable, 3) << ReadFile(dir / "server1.log");
+  server->Kill(SIGKILL);
+  EXPECT_EQ(server->Wait(30), 128 + SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the agents meet a dead server
+  server = std::make_unique<BackgroundMagist3r>(
+      std::vector<std::string>{"server", "--listen", "127.0.0.1:" + port, "--store", store, "--out", dir / "out",
+                               "--agents", "2", "--quiet"},
+      dir / "server2.log");
+  for (auto& a : agents) EXPECT_EQ(a->Wait(300), 0) << ReadFile(dir / "agent_0.log") << ReadFile(dir / "agent_1.log");
+  ASSERT_EQ(server->Wait(120), 0) << ReadFile(dir / "server2.log");
+  const std::string log2 = ReadFile(dir / "server2.log");
+  EXPECT_NE(log2.find("taken up again"), std::string::npos) << log2;
+  const std::string agent_logs = ReadFile(dir / "agent_0.log") + ReadFile(dir / "agent_1.log");
+  EXPECT_GT(SumOf(agent_logs, R"(, (\d+) retries)"), 0) << agent_logs;
+  const int made = SumOf(agent_logs, R"(frames, (\d+) submaps:)");
+  const auto run = nlohmann::json::parse(ReadFile(dir / "out/run.json"));
+  EXPECT_GE(run["options"]["recovered_submaps"].get<int>(), 3);
+  // Every submap the agents made is in the final map, once.
+  EXPECT_EQ(run["server"]["submaps"].get<int>(), made) << run["server"].dump();
+  EXPECT_EQ(run["agents"]["agent_0"]["submaps"].get<int>() + run["agents"]["agent_1"]["submaps"].get<int>(), made);
+  EXPECT_TRUE(std::filesystem::exists(dir / "out/global.ply"));
+  // --world-agent: agent_0 defines the world frame whoever connects first.
+  EXPECT_TRUE(run["agents"]["agent_0"]["in_world"].get<bool>());
+  EXPECT_TRUE(std::filesystem::exists(dir / "out/agent_0.tum"));
+}
+
+TEST(NetworkCli, BadOptionsAndBadPeersAreNamed) {
+  Scratch dir("net_bad");
+  WriteFile(dir / "not_a_db", "plain text, not a map store: plain text, not a map store: plain text\n");
+  WriteFile(dir / "token", "right-token\n");
+  WriteFile(dir / "wrong_token", "wrong-token\n");
+  WriteFile(dir / "empty", "");
+  struct Row {
+    std::vector<std::string> args;
+    std::string expect;
+  };
+  const std::vector<Row> rows = {
+      {{"server", "--store", dir / "not_a_db", "--out", dir / "o1"}, "--store " + dir / "not_a_db"},
+      {{"server", "--store", dir / "a.db", "--out", dir / "o2", "--merge", "joint"}, "--merge joint"},
+      {{"server", "--store", dir / "b.db", "--out", dir / "o3", "--token-file", dir / "missing"}, "--token-file"},
+      {{"server", "--store", dir / "c.db", "--out", dir / "o4", "--token-file", dir / "empty"}, "is empty"},
+      {{"server", "--store", dir / "d.db", "--out", dir / "o5", "--listen", "256.1.1.1:1"}, "--listen 256.1.1.1:1"},
+      {{"server", "--store", dir / "e.db", "--out", dir / "o6", "--tls-cert", dir / "token"}, "--tls-key"},
+      {{"agent", "--server", "localhost", "--dataset", dir / "x", "--agent", "a"}, "--server"},
+      {{"agent", "--server", "localhost:1", "--dataset", dir / "x", "--agent", "a/b"}, "--agent"},
+      {{"agent", "--server", "localhost:1", "--dataset", dir / "x", "--agent", "a", "--deadline", "0"}, "--deadline"},
+  };
+  for (const Row& row : rows) {
+    const CliResult r = RunMagist3r(row.args, 60);
+    EXPECT_NE(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find(row.expect), std::string::npos) << "expected '" << row.expect << "' in: " << r.output;
+    EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << r.output;
+  }
+  // A running server with a token: an agent without it, or with the wrong one, is refused by name.
+  CopyTinyScene(dir / "scene");
+  BackgroundMagist3r server({"server", "--listen", "127.0.0.1:0", "--port-file", dir / "port", "--store", dir / "t.db",
+                             "--out", dir / "out", "--token-file", dir / "token", "--quiet"},
+                            dir / "server.log");
+  ASSERT_TRUE(WaitForFile(dir / "port", 60)) << ReadFile(dir / "server.log");
+  const std::string port = ReadFile(dir / "port").substr(0, ReadFile(dir / "port").find('\n'));
+  for (const std::string& token : {std::string(), dir / "wrong_token"}) {
+    std::vector<std::string> args = {"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene",
+                                     "--agent", "agent_0", "--quiet"};
+    if (!token.empty()) {
+      args.push_back("--token-file");
+      args.push_back(token);
+    }
+    const CliResult r = RunMagist3r(args, 60);
+    EXPECT_NE(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("refused Hello of agent 'agent_0': missing or wrong token"), std::string::npos) << r.output;
+  }
+  const CliResult r = RunMagist3r({"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene", "--agent",
+                                   "nobody", "--token-file", dir / "token", "--quiet"},
+                                  60);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("nobody"), std::string::npos) << r.output;
+  // SIGTERM: the server stops cleanly and says which agents did not finish (none connected here).
+  server.Kill(SIGTERM);
+  EXPECT_EQ(server.Wait(60), 0) << ReadFile(dir / "server.log");
+}
+
+}  // namespace
+}  // namespace magist3r::clitest
