@@ -55,6 +55,9 @@ endif()
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
+# The viewer's HTTP server (Debian's libcpp-httplib-dev: a compiled library, not header-only).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_program(MAGIST3R_PROTOC protoc REQUIRED)
 find_program(MAGIST3R_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 if(MAGIST3R_BUILD_TESTS)
@@ -78,7 +81,7 @@ endif()
 
 # One library per folder; lower layers never include higher ones. A folder is
 # added once it has a CMakeLists.txt, in dependency order.
-set(MAGIST3R_LAYERS util store geometry io synthetic nn frontend alignment loop backend official map net eval testing training exe)
+set(MAGIST3R_LAYERS util store geometry io viewer synthetic nn frontend alignment loop backend official map net eval testing training exe)
 foreach(layer IN LISTS MAGIST3R_LAYERS)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/magist3r/${layer}/CMakeLists.txt")
     add_subdirectory(src/magist3r/${layer})

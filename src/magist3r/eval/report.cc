@@ -8,11 +8,16 @@
 #include <sstream>
 
 #include "magist3r/util/check.h"
+#include "magist3r/viewer/viewer_page.h"
+#include "magist3r/viewer/viewer_scene.h"
 
 namespace fs = std::filesystem;
 
 namespace magist3r {
 namespace {
+
+// Points of the report's 3D view (about 1.5 MB in the page, with three.js's 0.9 MB).
+constexpr std::size_t kReport3dPoints = 100000;
 
 constexpr double kCm = 100.0;
 const char* const kPalette[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
@@ -500,6 +505,18 @@ std::string ReportHtml(const EvalResult& r) {
                        ? "frames since first pose"
                        : "time since first pose [s]",
                    "error [cm]", false, 760, 360);
+  // The map in 3D, inside the page (opens from file:// with no server):
+  // points thinned to a budget, trajectories, cameras and loops.
+  o << "<h2>The map in 3D</h2>\n";
+  try {
+    const ViewerScene scene = LoadViewerScene(r.run_dir, kReport3dPoints);
+    o << "<p>Drag to orbit, right-drag to pan, scroll to zoom. " << scene.points.size() << " of "
+      << scene.total_points << " points of <code>global.ply</code>; <code>magist3r view " << Escape(r.run_dir)
+      << "</code> shows up to 2 million.</p>\n"
+      << EmbeddedViewerSection(scene, ThreeJsSources(), 560);
+  } catch (const Error& e) {
+    o << "<p>No 3D view: " << Escape(e.what()) << "</p>\n";
+  }
   o << "<h2>metrics.md</h2>\n<pre>" << Escape(md) << "</pre>\n</body></html>\n";
   return o.str();
 }

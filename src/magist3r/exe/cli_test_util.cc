@@ -20,6 +20,12 @@ namespace fs = std::filesystem;
 namespace magist3r::clitest {
 
 CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s) {
+  std::vector<std::string> all = {MAGIST3R_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  return RunProgram(all, timeout_s);
+}
+
+CliResult RunProgram(const std::vector<std::string>& args, int timeout_s) {
   int pipefd[2];
   CliResult r;
   if (::pipe(pipefd) != 0) return r;
@@ -29,7 +35,7 @@ CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s) {
     ::dup2(pipefd[1], 2);
     ::close(pipefd[0]);
     ::close(pipefd[1]);
-    std::vector<std::string> all = {"timeout", "-s", "KILL", std::to_string(timeout_s), MAGIST3R_BINARY};
+    std::vector<std::string> all = {"timeout", "-s", "KILL", std::to_string(timeout_s)};
     all.insert(all.end(), args.begin(), args.end());
     std::vector<char*> argv;
     for (std::string& a : all) argv.push_back(a.data());

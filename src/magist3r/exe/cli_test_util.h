@@ -17,6 +17,8 @@ struct CliResult {
 
 // Runs build/magist3r with `args` (no shell), at most `timeout_s` seconds.
 CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s = 120);
+// Runs any program (argv[0] looked up in PATH) the same way.
+CliResult RunProgram(const std::vector<std::string>& argv, int timeout_s = 120);
 
 // The binary in the background (no shell, no timeout wrapper: Kill reaches
 // the binary itself), stdout and stderr to `log`.

@@ -17,6 +17,8 @@
 #include "magist3r/map/reconstruction.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/strings.h"
+#include "magist3r/viewer/glb_writer.h"
+#include "magist3r/viewer/viewer_scene.h"
 #ifdef MAGIST3R_HAVE_VGGT
 #include "magist3r/exe/magma_loop_predictor.h"
 #endif
@@ -48,6 +50,7 @@ struct RunArgs {
   std::string vggt_omega_weights, vggt_omega_config, salad_weights, salad_config;
   int backbone_resolution = 416;
   std::string frame_selection = "covisibility";  // --align magma: covisibility (recon.py) or stride
+  std::string export_format;                     // --export glb
   CLI::Option* stride_option = nullptr;
   CLI::Option* tau_loop_option = nullptr;
   bool Official() const {
@@ -246,6 +249,11 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"skipped_agents", dataset->skipped_agents}};
   RemoveRunFiles(args->out, previous_run);
   WriteRunOutputs(args->out, result, opt, options_json);
+  if (args->export_format == "glb") {
+    const std::string glb = (std::filesystem::path(args->out) / "global.glb").string();
+    WriteGlb(glb, LoadViewerScene(args->out, 0));
+    std::printf("magist3r run: %s (points, trajectories and cameras for glTF viewers)\n", glb.c_str());
+  }
   const std::string merge = opt.fusion ? MergeStrategyName(opt.server.merge)
                             : opt.final_ricp_baseline ? "final RICP baseline" : "none (--no-fusion)";
   std::printf("magist3r run: %zu agent%s, source %s, align %s, merge %s%s\n%s  outputs in %s\n",
@@ -284,6 +292,9 @@ void RunCommand(RunArgs* args) {
   // SALAD's cosine scores: the authors' threshold 0.70 unless --tau-loop says otherwise (the paper's 0.6).
   if (opt.server.loop.descriptor.name == "salad" && args->tau_loop_option && args->tau_loop_option->count() == 0)
     opt.server.loop.database.tau_loop = 0.70;
+  MAGIST3R_REQUIRE(args->export_format.empty() || args->export_format == "glb",
+                   "--export must be glb (points, trajectories and cameras as binary glTF), got '", args->export_format,
+                   "'");
   CheckRunArgs(*args);
   // Read before the output folder is prepared: it may be the same folder.
   if (!args->replay_order.empty()) opt.server.scheduler.replay = ReadServeOrder(args->replay_order);
@@ -480,6 +491,8 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--orb-features", o.server.loop.orb.max_features, "ORB features per keyframe")
       ->capture_default_str();
+  cmd->add_option("--export", args->export_format,
+                  "Also write the map as OUT/global.glb (glb: points, trajectories, cameras for glTF viewers)");
   cmd->add_flag("--no-eval", args->no_eval,
                 "Do not evaluate against the dataset's ground truth (when it has any)");
   cmd->add_flag("--quiet", args->quiet, "No progress bar");

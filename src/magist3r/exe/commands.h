@@ -21,5 +21,6 @@ void AddRunCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 void AddServerCommand(CLI::App& app);
 void AddAgentCommand(CLI::App& app);
+void AddViewCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

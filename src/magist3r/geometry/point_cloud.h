@@ -26,8 +26,10 @@ struct PointCloud {
     confidence.reserve(n);
   }
   // Appends other (colors/confidence are kept only if both clouds have them,
-  // or this one is empty).
+  // or this one is empty). An empty `other` changes nothing (it used to
+  // clear the colours: one submap without points greyed the whole map).
   void Append(const PointCloud& other) {
+    if (other.empty()) return;
     const bool was_empty = empty();
     points.insert(points.end(), other.points.begin(), other.points.end());
     if ((was_empty || HasColors()) && other.HasColors())

@@ -67,3 +67,28 @@ TEST(KeepSupportedPoints, PointsOfVoxelsSeenByTooFewSourcesAreDropped) {
 
 }  // namespace
 }  // namespace magist3r
+
+namespace magist3r {
+namespace {
+
+// Appending a submap that kept no points leaves the colours of the others.
+TEST(PointCloud, AppendingAnEmptyCloudKeepsColoursAndConfidence) {
+  PointCloud a;
+  a.points = {Eigen::Vector3f(1, 2, 3)};
+  a.colors = {Color3u8(10, 20, 30)};
+  a.confidence = {0.5f};
+  a.Append(PointCloud());
+  ASSERT_EQ(a.colors.size(), 1u);
+  EXPECT_EQ(a.confidence.size(), 1u);
+  PointCloud b = a;
+  b.Append(a);
+  EXPECT_EQ(b.colors.size(), 2u);
+  PointCloud bare;
+  bare.points = {Eigen::Vector3f(0, 0, 0)};
+  b.Append(bare);  // a cloud without colours: no colour can be right for all points
+  EXPECT_TRUE(b.colors.empty());
+  EXPECT_EQ(b.size(), 3u);
+}
+
+}  // namespace
+}  // namespace magist3r

@@ -271,6 +271,19 @@ nlohmann::json ServerJson(const MapServer& server) {
     for (int s = 0; s < map.NumSubmaps(); ++s) k.push_back(map.submap(s).Keyframe().frame);
     keyframes[agent] = k;
   }
+  // Where each submap's keyframe camera is (world frame for the world
+  // component, the component's own frame otherwise) and its component: the
+  // viewer draws the loops between them.
+  nlohmann::json keyframe_positions = nlohmann::json::object();
+  for (const std::string& agent : server.agents()) {
+    const AgentMap& map = server.agent_map(agent);
+    nlohmann::json k = nlohmann::json::array();
+    for (int s = 0; s < map.NumSubmaps(); ++s) {
+      const Eigen::Vector3d c = map.WorldFromSubmap(s) * map.submap(s).Keyframe().submap_from_cam.translation;
+      k.push_back({c.x(), c.y(), c.z(), server.ComponentOf(agent, s)});
+    }
+    keyframe_positions[agent] = k;
+  }
   nlohmann::json loops = nlohmann::json::array();
   for (const LoopRecord& l : r.loops) {
     loops.push_back({{"query", {l.query_agent, l.query_submap}},
@@ -310,6 +323,7 @@ nlohmann::json ServerJson(const MapServer& server) {
   nlohmann::json order = nlohmann::json::array();
   for (const ScheduleEntry& e : r.order) order.push_back({e.agent, e.submap, ServeReasonName(e.reason)});
   return {{"submaps", r.submaps},
+          {"keyframe_positions", keyframe_positions},
           {"order", order},
           {"blocked_submits", r.blocked_submits},
           {"pose_graph_chi2_per_dof", calibration},
@@ -350,7 +364,7 @@ void WriteJson(const std::string& path, const nlohmann::json& j) {
 
 // The files a run writes that do not depend on its agents.
 const char* const kRunFixedFiles[] = {"run.json", "global.ply", "map.ply", "metrics.json", "metrics.md",
-                                      "report.html"};
+                                      "report.html", "global.glb"};
 
 bool IsPlainFileName(const std::string& name) {
   return !name.empty() && name != "." && name != ".." && name.find('/') == std::string::npos;
