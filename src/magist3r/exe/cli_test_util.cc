@@ -55,7 +55,18 @@ CliResult RunProgram(const std::vector<std::string>& args, int timeout_s) {
   return r;
 }
 
-BackgroundMagist3r::BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log) {
+namespace {
+std::vector<std::string> WithBinary(const std::vector<std::string>& args) {
+  std::vector<std::string> all = {MAGIST3R_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  return all;
+}
+}  // namespace
+
+BackgroundMagist3r::BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log)
+    : BackgroundProcess(WithBinary(args), log) {}
+
+BackgroundProcess::BackgroundProcess(const std::vector<std::string>& args, const std::string& log) {
   const pid_t pid = ::fork();
   if (pid == 0) {
     const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
@@ -64,29 +75,28 @@ BackgroundMagist3r::BackgroundMagist3r(const std::vector<std::string>& args, con
       ::dup2(fd, 2);
       ::close(fd);
     }
-    std::vector<std::string> all = {MAGIST3R_BINARY};
-    all.insert(all.end(), args.begin(), args.end());
+    std::vector<std::string> all = args;
     std::vector<char*> argv;
     for (std::string& a : all) argv.push_back(a.data());
     argv.push_back(nullptr);
-    ::execv(MAGIST3R_BINARY, argv.data());
+    ::execvp(argv[0], argv.data());
     ::_exit(127);
   }
   pid_ = pid;
 }
 
-BackgroundMagist3r::~BackgroundMagist3r() {
+BackgroundProcess::~BackgroundProcess() {
   if (Running()) {
     Kill(SIGKILL);
     Wait(10);
   }
 }
 
-void BackgroundMagist3r::Kill(int signal) {
+void BackgroundProcess::Kill(int signal) {
   if (pid_ > 0 && status_ < 0) ::kill(pid_, signal);
 }
 
-bool BackgroundMagist3r::Running() {
+bool BackgroundProcess::Running() {
   if (pid_ <= 0 || status_ >= 0) return false;
   int status = 0;
   if (::waitpid(pid_, &status, WNOHANG) == pid_) {
@@ -96,7 +106,7 @@ bool BackgroundMagist3r::Running() {
   return true;
 }
 
-int BackgroundMagist3r::Wait(int timeout_s) {
+int BackgroundProcess::Wait(int timeout_s) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
   while (Running()) {
     if (std::chrono::steady_clock::now() > end) {

@@ -20,12 +20,12 @@ CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s = 120)
 // Runs any program (argv[0] looked up in PATH) the same way.
 CliResult RunProgram(const std::vector<std::string>& argv, int timeout_s = 120);
 
-// The binary in the background (no shell, no timeout wrapper: Kill reaches
-// the binary itself), stdout and stderr to `log`.
-class BackgroundMagist3r {
+// A program in the background (no shell, no timeout wrapper: Kill reaches
+// the program itself), stdout and stderr to `log`; argv[0] is looked up in PATH.
+class BackgroundProcess {
  public:
-  BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log);
-  ~BackgroundMagist3r();  // SIGKILL if it still runs
+  BackgroundProcess(const std::vector<std::string>& argv, const std::string& log);
+  ~BackgroundProcess();  // SIGKILL if it still runs
   void Kill(int signal);
   // The exit status (128 + signal when killed); SIGKILL and 124 after `timeout_s`.
   int Wait(int timeout_s);
@@ -34,6 +34,12 @@ class BackgroundMagist3r {
  private:
   int pid_ = -1;
   int status_ = -1;
+};
+
+// build/magist3r in the background.
+class BackgroundMagist3r : public BackgroundProcess {
+ public:
+  BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log);
 };
 
 // Waits up to `timeout_s` for `path` to exist; false when it did not.

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "magist3r/eval/evaluate_run.h"
 #include "magist3r/eval/report.h"
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/live_view.h"
 #include "magist3r/exe/official_run.h"
 #include "magist3r/exe/run_support.h"
 #include "magist3r/io/dataset.h"
@@ -51,6 +53,7 @@ struct RunArgs {
   int backbone_resolution = 416;
   std::string frame_selection = "covisibility";  // --align magma: covisibility (recon.py) or stride
   std::string export_format;                     // --export glb
+  std::string http, http_port_file;              // the live view
   CLI::Option* stride_option = nullptr;
   CLI::Option* tau_loop_option = nullptr;
   bool Official() const {
@@ -214,7 +217,25 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
   MAGIST3R_REQUIRE(!opt.fusion || opt.server.merge != MergeStrategy::kMagma,
                    "--merge magma: this binary was built without LibTorch (MAGIST3R_WITH_TORCH=OFF)");
 #endif
+  // --http: the live view while the agents run.
+  LiveMap live;
+  std::unique_ptr<LiveViewServer> live_server;
+  if (!args->http.empty()) {
+    MAGIST3R_REQUIRE(opt.fusion, "--http: the live view shows the map server's map; not with --no-fusion or --final-ricp");
+    opt.on_submap = [&live](const SubmapMessage& m) { live.Add(m); };
+    opt.on_server = [&](const MapServer& server) {
+      live_server = std::make_unique<LiveViewServer>(live, server, args->http, "--http");
+      std::printf("magist3r run: live view on http://%s:%d/\n", args->http.substr(0, args->http.rfind(':')).c_str(),
+                  live_server->port());
+      std::fflush(stdout);
+      if (!args->http_port_file.empty()) {
+        std::ofstream(args->http_port_file + ".tmp") << live_server->port() << "\n";
+        std::filesystem::rename(args->http_port_file + ".tmp", args->http_port_file);
+      }
+    };
+  }
   const RunResult result = ReconstructAgents(*dataset, agents, opt);
+  live_server.reset();
   const nlohmann::json options_json = {
       {"dataset", args->dataset},
       {"format", dataset->format},
@@ -491,6 +512,9 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--orb-features", o.server.loop.orb.max_features, "ORB features per keyframe")
       ->capture_default_str();
+  cmd->add_option("--http", args->http,
+                  "Serve the live 3D view on HOST:PORT while the agents run (e.g. 127.0.0.1:8080; port 0: any)");
+  cmd->add_option("--http-port-file", args->http_port_file, "--http: write the port to this file once listening");
   cmd->add_option("--export", args->export_format,
                   "Also write the map as OUT/global.glb (glb: points, trajectories, cameras for glTF viewers)");
   cmd->add_flag("--no-eval", args->no_eval,

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/live_view.h"
 #include "magist3r/exe/run_support.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
@@ -41,6 +42,7 @@ struct ServerArgs {
   std::string token_file, tls_cert, tls_key;
   std::string port_file;
   std::string world_agent;
+  std::string http, http_port_file;
   std::string merge = "points";
   bool no_pgo = false;
   double max_wait = 10.0;
@@ -100,7 +102,19 @@ void ServerCommand(const ServerArgs& a) {
   RunResult result;
   result.server = std::make_unique<MapServer>(so);
   MapServer& server = *result.server;
-  const net::Recovery recovery = net::RecoverFromStore(store, server, no.limits);
+  LiveMap live;
+  std::unique_ptr<LiveViewServer> live_server;
+  if (!a.http.empty()) {
+    live_server = std::make_unique<LiveViewServer>(live, server, a.http, "--http");
+    no.on_accepted = [&live](const SubmapMessage& m) { live.Add(m); };
+    std::printf("magist3r server: live view on http://%s:%d/\n", a.http.substr(0, a.http.rfind(':')).c_str(),
+                live_server->port());
+    if (!a.http_port_file.empty()) {
+      std::ofstream(a.http_port_file + ".tmp") << live_server->port() << "\n";
+      std::filesystem::rename(a.http_port_file + ".tmp", a.http_port_file);
+    }
+  }
+  const net::Recovery recovery = net::RecoverFromStore(store, server, no.limits, no.on_accepted);
   if (recovery.submaps > 0 || recovery.agents > 0)
     std::printf("magist3r server: store %s: %lld submaps of %d agents (%d finished) taken up again\n",
                 a.store.c_str(), static_cast<long long>(recovery.submaps), recovery.agents, recovery.finished_agents);
@@ -139,6 +153,7 @@ void ServerCommand(const ServerArgs& a) {
   if (status.joinable()) status.join();
   service.Shutdown();
   server.Finish();
+  live_server.reset();
   std::vector<std::string> unfinished;
   for (const StoredAgent& s : store.Agents()) {
     AgentResult r;
@@ -209,6 +224,8 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--tls-key", a->tls_key, "TLS: the server's private key (PEM)");
   cmd->add_option("--world-agent", a->world_agent,
                   "This agent defines the world frame (default: the first agent to connect)");
+  cmd->add_option("--http", a->http, "Serve the live 3D view on HOST:PORT while agents run (port 0: any)");
+  cmd->add_option("--http-port-file", a->http_port_file, "--http: write the port to this file once listening");
   cmd->add_option("--port-file", a->port_file, "Write the port listened on to this file once listening");
   cmd->add_option("--merge", a->merge, "Loop merge strategy: points or ricp")->capture_default_str();
   cmd->add_flag("--no-pgo", a->no_pgo, "Do not optimise the pose graph (loops still link agents)");

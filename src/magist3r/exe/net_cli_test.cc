@@ -25,7 +25,7 @@ int SumOf(const std::string& text, const std::string& pattern) {
 
 TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   Scratch dir("net_kill");
-  const CliResult sim = RunMagist3r({"simulate", "--rooms", "2", "--agents", "2", "--frames", "120", "--width", "160",
+  const CliResult sim = RunMagist3r({"simulate", "--rooms", "2", "--agents", "2", "--frames", "240", "--width", "160",
                                      "--height", "90", "--view-overlap", "0.4", "--seed", "5", "--quiet", "--out",
                                      dir / "scene"});
   ASSERT_EQ(sim.code, 0) << sim.output;
@@ -44,10 +44,12 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
         dir / (std::string(name) + ".log")));
   // Kill the server once it has acknowledged a few submaps.
   std::int64_t durable = 0;
-  for (int i = 0; i < 1200 && durable < 3; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    MapStore peek(store);
-    durable = peek.TotalSubmaps();
+  {
+    MapStore peek(store);  // one connection: each look is one read
+    for (int i = 0; i < 6000 && durable < 3; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      durable = peek.TotalSubmaps();
+    }
   }
   ASSERT_GE(durable, 3) << ReadFile(dir / "server1.log");
   server->Kill(SIGKILL);

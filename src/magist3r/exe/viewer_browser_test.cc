@@ -4,7 +4,10 @@
 // and checks that the screenshot has map pixels where the map is.
 #include <signal.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -96,6 +99,45 @@ TEST(ViewerBrowser, TheReportOpensFromFileWithTheMapIn3DAndTheGlbExports) {
   const CliResult bad = RunMagist3r({"view", dir / "scene"});
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("run.json"), std::string::npos) << bad.output;
+}
+
+// The live page, opened before any agent connects, follows the map server
+// as an agent's submaps arrive: one page load sees 0 submaps first and the
+// agent's submaps later. Chromium's virtual time stands still while the
+// page's long poll waits (real time) for the map to change, so a small
+// budget covers the agent's whole run. The server waits for two agents, so it
+// stays up while the page looks.
+TEST(ViewerBrowser, TheLivePageFollowsTheServerAsSubmapsArrive) {
+  Scratch dir("viewer_live");
+  CopyTinyScene(dir / "scene");
+  BackgroundMagist3r server({"server", "--listen", "127.0.0.1:0", "--port-file", dir / "port", "--store", dir / "m.db",
+                             "--out", dir / "out", "--agents", "2", "--http", "127.0.0.1:0", "--http-port-file",
+                             dir / "http", "--quiet"},
+                            dir / "server.log");
+  ASSERT_TRUE(WaitForFile(dir / "port", 60) && WaitForFile(dir / "http", 60)) << ReadFile(dir / "server.log");
+  auto first_line = [](const std::string& text) { return text.substr(0, text.find('\n')); };
+  const std::string url = "http://127.0.0.1:" + first_line(ReadFile(dir / "http")) + "/";
+  std::vector<std::string> args = Chromium(dir, {"--dump-dom", url});
+  *std::find(args.begin(), args.end(), "--virtual-time-budget=15000") = "--virtual-time-budget=4000";
+  BackgroundProcess page(args, dir / "dom.html");
+  std::this_thread::sleep_for(std::chrono::seconds(5));  // the page draws the empty map first
+  const CliResult agent = RunMagist3r({"agent", "--server", "127.0.0.1:" + first_line(ReadFile(dir / "port")),
+                                       "--dataset", dir / "scene", "--agent", "agent_0", "--stride", "1", "--window",
+                                       "6", "--overlap", "2", "--width", "64", "--quiet"},
+                                      120);
+  ASSERT_EQ(agent.code, 0) << agent.output;
+  ASSERT_EQ(page.Wait(120), 0) << ReadFile(dir / "dom.html").substr(0, 2000);
+  const nlohmann::json state = PageState(ReadFile(dir / "dom.html"));
+  ASSERT_TRUE(state.is_object()) << ReadFile(dir / "dom.html").substr(0, 3000);
+  EXPECT_TRUE(state.value("live", false));
+  EXPECT_EQ(state.value("first_submaps", -1), 0) << state.dump();
+  EXPECT_GT(state.value("submaps", 0), 0) << state.dump();
+  EXPECT_GE(state.value("updates", 0), 2) << state.dump();
+  EXPECT_GT(state.value("points", 0), 0) << state.dump();
+  // The second agent never comes: SIGTERM, and the server writes what it has.
+  server.Kill(SIGTERM);
+  EXPECT_EQ(server.Wait(60), 0) << ReadFile(dir / "server.log");
+  EXPECT_TRUE(std::filesystem::exists(dir / "out/global.ply"));
 }
 
 }  // namespace

@@ -150,6 +150,7 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     }
     result.server = std::make_unique<MapServer>(options.server, nullptr, std::move(joint), options.magma);
     for (const AgentSequence* s : seqs) result.server->RegisterAgent(s->name());
+    if (options.on_server) options.on_server(*result.server);
   }
   std::size_t total_windows = 0;
   AgentPipelineOptions popt = options.pipeline;
@@ -159,8 +160,11 @@ RunResult ReconstructAgents(const Dataset& dataset, const std::vector<std::strin
     if (result.server) {
       MapServer* server = result.server.get();
       // The keyframe's features are computed here, in the agent's thread.
-      jobs[i].pipeline->SetSubmapCallback([server, needs = server->MessageNeeds()](const AgentMap& map, int index) {
-        server->Submit(MakeSubmapMessage(map, index, needs));
+      jobs[i].pipeline->SetSubmapCallback([server, needs = server->MessageNeeds(),
+                                            observer = options.on_submap](const AgentMap& map, int index) {
+        SubmapMessage message = MakeSubmapMessage(map, index, needs);
+        if (observer) observer(message);
+        server->Submit(std::move(message));
       });
     }
     total_windows += jobs[i].pipeline->NumWindows();

@@ -17,6 +17,7 @@
 //                                second, peak memory
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -47,6 +48,12 @@ struct RunOptions {
   // Its FPFH features use a voxel coarse enough that the world map has at
   // most this many points (ICP then refines down to the submap voxel).
   int final_ricp_max_points = 50000;
+  // Called with each submap message before it goes to the server (from the
+  // agents' threads; must be thread-safe): the live view keeps a copy.
+  std::function<void(const SubmapMessage&)> on_submap;
+  // Called once the map server exists (before any agent runs): the live view
+  // serves its published poses. The server outlives the run (RunResult).
+  std::function<void(const MapServer&)> on_server;
   // Voxel of the exported maps, relative to the first submap's median depth.
   double map_voxel_fraction = 0.005;
 

@@ -10,7 +10,8 @@
 
 namespace magist3r::net {
 
-Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits) {
+Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits,
+                          const std::function<void(const SubmapMessage&)>& on_submap) {
   Recovery r;
   const std::vector<StoredAgent> agents = store.Agents();
   for (const StoredAgent& a : agents) {
@@ -22,7 +23,9 @@ Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits
     MAGIST3R_REQUIRE(request.ParseFromString(bytes), "--store ", store.path(), ": stored submap ", id, " of agent '",
                      agent, "' does not decode");
     try {
-      server.Submit(DecodeSubmapMessage(request, limits));
+      SubmapMessage message = DecodeSubmapMessage(request, limits);
+      if (on_submap) on_submap(message);
+      server.Submit(std::move(message));
     } catch (const Error& e) {
       ThrowError("--store ", store.path(), ": stored submap ", id, " of agent '", agent, "': ", e.what());
     }
@@ -143,6 +146,9 @@ class MapService::Impl final : public v1::MapService::Service {
       MAGIST3R_LOG(ERROR) << "map service: " << e.what();
       return grpc::Status(grpc::StatusCode::UNAVAILABLE, StrCat("the map store failed: ", e.what()));
     }
+    // The live view's copy, kept only once the server took the submap.
+    std::unique_ptr<SubmapMessage> copy;
+    if (s_.options_.on_accepted) copy = std::make_unique<SubmapMessage>(message);
     try {
       if (!s_.server_.TrySubmit(message)) {
         if (s_.store_) s_.store_->RemoveSubmap(message.agent, id);
@@ -153,6 +159,7 @@ class MapService::Impl final : public v1::MapService::Service {
       if (s_.store_) s_.store_->RemoveSubmap(message.agent, id);
       return Reject(grpc::StatusCode::INVALID_ARGUMENT, StrCat("Submit: ", e.what()), ctx);
     }
+    if (copy) s_.options_.on_accepted(*copy);
     ++state->durable;
     ++s_.accepted_;
     reply->set_result(v1::SubmitReply::ACCEPTED);

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -44,6 +45,9 @@ struct MapServiceOptions {
   // defines the world frame, as agent_0 does in `magist3r run`); others
   // register as they say Hello. Agents the store holds keep their order.
   std::vector<std::string> agents;
+  // Called with each submap the server took (from the service's threads; must
+  // be thread-safe): the live view keeps a copy.
+  std::function<void(const SubmapMessage&)> on_accepted;
   // How often the published poses are written to the store (seconds).
   double poses_store_period = 0.5;
 };
@@ -58,7 +62,8 @@ struct Recovery {
 // Registers the store's agents in their order, submits every stored submap in
 // arrival order and finishes the agents that had finished. Throws naming the
 // store when a stored submap no longer decodes.
-Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits = {});
+Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits = {},
+                          const std::function<void(const SubmapMessage&)>& on_submap = nullptr);
 
 class MapService {
  public:

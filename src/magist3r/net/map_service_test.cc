@@ -31,7 +31,10 @@ struct Agent {
 
 MapServerOptions ServerOptions() {
   MapServerOptions o;
-  o.scheduler.max_wait_seconds = -1;  // lock-step: the same order in every run
+  // Lock-step with unbounded inboxes: the same order in every run, whatever
+  // the threads' timing (a full inbox would be served out of turn).
+  o.scheduler.max_wait_seconds = -1;
+  o.scheduler.inbox_capacity = 0;
   return o;
 }
 
@@ -119,7 +122,11 @@ TEST(MapService, AgentsOverTheNetworkGiveTheMapOfOneProcess) {
   ASSERT_GT(direct_report.accepted_inter, 0) << "the scene must link the two agents";
 
   MapStore store(StorePath("two_agents.db"));
-  MapService service(server, &store, {});
+  // Registered in the direct run's order (the first defines the world), not
+  // in the order the two threads happen to say Hello.
+  MapServiceOptions so;
+  so.agents = {"agent_a", "agent_b"};
+  MapService service(server, &store, so);
   std::vector<std::thread> threads;
   std::vector<ClientStats> stats(agents.size());
   for (std::size_t i = 0; i < agents.size(); ++i)

@@ -19,8 +19,9 @@ std::string ThreeJsDir();
 // package (libjs-three) when they are missing.
 std::string ThreeJsSources();
 
-// The served page: scripts from /three.js, data from /scene.json and /points.bin.
-std::string ServedViewerHtml(const std::string& title);
+// The served page: scripts from /three.js, data from /scene.json and /points.bin;
+// `live`: it asks again every second and redraws when scene.json's version changed.
+std::string ServedViewerHtml(const std::string& title, bool live = false);
 
 // The page's body part (a <div> and its scripts) with everything inside; for
 // a page of its own or a section of report.html. `height_px`: of the view.

@@ -1,0 +1,62 @@
+// The live 3D view while agents run: `magist3r run --http HOST:PORT` and
+// `magist3r server --http HOST:PORT` serve the viewer page, which long-polls
+// scene.json?after=VERSION (answered as soon as the map changed, or after
+// 3 s) and redraws. The map is what the agents have sent (a copy of each
+// submap's frames and a thinned cloud, kept as they arrive) placed with the
+// poses the map server last published (thread-safe), so the page follows the
+// map as submaps arrive and as the pose graph moves them. Loops are shown in
+// the finished run's view (magist3r view), not live.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "magist3r/map/map_server.h"
+#include "magist3r/map/messages.h"
+#include "magist3r/viewer/viewer_scene.h"
+
+namespace magist3r::cli {
+
+class LiveMap {
+ public:
+  // Each submap's cloud is thinned to about this many points.
+  explicit LiveMap(std::size_t points_per_submap = 4000) : points_per_submap_(points_per_submap) {}
+  // Thread-safe; a repeated (agent, id) replaces the earlier copy.
+  void Add(const SubmapMessage& message);
+  // The map as the viewer reads it. `version` changes whenever a submap
+  // arrived or the server published new poses.
+  ViewerScene Snapshot(const MapServer& server, std::int64_t* version, int* submaps) const;
+
+ private:
+  struct Entry {
+    std::vector<int> frames;
+    std::vector<double> timestamps;
+    std::vector<Rigid3d> submap_from_cam;
+    std::vector<Eigen::Vector3f> points;
+    std::vector<Color3u8> colors;
+  };
+  std::size_t points_per_submap_;
+  mutable std::mutex mutex_;
+  std::vector<std::string> agents_;  // in order of their first submap
+  std::map<std::string, std::vector<Entry>> submaps_;
+  std::int64_t added_ = 0;
+};
+
+// Serves the live page on `address` (HOST:PORT, port 0: any free one) until
+// destroyed. Throws naming `option` when it cannot listen there.
+class LiveViewServer {
+ public:
+  LiveViewServer(const LiveMap& map, const MapServer& server, const std::string& address, const std::string& option);
+  ~LiveViewServer();
+  int port() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace magist3r::cli
