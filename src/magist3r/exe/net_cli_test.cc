@@ -64,10 +64,14 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   const std::string log2 = ReadFile(dir / "server2.log");
   EXPECT_NE(log2.find("taken up again"), std::string::npos) << log2;
   const std::string agent_logs = ReadFile(dir / "agent_0.log") + ReadFile(dir / "agent_1.log");
-  EXPECT_GT(SumOf(agent_logs, R"(, (\d+) retries)"), 0) << agent_logs;
   const int made = SumOf(agent_logs, R"(frames, (\d+) submaps:)");
   const auto run = nlohmann::json::parse(ReadFile(dir / "out/run.json"));
+  // The restarted server took over mid-run: it read some of the submaps back
+  // from the store and received the rest from the agents (which waited for
+  // it: their calls wait for the server to be ready, or retry).
   EXPECT_GE(run["options"]["recovered_submaps"].get<int>(), 3);
+  EXPECT_LT(run["options"]["recovered_submaps"].get<int>(), made) << "the agents were done before the kill";
+  EXPECT_GT(run["options"]["accepted_submaps"].get<int>(), 0);
   // Every submap the agents made is in the final map, once.
   EXPECT_EQ(run["server"]["submaps"].get<int>(), made) << run["server"].dump();
   EXPECT_EQ(run["agents"]["agent_0"]["submaps"].get<int>() + run["agents"]["agent_1"]["submaps"].get<int>(), made);
