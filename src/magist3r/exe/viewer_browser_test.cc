@@ -20,7 +20,9 @@ namespace magist3r::clitest {
 namespace {
 
 std::vector<std::string> Chromium(const Scratch& dir, const std::vector<std::string>& extra) {
-  std::vector<std::string> a = {"chromium", "--headless=new", "--no-sandbox", "--use-angle=swiftshader",
+  // --disable-dev-shm-usage: containers often have a small /dev/shm.
+  std::vector<std::string> a = {"chromium", "--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
+                                "--use-angle=swiftshader",
                                 "--enable-unsafe-swiftshader", "--virtual-time-budget=15000", "--window-size=900,600",
                                 "--user-data-dir=" + dir / "chromium-profile"};
   a.insert(a.end(), extra.begin(), extra.end());
