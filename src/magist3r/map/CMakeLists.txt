@@ -7,3 +7,7 @@ magist3r_library(map
 magist3r_test(map_test SOURCES agent_pipeline_test.cc map_server_test.cc component_linker_test.cc
   submap_scheduler_test.cc
   DEPS magist3r_map magist3r_testing)
+
+# The map server at scale (docs/benchmarks.md, "Map server at scale"); a tool, not a test.
+add_executable(map_server_benchmark map_server_benchmark.cc)
+target_link_libraries(map_server_benchmark PRIVATE magist3r_map magist3r_testing)

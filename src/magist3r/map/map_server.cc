@@ -212,7 +212,9 @@ void MapServer::Loop() {
     if (error_) continue;  // drain after an error
     clock_ = next->second.clock;
     try {
+      Timer timer;
       Process(std::move(next->first));
+      report_.process_seconds.push_back(timer.Seconds());
     } catch (...) {
       error_ = std::current_exception();
     }
@@ -462,6 +464,7 @@ void MapServer::Optimize(bool final) {
   }
   report_.optimizations++;
   report_.optimization_seconds += t.Seconds();
+  report_.optimization_log.push_back({graph_.NumNodes(), graph_.NumEdges(), t.Seconds()});
   since_optimization_ = 0;
   for (int n = 0; n < graph_.NumNodes(); ++n)
     maps_.at(nodes_[n].agent).SetWorldFromSubmap(nodes_[n].submap, graph_.WorldFromNode(n));

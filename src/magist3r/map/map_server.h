@@ -117,6 +117,15 @@ struct MapServerReport {
   int magma_merges = 0;       // MAGMA registrations requested (merge "magma")
   double magma_seconds = 0;   // in the networks
   int optimizations = 0;
+  // Server time of each served submap, in serving order (detection,
+  // verification, merge, linking, any optimisation it triggered), and each
+  // optimisation with the size of the graph it solved.
+  std::vector<double> process_seconds;
+  struct OptimizationRecord {
+    int nodes = 0, edges = 0;
+    double seconds = 0;
+  };
+  std::vector<OptimizationRecord> optimization_log;
   double detection_seconds = 0;
   double merge_seconds = 0;
   double optimization_seconds = 0;

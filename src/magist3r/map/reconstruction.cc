@@ -326,7 +326,24 @@ nlohmann::json ServerJson(const MapServer& server) {
   // (replay it with --replay-order) and why each was served then.
   nlohmann::json order = nlohmann::json::array();
   for (const ScheduleEntry& e : r.order) order.push_back({e.agent, e.submap, ServeReasonName(e.reason)});
+  // Server time per submap (ms): its distribution, and each optimisation.
+  nlohmann::json process_ms = nlohmann::json::object();
+  if (!r.process_seconds.empty()) {
+    std::vector<double> ms;
+    for (double s : r.process_seconds) ms.push_back(1e3 * s);
+    std::sort(ms.begin(), ms.end());
+    double sum = 0;
+    for (double v : ms) sum += v;
+    process_ms = {{"mean", sum / ms.size()},
+                  {"p50", ms[ms.size() / 2]},
+                  {"p95", ms[std::min(ms.size() - 1, ms.size() * 95 / 100)]},
+                  {"max", ms.back()}};
+  }
+  nlohmann::json optimization_log = nlohmann::json::array();
+  for (const auto& o : r.optimization_log) optimization_log.push_back({o.nodes, o.edges, o.seconds});
   return {{"submaps", r.submaps},
+          {"process_ms", process_ms},
+          {"optimization_log", optimization_log},
           {"keyframe_positions", keyframe_positions},
           {"order", order},
           {"blocked_submits", r.blocked_submits},

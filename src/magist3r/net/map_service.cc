@@ -45,9 +45,10 @@ class MapService::Impl final : public v1::MapService::Service {
 
   // Agents that said Hello, with the next submap id each expects.
   struct AgentState {
-    std::mutex mutex;  // one Submit of an agent at a time
-    int durable = 0;
-    bool finished = false;
+    std::mutex mutex;  // one Submit (or Finish) of an agent at a time
+    // Written under `mutex`; Status reads them without it.
+    std::atomic<int> durable{0};
+    std::atomic<bool> finished{false};
   };
   std::mutex mutex_;
   std::map<std::string, std::unique_ptr<AgentState>> agents_;
@@ -134,7 +135,7 @@ class MapService::Impl final : public v1::MapService::Service {
     if (state->finished)
       return Reject(grpc::StatusCode::FAILED_PRECONDITION,
                     StrCat("agent '", message.agent, "' has finished; submap ", id, " comes after its end"), ctx);
-    if (id > state->durable)
+    if (id > state->durable.load())
       return Reject(grpc::StatusCode::FAILED_PRECONDITION,
                     StrCat("submap.id: ", id, " of agent '", message.agent, "', but the next one must be ",
                            state->durable, " (submaps are sent in order)"),
