@@ -255,6 +255,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"sim", args->sim_sets},
       {"fusion", opt.fusion},
       {"pgo", opt.server.optimize},
+      {"optimize_loop_interval", opt.server.loop_optimize_interval},
       {"merge", MergeStrategyName(opt.server.merge)},
       {"server_max_wait", opt.server.scheduler.max_wait_seconds},
       {"inbox_capacity", opt.server.scheduler.inbox_capacity},
@@ -445,6 +446,10 @@ void AddRunCommand(CLI::App& app) {
                   "--merge joint: frames per side in the joint window")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
+  cmd->add_option("--optimize-loop-interval", o.server.loop_optimize_interval,
+                  "Map server: after a new loop, optimise only when this many submaps came since the last "
+                  "optimisation (0: after every loop; bounds the back end's cost with many agents)")
+      ->capture_default_str();
   cmd->add_flag("--no-fusion", args->no_fusion,
                 "Reconstruct each agent alone (no map server, no loops)");
   cmd->add_flag("--final-ricp", o.final_ricp_baseline,

@@ -45,6 +45,7 @@ struct ServerArgs {
   std::string http, http_port_file;
   std::string merge = "points";
   bool no_pgo = false;
+  int loop_optimize_interval = 0;
   double max_wait = 10.0;
   int inbox_capacity = 8;
   int max_message_mb = 256;
@@ -80,6 +81,7 @@ void ServerCommand(const ServerArgs& a) {
                    ": over the network the server merges with points or ricp (joint and magma need the agents' "
                    "frames on the server, not in protocol version 1)");
   so.optimize = !a.no_pgo;
+  so.loop_optimize_interval = a.loop_optimize_interval;
   so.scheduler.max_wait_seconds = a.max_wait;
   so.scheduler.inbox_capacity = a.inbox_capacity;
   so.Check();
@@ -229,6 +231,9 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--port-file", a->port_file, "Write the port listened on to this file once listening");
   cmd->add_option("--merge", a->merge, "Loop merge strategy: points or ricp")->capture_default_str();
   cmd->add_flag("--no-pgo", a->no_pgo, "Do not optimise the pose graph (loops still link agents)");
+  cmd->add_option("--optimize-loop-interval", a->loop_optimize_interval,
+                  "After a new loop, optimise only when this many submaps came since the last optimisation (0: every loop)")
+      ->capture_default_str();
   cmd->add_option("--server-max-wait", a->max_wait,
                   "Longest wait (s) for the agent whose turn it is (negative: lock-step)")
       ->capture_default_str();

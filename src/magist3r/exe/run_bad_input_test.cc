@@ -76,6 +76,8 @@ const std::vector<Row>& Rows() {
       {"min-conf 1e308", nullptr, {"--min-conf", "1e308", "--out", "OUT"}, 1, {"--min-conf"}},
       {"overlap as large as the window", nullptr, {"--overlap", "6", "--out", "OUT"}, 1, {"--overlap", "--window"}},
       {"inbox capacity -1", nullptr, {"--inbox-capacity", "-1", "--out", "OUT"}, 1, {"--inbox-capacity", "got -1"}},
+      {"optimize loop interval -1", nullptr, {"--optimize-loop-interval", "-1", "--out", "OUT"}, 1,
+       {"--optimize-loop-interval", "got -1"}},
       {"export obj", nullptr, {"--export", "obj", "--out", "OUT"}, 1, {"--export must be glb", "'obj'"}},
       {"min voxel frames 0", nullptr, {"--min-voxel-frames", "0", "--out", "OUT"}, 1,
        {"--min-voxel-frames", "[1, 1000]", "got 0"}},

@@ -26,6 +26,8 @@ void MapServerOptions::Check() const {
   free_space.Check();
   scheduler.Check();
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
+  MAGIST3R_REQUIRE(loop_optimize_interval >= 0 && loop_optimize_interval <= 1000000,
+                   "--optimize-loop-interval must be in [0, 1000000], got ", loop_optimize_interval);
 }
 
 std::string MapServerReport::Summary() const {
@@ -438,7 +440,8 @@ void MapServer::Process(SubmapMessage message) {
   // 5. Optimise.
   since_optimization_++;
   if (options_.optimize && graph_.NumEdges() > 0 &&
-      (new_loop || (options_.optimize_every > 0 && since_optimization_ >= options_.optimize_every)))
+      ((new_loop && since_optimization_ >= options_.loop_optimize_interval) ||
+       (options_.optimize_every > 0 && since_optimization_ >= options_.optimize_every)))
     Optimize();
   else
     for (int n = 0; n < graph_.NumNodes(); ++n)

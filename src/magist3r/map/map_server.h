@@ -55,6 +55,12 @@ struct MapServerOptions {
   // Optimise after this many new submaps without a new loop (0: only after
   // loops and at the end).
   int optimize_every = 20;
+  // After a new loop, optimise only when at least this many submaps were
+  // served since the last optimisation (0: after every new loop). The whole
+  // graph is solved each time, so at scale this bounds the back end's cost
+  // (docs/benchmarks.md, "Map server at scale"); the final optimisation runs
+  // regardless.
+  int loop_optimize_interval = 0;
   // How a verified loop's Sim(3) is estimated (map/loop_merger.h).
   MergeStrategy merge = MergeStrategy::kPoints;
   LoopMergerOptions merger;

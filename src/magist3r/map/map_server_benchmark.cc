@@ -9,7 +9,7 @@
 // same places as their originals: every agent can be linked, and the loop
 // database holds N times the base agents' keyframes.
 //
-//   map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4]
+//   map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4] [--loop-interval 0]
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -74,30 +74,33 @@ double Percentile(std::vector<double> v, std::size_t a, std::size_t b, double q)
 
 int main(int argc, char** argv) {
   std::vector<int> agent_counts = {8, 16, 32};
-  int frames = 160, base = 4;
+  int frames = 160, base = 4, loop_interval = 0;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--agents")) {
       agent_counts.clear();
       for (const std::string& s : Split(argv[i + 1], ',')) agent_counts.push_back(std::stoi(s));
     } else if (!std::strcmp(argv[i], "--frames")) {
       frames = std::stoi(argv[i + 1]);
+    } else if (!std::strcmp(argv[i], "--loop-interval")) {
+      loop_interval = std::stoi(argv[i + 1]);
     } else if (!std::strcmp(argv[i], "--base")) {
       base = std::stoi(argv[i + 1]);
     } else {
-      std::fprintf(stderr, "usage: map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4]\n");
+      std::fprintf(stderr, "usage: map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4] [--loop-interval 0]\n");
       return 2;
     }
   }
   MapServerOptions options;
+  options.loop_optimize_interval = loop_interval;
   Timer make;
   const std::vector<std::vector<SubmapMessage>> messages = [&] {
     MapServer probe(options);
     return BaseMessages(base, frames, probe.MessageNeeds());
   }();
   std::printf("%d base agents, %zu submaps each, made in %.1f s\n", base, messages[0].size(), make.Seconds());
-  std::printf("%7s %8s %9s %26s %26s %26s %10s %18s %8s %9s %8s\n", "agents", "submaps", "wall_s",
+  std::printf("%7s %8s %9s %26s %26s %26s %10s %18s %8s %7s %7s %9s %8s\n", "agents", "submaps", "wall_s",
               "ms/submap 0-100 mean/p95", "ms/submap 100-500", "ms/submap 500+", "optims", "last solve n/e/s",
-              "opt_s", "linked", "rss_MiB");
+              "opt_s", "det_s", "merge_s", "linked", "rss_MiB");
   for (int n : agent_counts) {
     MapServer server(options);
     for (int a = 0; a < n; ++a) server.RegisterAgent(StrCat("agent_", a));
@@ -128,8 +131,9 @@ int main(int argc, char** argv) {
     std::snprintf(buf[2], 64, "%.1f / %.1f", Mean(ms, 500, ms.size()), Percentile(ms, 500, ms.size(), 0.95));
     char solve[64];
     std::snprintf(solve, 64, "%d/%d/%.3f", last.nodes, last.edges, last.seconds);
-    std::printf("%7d %8d %9.1f %26s %26s %26s %10d %18s %8.1f %5d/%-3d %8.0f\n", n, r.submaps, wall.Seconds(), buf[0],
-                buf[1], buf[2], r.optimizations, solve, r.optimization_seconds, linked, n, PeakRssBytes() / 1048576.0);
+    std::printf("%7d %8d %9.1f %26s %26s %26s %10d %18s %8.1f %7.1f %7.1f %5d/%-3d %8.0f\n", n, r.submaps, wall.Seconds(),
+                buf[0], buf[1], buf[2], r.optimizations, solve, r.optimization_seconds, r.detection_seconds,
+                r.merge_seconds, linked, n, PeakRssBytes() / 1048576.0);
     std::fflush(stdout);
   }
   return 0;
