@@ -90,6 +90,13 @@ void ServerCommand(const ServerArgs& a) {
   no.max_message_bytes = a.max_message_mb << 20;
   if (!a.world_agent.empty()) no.agents = {a.world_agent};
   if (!a.token_file.empty()) no.token = ReadOptionFile(a.token_file, "--token-file", true);
+  {
+    // Anything but loopback is reachable by others: it needs a token.
+    const std::string host = a.listen.substr(0, a.listen.rfind(':'));
+    const bool loopback = host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1";
+    MAGIST3R_REQUIRE(loopback || !no.token.empty(), "--listen ", a.listen,
+                     ": an address other than loopback needs --token-file (agents must present the token)");
+  }
   if (!a.tls_cert.empty()) {
     no.tls_cert_pem = ReadOptionFile(a.tls_cert, "--tls-cert", false);
     no.tls_key_pem = ReadOptionFile(a.tls_key, "--tls-key", false);

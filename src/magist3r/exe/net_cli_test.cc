@@ -1,6 +1,6 @@
 // `magist3r server` and `magist3r agent` as the processes a user starts:
-// two agents and a server killed with SIGKILL mid-run, then started again on
-// its store; and the bad input of both commands.
+// two agents, and the server and one agent killed with SIGKILL mid-run, then
+// started again (the server on its store); and the bad input of both commands.
 #include <signal.h>
 
 #include <regex>
@@ -54,11 +54,19 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   ASSERT_GE(durable, 3) << ReadFile(dir / "server1.log");
   server->Kill(SIGKILL);
   EXPECT_EQ(server->Wait(30), 128 + SIGKILL);
+  // agent_1 dies too; started again, it resumes after the submaps the server holds.
+  agents[1]->Kill(SIGKILL);
+  EXPECT_EQ(agents[1]->Wait(30), 128 + SIGKILL);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the agents meet a dead server
   server = std::make_unique<BackgroundMagist3r>(
       std::vector<std::string>{"server", "--listen", "127.0.0.1:" + port, "--store", store, "--out", dir / "out",
                                "--agents", "2", "--quiet"},
       dir / "server2.log");
+  agents[1] = std::make_unique<BackgroundMagist3r>(
+      std::vector<std::string>{"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene", "--agent",
+                               "agent_1", "--stride", "2", "--width", "96", "--retry-for", "90", "--deadline", "20",
+                               "--quiet"},
+      dir / "agent_1.log");
   for (auto& a : agents) EXPECT_EQ(a->Wait(300), 0) << ReadFile(dir / "agent_0.log") << ReadFile(dir / "agent_1.log");
   ASSERT_EQ(server->Wait(120), 0) << ReadFile(dir / "server2.log");
   const std::string log2 = ReadFile(dir / "server2.log");
@@ -72,6 +80,7 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   EXPECT_GE(run["options"]["recovered_submaps"].get<int>(), 3);
   EXPECT_LT(run["options"]["recovered_submaps"].get<int>(), made) << "the agents were done before the kill";
   EXPECT_GT(run["options"]["accepted_submaps"].get<int>(), 0);
+  EXPECT_GT(SumOf(ReadFile(dir / "agent_1.log"), R"((\d+) already on the server)"), 0) << ReadFile(dir / "agent_1.log");
   // Every submap the agents made is in the final map, once.
   EXPECT_EQ(run["server"]["submaps"].get<int>(), made) << run["server"].dump();
   EXPECT_EQ(run["agents"]["agent_0"]["submaps"].get<int>() + run["agents"]["agent_1"]["submaps"].get<int>(), made);
@@ -98,6 +107,7 @@ TEST(NetworkCli, BadOptionsAndBadPeersAreNamed) {
       {{"server", "--store", dir / "c.db", "--out", dir / "o4", "--token-file", dir / "empty"}, "is empty"},
       {{"server", "--store", dir / "d.db", "--out", dir / "o5", "--listen", "256.1.1.1:1"}, "--listen 256.1.1.1:1"},
       {{"server", "--store", dir / "e.db", "--out", dir / "o6", "--tls-cert", dir / "token"}, "--tls-key"},
+      {{"server", "--store", dir / "f.db", "--out", dir / "o7", "--listen", "0.0.0.0:0"}, "needs --token-file"},
       {{"agent", "--server", "localhost", "--dataset", dir / "x", "--agent", "a"}, "--server"},
       {{"agent", "--server", "localhost:1", "--dataset", dir / "x", "--agent", "a/b"}, "--agent"},
       {{"agent", "--server", "localhost:1", "--dataset", dir / "x", "--agent", "a", "--deadline", "0"}, "--deadline"},

@@ -46,8 +46,10 @@ struct AgentClient::Impl {
   }
 
   static bool Retryable(const grpc::Status& s) {
+    if (s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED)
+      return s.error_message().find(kInboxFull) != std::string::npos;  // not "larger than max"
     return s.error_code() == grpc::StatusCode::UNAVAILABLE || s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ||
-           s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED || s.error_code() == grpc::StatusCode::ABORTED;
+           s.error_code() == grpc::StatusCode::ABORTED;
   }
 
   // Runs `call` until it succeeds, fails for good, or the retry budget ends.

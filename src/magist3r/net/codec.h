@@ -17,6 +17,9 @@
 namespace magist3r::net {
 
 constexpr std::uint32_t kProtocolVersion = 1;
+// The words of the RESOURCE_EXHAUSTED that means "busy, retry" (back-pressure);
+// any other RESOURCE_EXHAUSTED (a message over the size limit) is final.
+extern const char* const kInboxFull;
 
 struct DecodeLimits {
   int max_frames = 4096;           // per submap

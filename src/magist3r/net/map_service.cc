@@ -10,6 +10,8 @@
 
 namespace magist3r::net {
 
+const char* const kInboxFull = "its inbox on the server is full, retry";
+
 Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits,
                           const std::function<void(const SubmapMessage&)>& on_submap) {
   Recovery r;
@@ -154,7 +156,7 @@ class MapService::Impl final : public v1::MapService::Service {
       if (!s_.server_.TrySubmit(message)) {
         if (s_.store_) s_.store_->RemoveSubmap(message.agent, id);
         return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
-                            StrCat("agent '", message.agent, "': its inbox is full, retry"));
+                            StrCat("agent '", message.agent, "': ", kInboxFull));
       }
     } catch (const Error& e) {
       if (s_.store_) s_.store_->RemoveSubmap(message.agent, id);

@@ -329,3 +329,33 @@ TEST(MapService, TlsServesAgentsThatTrustTheCertificateOnly) {
 
 }  // namespace
 }  // namespace magist3r::net
+
+namespace magist3r::net {
+namespace {
+
+// A message over the server's size limit is refused at once, not retried
+// (RESOURCE_EXHAUSTED that is not back-pressure).
+TEST(MapService, AnOversizedMessageIsRefusedWithoutRetrying) {
+  MapServer server(ServerOptions());
+  std::vector<Agent> agents = TwoAgents(server.MessageNeeds());
+  MapServiceOptions so;
+  so.max_message_bytes = 64 << 10;  // the box room's messages are larger
+  MapService service(server, nullptr, so);
+  AgentClientOptions co = ClientOptions(service.port(), "agent_a");
+  co.retry_seconds = 60;
+  AgentClient client(co);
+  client.Hello();
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    client.Submit(agents[0].messages[0]);
+    ADD_FAILURE() << "an oversized message was taken";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("refused Submit"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 10.0);
+  EXPECT_EQ(client.stats().retries, 0);
+  service.Shutdown();
+}
+
+}  // namespace
+}  // namespace magist3r::net
