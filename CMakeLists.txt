@@ -126,7 +126,7 @@ if(MAGIST3R_FUZZ AND MAGIST3R_BUILD_TESTS)
                  -DCMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}
       BUILD_ALWAYS ON
       INSTALL_COMMAND "")
-    foreach(name ply tum_trajectory safetensors camera_json)
+    foreach(name ply tum_trajectory safetensors camera_json submit)
       # New inputs go to a scratch folder (the first one), never into the
       # committed corpus; 3 s each.
       add_test(NAME fuzz_${name}

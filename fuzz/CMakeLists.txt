@@ -29,6 +29,29 @@ target_include_directories(fuzz_readers PUBLIC ${SRC})
 target_link_libraries(fuzz_readers PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
 # Instrumented for coverage, but without libFuzzer's main.
 target_compile_options(fuzz_readers PUBLIC -fsanitize=fuzzer-no-link,address,undefined)
+# The network messages' decoding: the codec and the protocol's generated C++
+# (protoc here too), against Debian's libprotobuf.
+find_package(Protobuf REQUIRED)
+find_program(FUZZ_PROTOC protoc REQUIRED)
+set(_gen "${CMAKE_CURRENT_BINARY_DIR}/gen/magist3r/net")
+file(MAKE_DIRECTORY "${_gen}")
+add_custom_command(
+  OUTPUT "${_gen}/magist3r.pb.cc" "${_gen}/magist3r.pb.h"
+  COMMAND ${FUZZ_PROTOC} --proto_path=${SRC}/magist3r/net --cpp_out=${_gen} ${SRC}/magist3r/net/magist3r.proto
+  DEPENDS ${SRC}/magist3r/net/magist3r.proto
+  VERBATIM)
+add_library(fuzz_proto STATIC "${_gen}/magist3r.pb.cc")
+target_include_directories(fuzz_proto PUBLIC "${CMAKE_CURRENT_BINARY_DIR}/gen")
+target_link_libraries(fuzz_proto PUBLIC protobuf::libprotobuf)
+add_library(fuzz_codec STATIC ${SRC}/magist3r/net/codec.cc)
+target_include_directories(fuzz_codec PUBLIC ${SRC})
+target_link_libraries(fuzz_codec PUBLIC fuzz_proto fuzz_readers)
+target_compile_options(fuzz_codec PUBLIC -fsanitize=fuzzer-no-link,address,undefined)
+add_executable(fuzz_submit fuzz_submit.cc)
+target_link_libraries(fuzz_submit PRIVATE fuzz_codec)
+target_compile_options(fuzz_submit PRIVATE ${_flags})
+target_link_options(fuzz_submit PRIVATE ${_flags})
+
 foreach(name ply tum_trajectory safetensors camera_json)
   add_executable(fuzz_${name} fuzz_${name}.cc fuzz_util.h)
   target_link_libraries(fuzz_${name} PRIVATE fuzz_readers)
