@@ -22,5 +22,6 @@ void AddDemoCommand(CLI::App& app);
 void AddServerCommand(CLI::App& app);
 void AddAgentCommand(CLI::App& app);
 void AddViewCommand(CLI::App& app);
+void AddStatusCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

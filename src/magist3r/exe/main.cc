@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   magist3r::cli::AddServerCommand(app);
   magist3r::cli::AddAgentCommand(app);
   magist3r::cli::AddViewCommand(app);
+  magist3r::cli::AddStatusCommand(app);
   // An unknown command is named (CLI11 would say "A subcommand is required",
   // or print the main help and exit 0 for `bogus --help`).
   if (argc > 1 && argv[1][0] != '-') {

@@ -136,6 +136,17 @@ TEST(NetworkCli, BadOptionsAndBadPeersAreNamed) {
     EXPECT_NE(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("refused Hello of agent 'agent_0': missing or wrong token"), std::string::npos) << r.output;
   }
+  // magist3r status: the refused calls so far, with the token; without it, refused by name.
+  const CliResult status = RunMagist3r({"status", "--server", "127.0.0.1:" + port, "--token-file", dir / "token"}, 60);
+  EXPECT_EQ(status.code, 0) << status.output;
+  EXPECT_NE(status.output.find("refused calls"), std::string::npos) << status.output;
+  EXPECT_EQ(status.output.find(" 0 refused calls"), std::string::npos) << status.output;
+  const CliResult no_token = RunMagist3r({"status", "--server", "127.0.0.1:" + port}, 60);
+  EXPECT_NE(no_token.code, 0);
+  EXPECT_NE(no_token.output.find("missing or wrong token"), std::string::npos) << no_token.output;
+  const CliResult nobody_there = RunMagist3r({"status", "--server", "127.0.0.1:1", "--deadline", "1"}, 60);
+  EXPECT_NE(nobody_there.code, 0);
+  EXPECT_NE(nobody_there.output.find("no map server answers there"), std::string::npos) << nobody_there.output;
   const CliResult r = RunMagist3r({"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene", "--agent",
                                    "nobody", "--token-file", dir / "token", "--quiet"},
                                   60);

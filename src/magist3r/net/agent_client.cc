@@ -219,4 +219,31 @@ ClientStats AgentClient::stats() const {
   return impl_->stats;
 }
 
+ServerStatus QueryServerStatus(const AgentClientOptions& options) {
+  AgentClientOptions o = options;
+  o.agent = "status";  // a valid name for the checks; Status does not use it
+  AgentClient client(o);  // checks --server, --deadline
+  return client.Status();
+}
+
+ServerStatus AgentClient::Status() {
+  v1::StatusRequest req;
+  v1::StatusReply reply;
+  grpc::ClientContext ctx;
+  impl_->Prepare(&ctx);
+  const grpc::Status s = impl_->stub->Status(&ctx, req, &reply);
+  if (!s.ok()) {
+    MAGIST3R_REQUIRE(s.error_code() != grpc::StatusCode::UNAVAILABLE &&
+                         s.error_code() != grpc::StatusCode::DEADLINE_EXCEEDED,
+                     "--server ", impl_->options.server, ": no map server answers there (", s.error_message(), ")");
+    ThrowError("map server ", impl_->options.server, " refused Status: ", s.error_message());
+  }
+  ServerStatus out;
+  for (const v1::AgentStatus& a : reply.agents())
+    out.agents.push_back({a.agent(), a.durable_submaps(), a.finished(), a.in_world()});
+  out.submaps = reply.submaps();
+  out.refused_calls = reply.rejected_messages();
+  return out;
+}
+
 }  // namespace magist3r::net

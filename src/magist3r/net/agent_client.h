@@ -16,6 +16,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "magist3r/map/agent_pipeline.h"
 #include "magist3r/map/map_server.h"
@@ -56,6 +57,18 @@ struct ClientStats {
   double submit_seconds = 0;  // in Submit: encoding, the calls, their retries
 };
 
+struct ServerStatus {
+  struct Agent {
+    std::string name;
+    int durable_submaps = 0;
+    bool finished = false;
+    bool in_world = false;
+  };
+  std::vector<Agent> agents;
+  std::int64_t submaps = 0;
+  std::int64_t refused_calls = 0;
+};
+
 class AgentClient {
  public:
   explicit AgentClient(const AgentClientOptions& options);
@@ -73,10 +86,17 @@ class AgentClient {
   PublishedPoses LatestPoses() const;
 
   ClientStats stats() const;
+  // The server's agents and counts (one call, no retries).
+  ServerStatus Status();
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// One Status call (no retries; `options.agent` is not used). Throws
+// magist3r::Error with the server's message, or naming --server when it
+// cannot be reached within the deadline.
+ServerStatus QueryServerStatus(const AgentClientOptions& options);
 
 }  // namespace magist3r::net
