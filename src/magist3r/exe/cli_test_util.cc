@@ -19,10 +19,16 @@ namespace fs = std::filesystem;
 
 namespace magist3r::clitest {
 
-CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s) {
+namespace {
+std::vector<std::string> WithBinary(const std::vector<std::string>& args) {
   std::vector<std::string> all = {MAGIST3R_BINARY};
   all.insert(all.end(), args.begin(), args.end());
-  return RunProgram(all, timeout_s);
+  return all;
+}
+}  // namespace
+
+CliResult RunMagist3r(const std::vector<std::string>& args, int timeout_s) {
+  return RunProgram(WithBinary(args), timeout_s);
 }
 
 CliResult RunProgram(const std::vector<std::string>& args, int timeout_s) {
@@ -54,14 +60,6 @@ CliResult RunProgram(const std::vector<std::string>& args, int timeout_s) {
   if (r.code == 137) r.code = 124;  // killed by the timeout
   return r;
 }
-
-namespace {
-std::vector<std::string> WithBinary(const std::vector<std::string>& args) {
-  std::vector<std::string> all = {MAGIST3R_BINARY};
-  all.insert(all.end(), args.begin(), args.end());
-  return all;
-}
-}  // namespace
 
 BackgroundMagist3r::BackgroundMagist3r(const std::vector<std::string>& args, const std::string& log)
     : BackgroundProcess(WithBinary(args), log) {}
@@ -119,6 +117,11 @@ int BackgroundProcess::Wait(int timeout_s) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   return status_;
+}
+
+std::string ReadPortFile(const std::string& path) {
+  const std::string text = ReadFile(path);
+  return text.substr(0, text.find('\n'));
 }
 
 bool WaitForFile(const std::string& path, double timeout_s) {

@@ -44,6 +44,8 @@ class BackgroundMagist3r : public BackgroundProcess {
 
 // Waits up to `timeout_s` for `path` to exist; false when it did not.
 bool WaitForFile(const std::string& path, double timeout_s);
+// The port a --port-file holds (its first line).
+std::string ReadPortFile(const std::string& path);
 
 // Every file under `root` with its size and content hash; folders as "DIR".
 using Snapshot = std::map<std::string, std::string>;

@@ -2,7 +2,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <string>
 #include <vector>
 
@@ -224,14 +223,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
     MAGIST3R_REQUIRE(opt.fusion, "--http: the live view shows the map server's map; not with --no-fusion or --final-ricp");
     opt.on_submap = [&live](const SubmapMessage& m) { live.Add(m); };
     opt.on_server = [&](const MapServer& server) {
-      live_server = std::make_unique<LiveViewServer>(live, server, args->http, "--http");
-      std::printf("magist3r run: live view on http://%s:%d/\n", args->http.substr(0, args->http.rfind(':')).c_str(),
-                  live_server->port());
-      std::fflush(stdout);
-      if (!args->http_port_file.empty()) {
-        std::ofstream(args->http_port_file + ".tmp") << live_server->port() << "\n";
-        std::filesystem::rename(args->http_port_file + ".tmp", args->http_port_file);
-      }
+      live_server = StartLiveView(live, server, args->http, args->http_port_file, "run");
     };
   }
   const RunResult result = ReconstructAgents(*dataset, agents, opt);

@@ -4,8 +4,6 @@
 // where it stopped. When --agents agents have finished (or on SIGINT /
 // SIGTERM) it runs the final optimisation and writes what `magist3r run`
 // writes: trajectories, global.ply, run.json (and metrics with --dataset).
-#include <signal.h>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -22,16 +20,15 @@
 #include "magist3r/exe/run_support.h"
 #include "magist3r/io/dataset.h"
 #include "magist3r/map/reconstruction.h"
+#include "magist3r/net/codec.h"
 #include "magist3r/net/magist3r.pb.h"
 #include "magist3r/net/map_service.h"
 #include "magist3r/util/check.h"
+#include "magist3r/util/strings.h"
 #include "magist3r/util/timer.h"
 
 namespace magist3r::cli {
 namespace {
-
-std::atomic<bool> g_stop{false};
-void OnSignal(int) { g_stop = true; }
 
 struct ServerArgs {
   std::string listen = "127.0.0.1:50051";
@@ -53,19 +50,11 @@ struct ServerArgs {
   bool quiet = false;
 };
 
+// What the agent sent with its end (empty before it finished).
 AgentRunStats StatsFromStore(const std::string& bytes) {
-  AgentRunStats s;
   magist3r::v1::AgentStats p;
-  if (bytes.empty() || !p.ParseFromString(bytes)) return s;
-  s.frames_total = p.frames_total();
-  s.frames_used = p.frames_used();
-  s.frames_skipped = p.frames_skipped();
-  s.windows = p.windows();
-  s.submaps = p.submaps();
-  s.failed_merges = p.failed_merges();
-  s.segments = p.segments();
-  s.seconds = p.seconds();
-  return s;
+  if (bytes.empty() || !p.ParseFromString(bytes)) return {};
+  return net::DecodeAgentStats(p);
 }
 
 void ServerCommand(const ServerArgs& a) {
@@ -92,7 +81,7 @@ void ServerCommand(const ServerArgs& a) {
   if (!a.token_file.empty()) no.token = ReadOptionFile(a.token_file, "--token-file", true);
   {
     // Anything but loopback is reachable by others: it needs a token.
-    const std::string host = a.listen.substr(0, a.listen.rfind(':'));
+    const std::string host = SplitHostPort(a.listen, "--listen", 0).host;
     const bool loopback = host == "127.0.0.1" || host == "localhost" || host == "[::1]" || host == "::1";
     MAGIST3R_REQUIRE(loopback || !no.token.empty(), "--listen ", a.listen,
                      ": an address other than loopback needs --token-file (agents must present the token)");
@@ -114,14 +103,8 @@ void ServerCommand(const ServerArgs& a) {
   LiveMap live;
   std::unique_ptr<LiveViewServer> live_server;
   if (!a.http.empty()) {
-    live_server = std::make_unique<LiveViewServer>(live, server, a.http, "--http");
+    live_server = StartLiveView(live, server, a.http, a.http_port_file, "server");
     no.on_accepted = [&live](const SubmapMessage& m) { live.Add(m); };
-    std::printf("magist3r server: live view on http://%s:%d/\n", a.http.substr(0, a.http.rfind(':')).c_str(),
-                live_server->port());
-    if (!a.http_port_file.empty()) {
-      std::ofstream(a.http_port_file + ".tmp") << live_server->port() << "\n";
-      std::filesystem::rename(a.http_port_file + ".tmp", a.http_port_file);
-    }
   }
   const net::Recovery recovery = net::RecoverFromStore(store, server, no.limits, no.on_accepted);
   if (recovery.submaps > 0 || recovery.agents > 0)
@@ -131,19 +114,8 @@ void ServerCommand(const ServerArgs& a) {
   std::printf("magist3r server: listening on %s (port %d)%s%s, store %s\n", a.listen.c_str(), service.port(),
               no.token.empty() ? "" : ", token required", no.tls_cert_pem.empty() ? "" : ", TLS", a.store.c_str());
   std::fflush(stdout);
-  if (!a.port_file.empty()) {
-    const std::string tmp = a.port_file + ".tmp";
-    {
-      std::ofstream f(tmp);
-      MAGIST3R_REQUIRE(f.good(), "--port-file ", a.port_file, ": cannot write");
-      f << service.port() << "\n";
-    }
-    std::filesystem::rename(tmp, a.port_file);
-  }
-  struct sigaction sa {};
-  sa.sa_handler = OnSignal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  const std::atomic<bool>& stop = StopRequested();  // SIGINT / SIGTERM from here on
+  if (!a.port_file.empty()) WritePortFile(a.port_file, service.port(), "--port-file");
   std::thread status;
   std::atomic<bool> done{false};
   if (!a.quiet) status = std::thread([&] {
@@ -157,11 +129,12 @@ void ServerCommand(const ServerArgs& a) {
       last = n;
     }
   });
-  const bool all_finished = service.WaitForAgents(a.agents, g_stop);
+  const bool all_finished = service.WaitForAgents(a.agents, stop);
   done = true;
   if (status.joinable()) status.join();
   service.Shutdown();
   server.Finish();
+  service.SavePoses();  // the final optimisation's
   live_server.reset();
   std::vector<std::string> unfinished;
   for (const StoredAgent& s : store.Agents()) {

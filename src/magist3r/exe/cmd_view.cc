@@ -2,19 +2,16 @@
 // (served on 127.0.0.1 by cpp-httplib; three.js from Debian's libjs-three, no
 // CDN), or written out: --export-glb FILE (points and cameras for standard
 // glTF viewers), --html FILE (one self-contained page).
-#include <signal.h>
-
 #include <atomic>
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <thread>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "magist3r/exe/commands.h"
+#include "magist3r/exe/run_support.h"
 #include "magist3r/util/check.h"
 #include "magist3r/viewer/glb_writer.h"
 #include "magist3r/viewer/viewer_page.h"
@@ -26,9 +23,6 @@
 namespace magist3r::cli {
 namespace {
 
-std::atomic<bool> g_view_stop{false};
-void OnViewSignal(int) { g_view_stop = true; }
-
 struct ViewArgs {
   std::string run_dir;
   std::string host = "127.0.0.1";
@@ -37,13 +31,6 @@ struct ViewArgs {
   std::size_t max_points = 2000000;
   std::string export_glb, html;
 };
-
-void WriteText(const std::string& path, const std::string& text, const char* option) {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  MAGIST3R_REQUIRE(f.good(), option, " ", path, ": cannot write");
-  f << text;
-  MAGIST3R_REQUIRE(f.good(), option, " ", path, ": writing failed");
-}
 
 void ViewCommand(const ViewArgs& a) {
   MAGIST3R_REQUIRE(a.port >= 0 && a.port <= 65535, "--port must be in [0, 65535] (0: any free port), got ", a.port);
@@ -55,7 +42,7 @@ void ViewCommand(const ViewArgs& a) {
                   scene.trajectories.size());
     }
     if (!a.html.empty()) {
-      WriteText(a.html, EmbeddedViewerHtml(scene, ThreeJsSources(), "magist3r: " + a.run_dir), "--html");
+      WriteOptionFile(a.html, EmbeddedViewerHtml(scene, ThreeJsSources(), "magist3r: " + a.run_dir), "--html");
       std::printf("magist3r view: %s (open it in a browser; no server needed)\n", a.html.c_str());
     }
     return;
@@ -82,16 +69,10 @@ void ViewCommand(const ViewArgs& a) {
               a.run_dir.c_str(), a.host.c_str(), port, scene.points.size(), scene.total_points, scene.agents.size(),
               scene.loops.size());
   std::fflush(stdout);
-  if (!a.port_file.empty()) {
-    WriteText(a.port_file + ".tmp", std::to_string(port) + "\n", "--port-file");
-    std::filesystem::rename(a.port_file + ".tmp", a.port_file);
-  }
-  struct sigaction sa {};
-  sa.sa_handler = OnViewSignal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  const std::atomic<bool>& stop = StopRequested();  // SIGINT / SIGTERM from here on
+  if (!a.port_file.empty()) WritePortFile(a.port_file, port, "--port-file");
   std::thread listener([&] { server.listen_after_bind(); });
-  while (!g_view_stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  while (!stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   server.stop();
   listener.join();
 }

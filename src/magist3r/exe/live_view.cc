@@ -1,12 +1,15 @@
 #include "magist3r/exe/live_view.h"
 
 #include <chrono>
+#include <cstdio>
 #include <set>
 #include <thread>
 
 #include <nlohmann/json.hpp>
 
+#include "magist3r/exe/run_support.h"
 #include "magist3r/util/check.h"
+#include "magist3r/util/strings.h"
 #include "magist3r/viewer/viewer_page.h"
 
 // Last: it includes <resolv.h>, whose _res macro breaks Eigen headers parsed after it.
@@ -29,7 +32,7 @@ void LiveMap::Add(const SubmapMessage& m) {
   }
   std::lock_guard<std::mutex> lock(mutex_);
   auto& list = submaps_[m.agent];
-  if (list.empty() && std::find(agents_.begin(), agents_.end(), m.agent) == agents_.end()) agents_.push_back(m.agent);
+  if (std::find(agents_.begin(), agents_.end(), m.agent) == agents_.end()) agents_.push_back(m.agent);
   const int id = m.submap.id;
   if (id >= static_cast<int>(list.size())) list.resize(id + 1);
   list[id] = std::move(e);
@@ -110,12 +113,7 @@ struct LiveViewServer::Impl {
 LiveViewServer::LiveViewServer(const LiveMap& map, const MapServer& server, const std::string& address,
                                const std::string& option)
     : impl_(std::make_unique<Impl>(map, server)) {
-  const std::size_t colon = address.rfind(':');
-  MAGIST3R_REQUIRE(colon != std::string::npos && colon > 0, option, ": expected HOST:PORT, got '", address, "'");
-  const std::string host = address.substr(0, colon), port_text = address.substr(colon + 1);
-  MAGIST3R_REQUIRE(!port_text.empty() && port_text.size() <= 5 &&
-                       port_text.find_first_not_of("0123456789") == std::string::npos && std::stoi(port_text) <= 65535,
-                   option, ": the port of '", address, "' must be a number in [0, 65535]");
+  const HostPort hp = SplitHostPort(address, option, 0);
   impl_->three = ThreeJsSources();
   impl_->page = ServedViewerHtml("magist3r (live)", true);
   Impl* impl = impl_.get();
@@ -154,8 +152,8 @@ LiveViewServer::LiveViewServer(const LiveMap& map, const MapServer& server, cons
     std::lock_guard<std::mutex> lock(impl->mutex);
     res.set_content(impl->points, "application/octet-stream");  // the last scene.json's points
   });
-  const int want = std::stoi(port_text);
-  impl->port = want == 0 ? impl->http.bind_to_any_port(host) : (impl->http.bind_to_port(host, want) ? want : -1);
+  impl->port = hp.port == 0 ? impl->http.bind_to_any_port(hp.host)
+                             : (impl->http.bind_to_port(hp.host, hp.port) ? hp.port : -1);
   MAGIST3R_REQUIRE(impl->port > 0, option, " ", address, ": cannot listen there (in use, or not an address of this "
                    "machine)");
   impl->thread = std::thread([impl] { impl->http.listen_after_bind(); });
@@ -167,5 +165,15 @@ LiveViewServer::~LiveViewServer() {
 }
 
 int LiveViewServer::port() const { return impl_->port; }
+
+std::unique_ptr<LiveViewServer> StartLiveView(const LiveMap& map, const MapServer& server, const std::string& address,
+                                              const std::string& port_file, const char* command) {
+  auto live = std::make_unique<LiveViewServer>(map, server, address, "--http");
+  std::printf("magist3r %s: live view on http://%s:%d/\n", command, SplitHostPort(address, "--http", 0).host.c_str(),
+              live->port());
+  std::fflush(stdout);
+  if (!port_file.empty()) WritePortFile(port_file, live->port(), "--http-port-file");
+  return live;
+}
 
 }  // namespace magist3r::cli

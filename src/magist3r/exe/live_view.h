@@ -59,4 +59,9 @@ class LiveViewServer {
   std::unique_ptr<Impl> impl_;
 };
 
+// Starts the live view for `command` (its name in the message) on --http
+// `address`, prints where, and writes `port_file` (--http-port-file) when given.
+std::unique_ptr<LiveViewServer> StartLiveView(const LiveMap& map, const MapServer& server, const std::string& address,
+                                              const std::string& port_file, const char* command);
+
 }  // namespace magist3r::cli

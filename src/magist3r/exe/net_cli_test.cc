@@ -35,7 +35,7 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
                                dir / "out", "--agents", "2", "--world-agent", "agent_0", "--quiet"},
       dir / "server1.log");
   ASSERT_TRUE(WaitForFile(port_file, 60)) << ReadFile(dir / "server1.log");
-  const std::string port = ReadFile(port_file).substr(0, ReadFile(port_file).find('\n'));
+  const std::string port = ReadPortFile(port_file);
   std::vector<std::unique_ptr<BackgroundMagist3r>> agents;
   for (const char* name : {"agent_0", "agent_1"})
     agents.push_back(std::make_unique<BackgroundMagist3r>(
@@ -124,7 +124,7 @@ TEST(NetworkCli, BadOptionsAndBadPeersAreNamed) {
                              "--out", dir / "out", "--token-file", dir / "token", "--quiet"},
                             dir / "server.log");
   ASSERT_TRUE(WaitForFile(dir / "port", 60)) << ReadFile(dir / "server.log");
-  const std::string port = ReadFile(dir / "port").substr(0, ReadFile(dir / "port").find('\n'));
+  const std::string port = ReadPortFile(dir / "port");
   for (const std::string& token : {std::string(), dir / "wrong_token"}) {
     std::vector<std::string> args = {"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene",
                                      "--agent", "agent_0", "--quiet"};

@@ -1,6 +1,10 @@
 #include "magist3r/exe/run_support.h"
 
+#include <signal.h>
+
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 
 #include "magist3r/eval/evaluate_run.h"
 #include "magist3r/eval/report.h"
@@ -46,6 +50,40 @@ std::string ReadOptionFile(const std::string& path, const std::string& option, b
   if (trim) text = Trim(text);
   MAGIST3R_REQUIRE(!text.empty(), option, " ", path, ": the file is empty");
   return text;
+}
+
+void WriteOptionFile(const std::string& path, const std::string& text, const std::string& option) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    MAGIST3R_REQUIRE(f.good(), option, " ", path, ": cannot write");
+    f << text;
+    MAGIST3R_REQUIRE(f.good(), option, " ", path, ": writing failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  MAGIST3R_REQUIRE(!ec, option, " ", path, ": cannot write (", ec.message(), ")");
+}
+
+void WritePortFile(const std::string& path, int port, const std::string& option) {
+  WriteOptionFile(path, std::to_string(port) + "\n", option);
+}
+
+namespace {
+std::atomic<bool> g_stop_requested{false};
+void OnStopSignal(int) { g_stop_requested = true; }
+}  // namespace
+
+const std::atomic<bool>& StopRequested() {
+  static const bool installed = [] {
+    struct sigaction sa {};
+    sa.sa_handler = OnStopSignal;
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+    return true;
+  }();
+  (void)installed;
+  return g_stop_requested;
 }
 
 }  // namespace magist3r::cli

@@ -3,6 +3,7 @@
 // folder against the dataset's ground truth.
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -25,5 +26,15 @@ void EvaluateRunFolder(const Dataset& dataset, const std::string& out, const std
 // its contents, surrounding white space trimmed when `trim`. Throws naming the
 // option when it is missing, unreadable, empty or larger than 1 MiB.
 std::string ReadOptionFile(const std::string& path, const std::string& option, bool trim);
+
+// Writes `text` to `path` (through PATH.tmp and a rename, so a reader never
+// sees half a file); throws naming `option` when it cannot.
+void WriteOptionFile(const std::string& path, const std::string& text, const std::string& option);
+// A --port-file: the port and a newline.
+void WritePortFile(const std::string& path, int port, const std::string& option);
+
+// Set once SIGINT or SIGTERM arrived (the handlers are installed on the
+// first call): long-running commands poll it and stop cleanly.
+const std::atomic<bool>& StopRequested();
 
 }  // namespace magist3r::cli

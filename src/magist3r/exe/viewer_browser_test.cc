@@ -59,7 +59,7 @@ TEST(ViewerBrowser, TheServedPageDrawsEveryAgentThePointsAndMapPixels) {
   const std::size_t points = ReadPly(run + "/global.ply").size();
   BackgroundMagist3r view({"view", run, "--port", "0", "--port-file", dir / "port"}, dir / "view.log");
   ASSERT_TRUE(WaitForFile(dir / "port", 60)) << ReadFile(dir / "view.log");
-  const std::string url = "http://127.0.0.1:" + ReadFile(dir / "port").substr(0, ReadFile(dir / "port").find('\n')) + "/";
+  const std::string url = "http://127.0.0.1:" + ReadPortFile(dir / "port") + "/";
   const CliResult dom = RunProgram(Chromium(dir, {"--dump-dom", url}), 120);
   ASSERT_EQ(dom.code, 0) << dom.output.substr(0, 2000);
   const nlohmann::json state = PageState(dom.output);
@@ -117,13 +117,12 @@ TEST(ViewerBrowser, TheLivePageFollowsTheServerAsSubmapsArrive) {
                              dir / "http", "--quiet"},
                             dir / "server.log");
   ASSERT_TRUE(WaitForFile(dir / "port", 60) && WaitForFile(dir / "http", 60)) << ReadFile(dir / "server.log");
-  auto first_line = [](const std::string& text) { return text.substr(0, text.find('\n')); };
-  const std::string url = "http://127.0.0.1:" + first_line(ReadFile(dir / "http")) + "/";
+  const std::string url = "http://127.0.0.1:" + ReadPortFile(dir / "http") + "/";
   std::vector<std::string> args = Chromium(dir, {"--dump-dom", url});
   *std::find(args.begin(), args.end(), "--virtual-time-budget=15000") = "--virtual-time-budget=4000";
   BackgroundProcess page(args, dir / "dom.html");
   std::this_thread::sleep_for(std::chrono::seconds(5));  // the page draws the empty map first
-  const CliResult agent = RunMagist3r({"agent", "--server", "127.0.0.1:" + first_line(ReadFile(dir / "port")),
+  const CliResult agent = RunMagist3r({"agent", "--server", "127.0.0.1:" + ReadPortFile(dir / "port"),
                                        "--dataset", dir / "scene", "--agent", "agent_0", "--stride", "1", "--window",
                                        "6", "--overlap", "2", "--width", "64", "--quiet"},
                                       120);

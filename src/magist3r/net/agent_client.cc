@@ -10,17 +10,12 @@
 #include "magist3r/net/magist3r.grpc.pb.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/logging.h"
+#include "magist3r/util/strings.h"
 
 namespace magist3r::net {
 
 void AgentClientOptions::Check() const {
-  MAGIST3R_REQUIRE(!server.empty(), "--server: expected HOST:PORT");
-  const std::size_t colon = server.rfind(':');
-  MAGIST3R_REQUIRE(colon != std::string::npos && colon > 0, "--server: expected HOST:PORT, got '", server, "'");
-  const std::string port = server.substr(colon + 1);
-  MAGIST3R_REQUIRE(!port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos &&
-                       std::stoi(port) >= 1 && std::stoi(port) <= 65535,
-                   "--server: the port of '", server, "' must be a number in [1, 65535]");
+  SplitHostPort(server, "--server", 1);
   CheckAgentName(agent, "--agent");
   MAGIST3R_REQUIRE(std::isfinite(deadline_seconds) && deadline_seconds > 0 && deadline_seconds <= 86400,
                    "--deadline must be in (0, 86400] seconds, got ", deadline_seconds);
@@ -142,15 +137,7 @@ bool AgentClient::Submit(const SubmapMessage& message) {
 void AgentClient::Finish(const AgentRunStats& s) {
   v1::FinishRequest req;
   req.set_agent(impl_->options.agent);
-  v1::AgentStats* st = req.mutable_stats();
-  st->set_frames_total(s.frames_total);
-  st->set_frames_used(s.frames_used);
-  st->set_frames_skipped(s.frames_skipped);
-  st->set_windows(s.windows);
-  st->set_submaps(s.submaps);
-  st->set_failed_merges(s.failed_merges);
-  st->set_segments(s.segments);
-  st->set_seconds(s.seconds);
+  EncodeAgentStats(s, req.mutable_stats());
   v1::FinishReply reply;
   impl_->Call("Finish", [&](grpc::ClientContext* ctx) {
     ctx->set_wait_for_ready(true);

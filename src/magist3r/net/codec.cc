@@ -417,6 +417,30 @@ PublishedPoses DecodePoses(const v1::PoseUpdate& u) {
   return p;
 }
 
+void EncodeAgentStats(const AgentRunStats& s, v1::AgentStats* out) {
+  out->set_frames_total(s.frames_total);
+  out->set_frames_used(s.frames_used);
+  out->set_frames_skipped(s.frames_skipped);
+  out->set_windows(s.windows);
+  out->set_submaps(s.submaps);
+  out->set_failed_merges(s.failed_merges);
+  out->set_segments(s.segments);
+  out->set_seconds(s.seconds);
+}
+
+AgentRunStats DecodeAgentStats(const v1::AgentStats& in) {
+  AgentRunStats s;
+  s.frames_total = in.frames_total();
+  s.frames_used = in.frames_used();
+  s.frames_skipped = in.frames_skipped();
+  s.windows = in.windows();
+  s.submaps = in.submaps();
+  s.failed_merges = in.failed_merges();
+  s.segments = in.segments();
+  s.seconds = in.seconds();
+  return s;
+}
+
 void EncodeOrbOptions(const OrbOptions& o, v1::OrbOptions* out) {
   out->set_max_features(o.max_features);
   out->set_scale_factor(o.scale_factor);

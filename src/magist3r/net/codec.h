@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <string>
 
+#include "magist3r/map/agent_pipeline.h"
 #include "magist3r/map/map_server.h"
 #include "magist3r/map/messages.h"
 #include "magist3r/net/magist3r.pb.h"
@@ -34,6 +35,10 @@ SubmapMessage DecodeSubmapMessage(const v1::SubmitRequest& request, const Decode
 
 void EncodePoses(const PublishedPoses& poses, v1::PoseUpdate* out);
 PublishedPoses DecodePoses(const v1::PoseUpdate& update);
+
+// An agent's statistics as Finish carries them (and the store keeps them).
+void EncodeAgentStats(const AgentRunStats& stats, v1::AgentStats* out);
+AgentRunStats DecodeAgentStats(const v1::AgentStats& in);
 
 void EncodeOrbOptions(const OrbOptions& o, v1::OrbOptions* out);
 OrbOptions DecodeOrbOptions(const v1::OrbOptions& o);

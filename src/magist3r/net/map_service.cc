@@ -12,6 +12,10 @@ namespace magist3r::net {
 
 const char* const kInboxFull = "its inbox on the server is full, retry";
 
+namespace {
+const char* const kBadToken = "missing or wrong token (--token-file)";
+}  // namespace
+
 Recovery RecoverFromStore(MapStore& store, MapServer& server, const DecodeLimits& limits,
                           const std::function<void(const SubmapMessage&)>& on_submap) {
   Recovery r;
@@ -82,7 +86,7 @@ class MapService::Impl final : public v1::MapService::Service {
   }
 
   grpc::Status Hello(grpc::ServerContext* ctx, const v1::HelloRequest* req, v1::HelloReply* reply) override {
-    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, "missing or wrong token (--token-file)", ctx);
+    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, kBadToken, ctx);
     if (req->protocol_version() != kProtocolVersion)
       return Reject(grpc::StatusCode::FAILED_PRECONDITION,
                     StrCat("protocol_version: the agent speaks ", req->protocol_version(), ", this server ",
@@ -114,7 +118,7 @@ class MapService::Impl final : public v1::MapService::Service {
   }
 
   grpc::Status Submit(grpc::ServerContext* ctx, const v1::SubmitRequest* req, v1::SubmitReply* reply) override {
-    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, "missing or wrong token (--token-file)", ctx);
+    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, kBadToken, ctx);
     if (s_.stopping_) return grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server is shutting down");
     SubmapMessage message;
     try {
@@ -171,7 +175,7 @@ class MapService::Impl final : public v1::MapService::Service {
   }
 
   grpc::Status Finish(grpc::ServerContext* ctx, const v1::FinishRequest* req, v1::FinishReply*) override {
-    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, "missing or wrong token (--token-file)", ctx);
+    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, kBadToken, ctx);
     AgentState* state = Find(req->agent());
     if (!state)
       return Reject(grpc::StatusCode::FAILED_PRECONDITION,
@@ -198,7 +202,7 @@ class MapService::Impl final : public v1::MapService::Service {
 
   grpc::Status Poses(grpc::ServerContext* ctx, const v1::PosesRequest* req,
                      grpc::ServerWriter<v1::PoseUpdate>* writer) override {
-    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, "missing or wrong token (--token-file)", ctx);
+    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, kBadToken, ctx);
     if (!Find(req->agent()))
       return Reject(grpc::StatusCode::FAILED_PRECONDITION,
                     StrCat("agent: '", req->agent(), "' has not said Hello to this server"), ctx);
@@ -217,7 +221,7 @@ class MapService::Impl final : public v1::MapService::Service {
   }
 
   grpc::Status Status(grpc::ServerContext* ctx, const v1::StatusRequest*, v1::StatusReply* reply) override {
-    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, "missing or wrong token (--token-file)", ctx);
+    if (!Authorised(ctx)) return Reject(grpc::StatusCode::UNAUTHENTICATED, kBadToken, ctx);
     reply->set_protocol_version(kProtocolVersion);
     std::lock_guard<std::mutex> lock(mutex_);
     std::int64_t total = 0;
@@ -278,7 +282,7 @@ MapService::MapService(MapServer& server, MapStore* store, const MapServiceOptio
                    ": cannot listen there (address in use, not an address of this machine, or no permission)");
   if (store_) poses_thread_ = std::thread([this] {
     while (!stopping_) {
-      StorePoses();
+      SavePoses();
       std::unique_lock<std::mutex> lock(mutex_);
       cv_.wait_for(lock, std::chrono::duration<double>(options_.poses_store_period), [this] { return stopping_.load(); });
     }
@@ -287,7 +291,8 @@ MapService::MapService(MapServer& server, MapStore* store, const MapServiceOptio
 
 MapService::~MapService() { Shutdown(); }
 
-void MapService::StorePoses() {
+void MapService::SavePoses() {
+  if (!store_) return;
   std::vector<std::string> agents;
   {
     std::lock_guard<std::mutex> lock(impl_->mutex_);
@@ -329,6 +334,7 @@ void MapService::Shutdown() {
   grpc_->Wait();
   grpc_.reset();
   if (poses_thread_.joinable()) poses_thread_.join();
+  SavePoses();
 }
 
 }  // namespace magist3r::net

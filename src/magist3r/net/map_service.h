@@ -78,8 +78,12 @@ class MapService {
   // Blocks until `agents` agents have finished (<= 0: until `stop` is set),
   // or `stop` is set. Returns true when the agents finished.
   bool WaitForAgents(int agents, const std::atomic<bool>& stop);
-  // Stops taking calls (open pose streams end) and writes the last poses.
+  // Stops taking calls (open pose streams end) and the pose writer, and
+  // writes the poses published so far.
   void Shutdown();
+  // Writes each agent's poses as the server last published them (when they
+  // changed): call it after MapServer::Finish for the final ones.
+  void SavePoses();
 
   std::int64_t rejected_messages() const { return rejected_.load(); }
   std::int64_t accepted_submaps() const { return accepted_.load(); }
@@ -88,7 +92,6 @@ class MapService {
   class Impl;
 
  private:
-  void StorePoses();
   std::unique_ptr<Impl> impl_;
   std::unique_ptr<grpc::Server> grpc_;
   MapServer& server_;

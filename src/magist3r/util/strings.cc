@@ -82,4 +82,14 @@ std::string Join(const std::vector<std::string>& parts, std::string_view sep) {
   return out;
 }
 
+HostPort SplitHostPort(const std::string& address, const std::string& option, int min_port) {
+  const std::size_t colon = address.rfind(':');
+  MAGIST3R_REQUIRE(colon != std::string::npos && colon > 0, option, ": expected HOST:PORT, got '", address, "'");
+  const std::string port = address.substr(colon + 1);
+  MAGIST3R_REQUIRE(!port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos &&
+                       std::stoi(port) >= min_port && std::stoi(port) <= 65535,
+                   option, ": the port of '", address, "' must be a number in [", min_port, ", 65535]");
+  return {address.substr(0, colon), std::stoi(port)};
+}
+
 }  // namespace magist3r

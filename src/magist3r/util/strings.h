@@ -24,4 +24,12 @@ std::string Join(const std::vector<std::string>& parts, std::string_view sep);
 double ParseDouble(std::string_view s, std::string_view where);
 long long ParseInt(std::string_view s, std::string_view where);
 
+// "HOST:PORT" (the last ':' splits, so "[::1]:50051" works) with the port a
+// number in [min_port, 65535]; throws magist3r::Error naming `option`.
+struct HostPort {
+  std::string host;
+  int port = 0;
+};
+HostPort SplitHostPort(const std::string& address, const std::string& option, int min_port);
+
 }  // namespace magist3r

@@ -2,11 +2,11 @@
 
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "magist3r/io/file_utils.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -205,10 +205,8 @@ const char* kViewerCss =
     ".m3-state{display:none}";
 
 std::string ReadText(const std::filesystem::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
+  const std::vector<std::uint8_t> bytes = ReadFileBytes(p.string());
+  return std::string(bytes.begin(), bytes.end());
 }
 
 std::string Base64(const std::string& in) {

@@ -50,8 +50,9 @@ ViewerScene LoadViewerScene(const std::string& run_dir, std::size_t max_points) 
       if (f.size() < 4 || f.substr(f.size() - 4) != ".tum") continue;
       ViewerTrajectory t;
       t.agent = name;
-      const std::size_t comp = f.find(".component");
-      if (comp != std::string::npos) t.component = std::atoi(f.c_str() + comp + 10);
+      constexpr std::string_view kComponent = ".component";  // <agent>.componentK.tum
+      const std::size_t comp = f.find(kComponent);
+      if (comp != std::string::npos) t.component = std::atoi(f.c_str() + comp + kComponent.size());
       else if (f.find(".segment") != std::string::npos) t.component = -1;  // without fusion
       const Trajectory traj = ReadTumTrajectory((fs::path(run_dir) / f).string());
       for (const TimedPose& p : traj) {
