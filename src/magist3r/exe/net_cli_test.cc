@@ -43,10 +43,12 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
                                  "--stride", "2", "--width", "96", "--retry-for", "90", "--deadline", "20", "--quiet"},
         dir / (std::string(name) + ".log")));
   // Kill the server once it has acknowledged a few submaps.
+  // Kill once the server holds a few submaps, one of them agent_1's (so that
+  // agent_1, killed too, has something to resume after).
   std::int64_t durable = 0;
   {
     MapStore peek(store);  // one connection: each look is one read
-    for (int i = 0; i < 6000 && durable < 3; ++i) {
+    for (int i = 0; i < 6000 && (durable < 3 || peek.NumSubmaps("agent_1") < 1); ++i) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       durable = peek.TotalSubmaps();
     }
