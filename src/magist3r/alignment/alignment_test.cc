@@ -97,6 +97,37 @@ TEST(OverlapAligner, RecoversTheSim3BetweenWindows) {
   EXPECT_GT(eig.eigenvalues().minCoeff(), 0);
 }
 
+TEST(OverlapAligner, AFewGrossDepthOutliersDoNotFailTheMergeButAPoorFitDoes) {
+  const auto seq = testing::MakeBoxRoomSequence();
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+  so.width = 64;
+  so.seed = 11;
+  Pair p = MakePair(*seq, 1, so);
+  // 5 % of the source's pixels 60 % too far, as a point map's outliers are.
+  for (DenseFrame& f : p.b.dense)
+    for (std::size_t i = 0; i < f.point_map.size(); i += 20) f.point_map[i] *= 1.6f;
+  auto trimmed = CreateSubmapAligner("overlap", AlignerOptions())->Align(p.a, p.b);
+  ASSERT_TRUE(trimmed.success) << trimmed.failure;
+  EXPECT_LT(RelativeTranslationError(trimmed.target_from_source, p.true_a_from_b, p.a.median_depth), 0.05);
+  EXPECT_LT(trimmed.relative_rms, 0.05);
+  // The RMS over every correspondence is the outliers' alone: a failure.
+  AlignerOptions all;
+  all.rms_keep = 1;
+  const auto untrimmed = CreateSubmapAligner("overlap", all)->Align(p.a, p.b);
+  EXPECT_FALSE(untrimmed.success);
+  EXPECT_NE(untrimmed.failure.find("residual too large"), std::string::npos) << untrimmed.failure;
+  // A fit that is poor everywhere still fails: every pixel of the shared
+  // frame 15-45 % off, in a pattern no Sim(3) absorbs.
+  for (DenseFrame& f : p.b.dense)
+    for (std::size_t i = 0; i < f.point_map.size(); ++i)
+      f.point_map[i] *= 1.0f + 0.3f * static_cast<float>((i * 7919) % 3) / 2.0f - 0.15f;
+  const auto poor = CreateSubmapAligner("overlap", AlignerOptions())->Align(p.a, p.b);
+  EXPECT_FALSE(poor.success);
+  AlignerOptions bad;
+  bad.rms_keep = 0;
+  EXPECT_THROW(bad.Check(), Error);
+}
+
 TEST(OverlapAligner, FailsWithoutSharedFrames) {
   const auto seq = testing::MakeBoxRoomSequence();
   SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");

@@ -1,11 +1,36 @@
 #include "magist3r/alignment/overlap_aligner.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "magist3r/geometry/umeyama.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
+namespace {
+
+// RMS of the residuals of the best `keep` share of the correspondences by
+// residual, each counted with its weight: a few gross depth outliers (the
+// robust fit already gives them little weight) do not decide whether the
+// alignment as a whole fits.
+double TrimmedRms(const std::vector<double>& residuals, const std::vector<double>& weights, double keep) {
+  std::vector<std::size_t> order(residuals.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return residuals[a] < residuals[b]; });
+  double total = 0;
+  for (double w : weights) total += w;
+  const double budget = keep * total;
+  double used = 0, sum_sq = 0;
+  for (std::size_t i : order) {
+    if (used >= budget) break;
+    const double w = std::min(weights[i], budget - used);
+    sum_sq += w * residuals[i] * residuals[i];
+    used += w;
+  }
+  return used > 0 ? std::sqrt(sum_sq / used) : 0.0;
+}
+
+}  // namespace
 
 OverlapAligner::OverlapAligner(const AlignerOptions& options) : options_(options) {
   options_.Check();
@@ -61,7 +86,7 @@ SubmapAlignment OverlapAligner::Align(const Submap& target, const Submap& source
     }
     result.target_from_source = Sim3d(r.dst_from_src);
     result.num_inliers = r.num_inliers;
-    result.rms = r.rms_residual;
+    result.rms = TrimmedRms(r.residuals, weights, options_.rms_keep);
     for (std::size_t i = 0; i < weights.size(); ++i) used_weights[i] = weights[i] * r.robust_weights[i];
   } else {
     const RobustSim3Alignment r = EstimateSim3Robust(src, dst, robust, weights);
@@ -71,7 +96,7 @@ SubmapAlignment OverlapAligner::Align(const Submap& target, const Submap& source
     }
     result.target_from_source = r.dst_from_src;
     result.num_inliers = r.num_inliers;
-    result.rms = r.rms_residual;
+    result.rms = TrimmedRms(r.residuals, weights, options_.rms_keep);
     for (std::size_t i = 0; i < weights.size(); ++i) used_weights[i] = weights[i] * r.robust_weights[i];
   }
   result.relative_rms = result.rms / scale_ref;

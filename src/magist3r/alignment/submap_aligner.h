@@ -26,7 +26,8 @@ struct SubmapAlignment {
   Eigen::Matrix<double, 7, 7> information = Eigen::Matrix<double, 7, 7>::Zero();
   int num_correspondences = 0;
   int num_inliers = 0;
-  // RMS residual of the inliers, in target units.
+  // RMS residual, in target units: overlap, of the best rms_keep share of the
+  // correspondences (a trimmed RMS); ricp, of the ICP inliers.
   double rms = 0;
   // Residual RMS divided by the target's median depth (scale-free quality).
   double relative_rms = 0;
@@ -45,6 +46,10 @@ struct AlignerOptions {
   double min_inlier_ratio = 0.3;
   // A result whose relative RMS exceeds this is a failure.
   double max_relative_rms = 0.1;
+  // overlap: the RMS is over this share of the correspondences with the
+  // smallest residuals (1 = all). A point map's few gross depth outliers
+  // (1-2 % of the pixels, 10-100 % off) otherwise decide the RMS alone.
+  double rms_keep = 0.9;
   // Cap on the number of correspondences that count as independent when the
   // information matrix is formed (pixels of one depth map are correlated).
   int information_effective_points = 500;

@@ -36,6 +36,7 @@ struct RunArgs {
   RunOptions options;
   bool quiet = false;
   bool no_pgo = false;
+  bool no_cloud_verification = false;
   bool no_fusion = false;
   bool no_eval = false;
   bool overwrite = false;
@@ -280,6 +281,7 @@ void RunCommand(RunArgs* args) {
   RunOptions& opt = args->options;
   opt.pipeline.progress = !args->quiet;
   opt.server.optimize = !args->no_pgo;
+  opt.server.cloud_verification = !args->no_cloud_verification;
   opt.server.merge = ParseMergeStrategy(args->merge);
   opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
   opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
@@ -430,6 +432,20 @@ void AddRunCommand(CLI::App& app) {
                   "--merge joint: frames per side in the joint window")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
+  cmd->add_flag("--no-cloud-verification", args->no_cloud_verification,
+                "Loops: do not register a candidate that failed feature verification again on the submaps' clouds");
+  cmd->add_option("--cloud-voxel", o.server.cloud_aligner.ricp_voxel_relative,
+                  "Cloud verification: FPFH voxel, relative to the query's median depth")
+      ->capture_default_str();
+  cmd->add_option("--cloud-refine-voxel", o.server.cloud_aligner.ricp_refine_voxel_relative,
+                  "Cloud verification: ICP refined down to this voxel (relative; 0: no refinement)")
+      ->capture_default_str();
+  cmd->add_option("--cloud-max-per-query", o.server.cloud_max_per_query,
+                  "Cloud verification: failed candidates of one query registered at most (best score first)")
+      ->capture_default_str();
+  cmd->add_option("--cloud-iterations", o.server.cloud_aligner.ricp_max_iterations,
+                  "Cloud verification: RANSAC iterations at most")
+      ->capture_default_str();
   cmd->add_option("--optimize-loop-interval", o.server.loop_optimize_interval,
                   "Map server: after a new loop, optimise only when this many submaps came since the last "
                   "optimisation (0: after every loop; bounds the back end's cost with many agents)")
@@ -443,6 +459,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--merge-max-rms", o.pipeline.aligner.max_relative_rms,
                   "Intra-agent merge: largest RMS of the shared frames' residuals, relative to the depth")
+      ->capture_default_str();
+  cmd->add_option("--merge-rms-keep", o.pipeline.aligner.rms_keep,
+                  "Intra-agent merge: the RMS is over this share of the shared frames' residuals, the smallest "
+                  "(1: all, outliers included)")
       ->capture_default_str();
   cmd->add_option("--min-link-loops", o.server.linker.min_link_loops,
                   "Mutually consistent loops needed to link two components")

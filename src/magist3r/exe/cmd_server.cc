@@ -49,6 +49,7 @@ struct ServerArgs {
   std::string http, http_port_file;
   std::string merge = "points";
   bool no_pgo = false;
+  bool no_cloud_verification = false;
   int loop_optimize_interval = 0;
   double max_wait = 10.0;
   int inbox_capacity = 8;
@@ -88,6 +89,7 @@ void ServerCommand(const ServerArgs& a) {
 #endif
   if (a.joint_frames > 0) so.merger.joint_frames_per_side = a.joint_frames;
   so.optimize = !a.no_pgo;
+  so.cloud_verification = !a.no_cloud_verification;
   so.loop_optimize_interval = a.loop_optimize_interval;
   // The retrieval descriptor, which the agents compute on their side with
   // the same vocabulary or weights; the server keeps one for submaps sent
@@ -318,6 +320,8 @@ void AddServerCommand(CLI::App& app) {
                   "--merge magma: the backbones' image size")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", a->no_pgo, "Do not optimise the pose graph (loops still link agents)");
+  cmd->add_flag("--no-cloud-verification", a->no_cloud_verification,
+                "Loops: do not register a candidate that failed feature verification again on the submaps' clouds");
   cmd->add_option("--optimize-loop-interval", a->loop_optimize_interval,
                   "After a new loop, optimise only when this many submaps came since the last optimisation (0: every loop)")
       ->capture_default_str();

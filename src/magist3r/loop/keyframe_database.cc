@@ -35,6 +35,12 @@ int KeyframeDatabase::Add(KeyframeEntry entry) {
   return static_cast<int>(entries_.size()) - 1;
 }
 
+const KeyframeEntry* KeyframeDatabase::Find(const std::string& agent, int submap_id) const {
+  for (auto it = entries_.rbegin(); it != entries_.rend(); ++it)
+    if (it->submap_id == submap_id && it->agent == agent) return &*it;
+  return nullptr;
+}
+
 KeyframeQuery KeyframeDatabase::Query(const std::string& agent, const DescriptorVector& descriptor) const {
   KeyframeQuery q;
   // The querying agent's last `temporal_exclusion` entries, newest first.

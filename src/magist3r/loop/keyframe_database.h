@@ -84,6 +84,8 @@ class KeyframeDatabase {
 
   int size() const { return static_cast<int>(entries_.size()); }
   const KeyframeEntry& entry(int index) const { return entries_.at(index); }
+  // The entry of (agent, submap_id), or nullptr.
+  const KeyframeEntry* Find(const std::string& agent, int submap_id) const;
   const KeyframeDatabaseOptions& options() const { return options_; }
   const GlobalDescriptor& descriptor() const { return *descriptor_; }
 

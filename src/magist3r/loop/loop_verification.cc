@@ -281,23 +281,31 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
   r.information = PointAlignmentInformation(T, inlier_src, weights, sigma, options.information_effective_points,
                                             metric);
 
-  // Dense consistency, both ways.
+  CheckLoopDenseConsistency(query, candidate, options, &r);
+  return r;
+}
+
+bool CheckLoopDenseConsistency(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                               const LoopVerificationOptions& options, LoopVerification* r) {
+  const Sim3d& T = r->query_submap_from_candidate_submap;
+  r->verified = false;
   const DepthConsistency cq = DenseConsistency(candidate, query, T, options.depth_tolerance);
   const DepthConsistency cc = DenseConsistency(query, candidate, T.Inverse(), options.depth_tolerance);
-  r.depth_consistency = std::min(cq.AgreeRatio(), cc.AgreeRatio());
-  r.overlap_pixels = static_cast<int>(std::min(cq.Comparable(), cc.Comparable()));
-  if (r.overlap_pixels < options.min_overlap_pixels) {
-    r.failure = StrCat("the views overlap on ", r.overlap_pixels, " coarse pixels only, need ",
-                       options.min_overlap_pixels);
-    return r;
+  r->depth_consistency = std::min(cq.AgreeRatio(), cc.AgreeRatio());
+  r->overlap_pixels = static_cast<int>(std::min(cq.Comparable(), cc.Comparable()));
+  if (r->overlap_pixels < options.min_overlap_pixels) {
+    r->failure = StrCat("the views overlap on ", r->overlap_pixels, " coarse pixels only, need ",
+                        options.min_overlap_pixels);
+    return false;
   }
-  if (r.depth_consistency < options.min_depth_consistency) {
-    r.failure = StrCat("the depth maps disagree: consistency ", r.depth_consistency, " below ",
-                       options.min_depth_consistency, " (a look-alike place?)");
-    return r;
+  if (r->depth_consistency < options.min_depth_consistency) {
+    r->failure = StrCat("the depth maps disagree: consistency ", r->depth_consistency, " below ",
+                        options.min_depth_consistency, " (a look-alike place?)");
+    return false;
   }
-  r.verified = true;
-  return r;
+  r->failure.clear();
+  r->verified = true;
+  return true;
 }
 
 }  // namespace magist3r

@@ -85,6 +85,9 @@ struct LoopVerification {
   std::string failure;  // why not (empty when verified)
   // Maps candidate-submap points into the query submap's frame.
   Sim3d query_submap_from_candidate_submap;
+  // The estimate came from a registration of the two submaps' clouds (the
+  // map server's cloud verification), not from feature matches.
+  bool from_clouds = false;
   int num_matches = 0;  // after the ratio test
   int num_lifted = 0;   // with a valid 3D point on both sides
   int num_inliers = 0;
@@ -107,6 +110,13 @@ struct LoopVerification {
 std::vector<std::pair<int, int>> MatchOrb(const std::vector<OrbDescriptor>& query,
                                           const std::vector<OrbDescriptor>& candidate,
                                           const LoopVerificationOptions& options);
+
+// Step 5 alone, for an estimate found some other way (the map server's
+// registration of the two submaps' clouds): the dense check of
+// r->query_submap_from_candidate_submap, both ways. Sets depth_consistency,
+// overlap_pixels, verified and failure (cleared when it passes).
+bool CheckLoopDenseConsistency(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                               const LoopVerificationOptions& options, LoopVerification* r);
 
 // Failures are results, not exceptions (options are checked and throw).
 LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,

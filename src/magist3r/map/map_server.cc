@@ -18,6 +18,14 @@ LoopDetectorOptions DefaultServerLoopOptions() {
   return o;
 }
 
+AlignerOptions DefaultCloudAlignerOptions() {
+  AlignerOptions o;
+  o.ricp_voxel_relative = 0.1;
+  o.ricp_refine_voxel_relative = 0.05;
+  o.ricp_max_iterations = 2000;
+  return o;
+}
+
 void MapServerOptions::Check() const {
   loop.Check();
   pose_graph.Check();
@@ -25,6 +33,9 @@ void MapServerOptions::Check() const {
   linker.Check();
   free_space.Check();
   scheduler.Check();
+  cloud_aligner.Check();
+  MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "option cloud_max_per_query must be >= 0, got ",
+                   cloud_max_per_query);
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
   MAGIST3R_REQUIRE(loop_optimize_interval >= 0 && loop_optimize_interval <= 1000000,
                    "--optimize-loop-interval must be in [0, 1000000], got ", loop_optimize_interval);
@@ -99,6 +110,7 @@ MapServer::MapServer(const MapServerOptions& options, std::shared_ptr<const Glob
       scheduler_(options.scheduler) {
   options_.Check();
   merger_ = CreateLoopMerger(options_.merge, options_.merger, std::move(joint), std::move(magma));
+  if (options_.cloud_verification) cloud_aligner_ = CreateSubmapAligner("ricp", options_.cloud_aligner);
   detector_ = descriptor ? std::make_unique<LoopDetector>(options_.loop, std::move(descriptor))
                          : std::make_unique<LoopDetector>(options_.loop);
   thread_ = std::thread([this] { Loop(); });
@@ -351,6 +363,35 @@ void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
   }
 }
 
+void MapServer::VerifyOnClouds(DetectedLoop* d) {
+  const KeyframeEntry* q = detector_->database().Find(d->query_agent, d->query_submap);
+  const KeyframeEntry* c = detector_->database().Find(d->candidate_agent, d->candidate_submap);
+  if (q == nullptr || c == nullptr || !q->features || !c->features) return;
+  Timer t;
+  report_.cloud_tried++;
+  const Submap& query = maps_.at(d->query_agent).submap(d->query_submap);
+  const Submap& candidate = maps_.at(d->candidate_agent).submap(d->candidate_submap);
+  const SubmapAlignment a = cloud_aligner_->Align(query, candidate);
+  if (a.success) {
+    LoopVerification v;
+    v.query_submap_from_candidate_submap = a.target_from_source;
+    v.information = a.information;
+    v.from_clouds = true;
+    v.num_inliers = a.num_inliers;
+    v.rms = a.rms;
+    v.relative_rms = a.relative_rms;
+    if (CheckLoopDenseConsistency(*q->features, *c->features, options_.loop.verification, &v)) {
+      d->verification = v;
+      report_.cloud_verified++;
+    } else {
+      d->verification.failure += StrCat("; on the clouds: ", v.failure);
+    }
+  } else {
+    d->verification.failure += StrCat("; on the clouds: ", a.failure);
+  }
+  report_.cloud_seconds += t.Seconds();
+}
+
 void MapServer::Process(SubmapMessage message) {
   AgentMap& map = maps_.at(message.agent);  // registered: Submit checked it
   const int local = message.submap.id;
@@ -396,8 +437,14 @@ void MapServer::Process(SubmapMessage message) {
                : detector_->Process(map.submap(local));
   report_.detection_seconds += t.Seconds();
   bool new_loop = false;
-  for (const DetectedLoop& d : detected) {
+  int cloud_tries = 0;
+  for (DetectedLoop d : detected) {
     report_.candidates++;
+    const bool inter = d.query_agent != d.candidate_agent;
+    if (!d.verification.verified && inter && cloud_aligner_ && cloud_tries < options_.cloud_max_per_query) {
+      cloud_tries++;
+      VerifyOnClouds(&d);
+    }
     LoopRecord rec;
     rec.query_agent = d.query_agent;
     rec.candidate_agent = d.candidate_agent;
@@ -407,7 +454,7 @@ void MapServer::Process(SubmapMessage message) {
     rec.verified = d.verification.verified;
     rec.failure = d.verification.failure;
     rec.inliers = d.verification.num_inliers;
-    const bool inter = d.query_agent != d.candidate_agent;
+    rec.cloud_verified = d.verification.verified && d.verification.from_clouds;
     if (rec.verified) report_.verified++;
     const int record = static_cast<int>(report_.loops.size());
     report_.loops.push_back(rec);

@@ -45,6 +45,10 @@ namespace magist3r {
 // min_link_loops agreeing loops; measured on generated scenes this doubles
 // inter-agent recall while the agreement keeps false links out.
 LoopDetectorOptions DefaultServerLoopOptions();
+// Cloud verification's registration: FPFH at 10 % of the query's median
+// depth with 2,000 RANSAC iterations, ICP refined down to 5 % (0.2-0.5 s a
+// candidate on 2 cores at 256x144, not the 6 s of the RICP merge's defaults).
+AlignerOptions DefaultCloudAlignerOptions();
 
 struct MapServerOptions {
   LoopDetectorOptions loop = DefaultServerLoopOptions();
@@ -77,6 +81,18 @@ struct MapServerOptions {
   bool calibrate_information = false;
   // Detect loops inside one agent too (not only between agents).
   bool intra_agent_loops = true;
+  // Cloud verification: an inter-agent candidate whose feature verification
+  // failed is registered again on the two submaps' clouds (FPFH RANSAC + ICP,
+  // alignment/ricp_aligner.h with cloud_aligner) and verified if that
+  // estimate passes the same dense check of the two keyframes. At wide
+  // baselines and low resolution ORB keeps too few true matches; the point
+  // maps still overlap. A loop found so still needs PCM and the free-space
+  // check to link anything.
+  bool cloud_verification = true;
+  // At most this many of a query's failed inter-agent candidates (best
+  // descriptor score first) are registered on the clouds.
+  int cloud_max_per_query = 2;
+  AlignerOptions cloud_aligner = DefaultCloudAlignerOptions();
   // The inbox and the order submaps are served in (map/submap_scheduler.h:
   // a logical clock, a silent agent's wait bound, back-pressure, replay).
   SchedulerOptions scheduler;
@@ -99,6 +115,7 @@ struct LoopRecord {
   std::string failure;
   Sim3d query_from_candidate;
   int inliers = 0;
+  bool cloud_verified = false;  // verified by cloud verification (see the options)
 };
 
 struct MapServerReport {
@@ -108,6 +125,8 @@ struct MapServerReport {
   int accepted_intra = 0;
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
+  int cloud_tried = 0, cloud_verified = 0;  // cloud verification (see the options)
+  double cloud_seconds = 0;
   int rejected_loops = 0; // inter-agent loops PCM rejected
   // What the agents sent (Submap::MemoryBytes of each accepted message: the
   // size a transport has to move, before any compression).
@@ -222,6 +241,9 @@ class MapServer {
   // The checks of a message that need no server state (caller's thread).
   void CheckMessage(const SubmapMessage& message) const;
   void Process(SubmapMessage message);
+  // Cloud verification of a failed candidate (see MapServerOptions): on
+  // success d->verification is replaced, else its failure says why.
+  void VerifyOnClouds(DetectedLoop* d);
   // A verified, merged loop between two agents or two components: to the
   // linker (PCM, links).
   void HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record);
@@ -236,6 +258,7 @@ class MapServer {
   MapServerOptions options_;
   std::unique_ptr<LoopDetector> detector_;
   std::unique_ptr<LoopMerger> merger_;
+  std::unique_ptr<SubmapAligner> cloud_aligner_;
   LinkValidator validator_;
   std::map<std::string, AgentMap> maps_;
   std::vector<std::string> server_agents_;  // agents the server thread knows, in registration order

@@ -237,6 +237,37 @@ TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
   EXPECT_GT(server.WorldCloud(0.02).size(), 1000u);
 }
 
+TEST(MapServer, CloudVerificationFindsTheLoopsThatFeatureMatchingMisses) {
+  // No candidate can pass feature verification (an impossible inlier count):
+  // the loops must come from the submaps' clouds, or not at all.
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.loop.verification.min_inliers = 100000;
+  o.cloud_verification = false;
+  {
+    MapServer server(o);
+    RunAgents(server, seqs);
+    EXPECT_EQ(server.report().verified, 0) << server.report().Summary();
+    EXPECT_EQ(server.report().components.size(), 2u) << server.report().Summary();
+  }
+  o.cloud_verification = true;
+  MapServer server(o);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  EXPECT_GE(r.cloud_verified, 2) << r.Summary();
+  EXPECT_LE(r.cloud_tried, o.cloud_max_per_query * r.submaps);
+  int cloud_records = 0;
+  for (const LoopRecord& l : r.loops) {
+    if (!l.verified) continue;
+    EXPECT_TRUE(l.cloud_verified);
+    ++cloud_records;
+  }
+  EXPECT_EQ(cloud_records, r.cloud_verified);
+  ASSERT_EQ(r.components.size(), 1u) << r.Summary();
+  const double ate = JointAte(server, seqs);
+  EXPECT_LT(ate, 0.08) << "joint ATE " << ate << " m";
+}
+
 TEST(MapServer, AnAgentAloneIsItsOwnWorld) {
   testing::BoxRoomOptions a;
   a.num_frames = 20;

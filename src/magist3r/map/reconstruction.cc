@@ -313,6 +313,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"free_space_violation", l.free_space_violation},
                      {"free_space_worst_view", l.free_space_worst_view},
                      {"inliers", l.inliers},
+                     {"cloud_verified", l.cloud_verified},
                      {"failure", l.failure}});
   }
   // Information calibration of the last optimisation: chi-square per degree
@@ -368,6 +369,8 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"accepted_intra_agent", r.accepted_intra},
           {"accepted_inter_agent", r.accepted_inter},
           {"refused_links", r.refused_links},
+          {"cloud_verification", {{"tried", r.cloud_tried}, {"verified", r.cloud_verified},
+                                  {"seconds", r.cloud_seconds}}},
           {"joint_windows", r.joint_windows},
           {"joint_seconds", r.joint_seconds},
           {"magma_merges", r.magma_merges},
