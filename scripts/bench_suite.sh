@@ -147,6 +147,9 @@ try:
     if loops:
         row["loop_precision"] = loops["precision"]
         row["loop_recall"] = loops["recall"]
+        # Per pair of agents with a true loop: [true loops, found].
+        row["loop_pairs"] = [[p["true_loops"], p["true_positives"]] for p in loops.get("by_agent_pair", [])
+                             if p["true_loops"] > 0]
 except Exception as e:  # a failed or timed-out run: nothing in the world frame
     row["coverage"] = 0.0
     row["error"] = str(e)[:200]

@@ -67,6 +67,25 @@ def main():
                 fmt([r.get("accuracy_cm") for r in sel]), fmt([r.get("completeness_cm") for r in sel]),
                 fmt([r.get("fscore") for r in sel], 100, 1, True), fmt([r.get("fps") for r in sel], 1, 1),
                 "%s / %s" % (lp, lr) if lp != "n/a" else "-", failed))
+    # Linking against what the ground truth allows, and loop recall by pair
+    # of agents (pairs with a true loop between them).
+    md += ["", "Coverage relative to the linkable bound (agents joined to agent_0 through co-visible "
+           "ground-truth frames), and inter-agent loop recall by pair of agents: of the agent pairs with "
+           "a true loop, the share with at least one found, and the mean recall over those pairs.", "",
+           "| scene | configuration | coverage / bound | agent pairs with a loop found | mean pair recall |",
+           "| --- | --- | ---: | ---: | ---: |"]
+    for t, tname in TYPES.items():
+        for c, cname in CONFIGS.items():
+            sel = [r for r in rows if r["type"] == t and r["config"] == c]
+            if not sel or c == "single":
+                continue
+            rel = [r["coverage"] / r["linkable_bound"] for r in sel if r.get("linkable_bound")]
+            pairs = [p for r in sel for p in (r.get("loop_pairs") or [])]
+            found = sum(1 for p in pairs if p[1] > 0)
+            md.append("| %s | %s | %s | %s | %s |" % (
+                tname, cname, fmt(rel, 100, 1, True) if rel else "-",
+                "%d/%d" % (found, len(pairs)) if pairs else "-",
+                fmt([p[1] / p[0] for p in pairs], 100, 0, True) if pairs else "-"))
     open(out_md, "w").write("\n".join(md) + "\n")
 
     # Spread plot: joint ATE of every run (log scale), a column per

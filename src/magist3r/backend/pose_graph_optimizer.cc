@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <deque>
 #include <iomanip>
 #include <memory>
 #include <sstream>
@@ -489,6 +490,67 @@ std::string PoseGraphSummary::FullReport() const {
     }
   }
   return os.str();
+}
+
+LocalSolve OptimizePoseGraphLocally(const PoseGraphOptions& options, PoseGraph* graph,
+                                    const std::vector<int>& seeds, int max_free_nodes) {
+  MAGIST3R_CHECK(graph != nullptr);
+  MAGIST3R_REQUIRE(max_free_nodes >= 1, "OptimizePoseGraphLocally: max_free_nodes must be >= 1, got ",
+                   max_free_nodes);
+  const int n = graph->NumNodes();
+  std::vector<std::vector<int>> adjacent(n);
+  for (const PoseGraphEdge& e : graph->edges()) {
+    adjacent[e.target].push_back(e.source);
+    adjacent[e.source].push_back(e.target);
+  }
+  // Breadth first from the seeds: the window.
+  std::vector<int> local(n, -1);  // index in the sub-graph
+  std::vector<int> order;
+  std::deque<int> queue;
+  for (int s : seeds) {
+    MAGIST3R_CHECK(s >= 0 && s < n, "OptimizePoseGraphLocally: seed ", s, " out of range");
+    if (local[s] >= 0 || static_cast<int>(order.size()) >= max_free_nodes) continue;
+    local[s] = static_cast<int>(order.size());
+    order.push_back(s);
+    queue.push_back(s);
+  }
+  while (!queue.empty() && static_cast<int>(order.size()) < max_free_nodes) {
+    const int v = queue.front();
+    queue.pop_front();
+    for (int w : adjacent[v]) {
+      if (local[w] >= 0) continue;
+      if (static_cast<int>(order.size()) >= max_free_nodes) break;
+      local[w] = static_cast<int>(order.size());
+      order.push_back(w);
+      queue.push_back(w);
+    }
+  }
+  LocalSolve out;
+  out.free_nodes = static_cast<int>(order.size());
+  // The window's other neighbours, held.
+  PoseGraph sub;
+  for (int v : order) sub.AddNode(graph->node(v));
+  std::vector<int> held;
+  for (int i = 0; i < out.free_nodes; ++i)
+    for (int w : adjacent[order[i]])
+      if (local[w] < 0) {
+        PoseGraphNode node = graph->node(w);
+        node.fixed = true;
+        local[w] = sub.AddNode(node);
+        held.push_back(w);
+      }
+  out.held_nodes = static_cast<int>(held.size());
+  for (const PoseGraphEdge& e : graph->edges()) {
+    const int t = local[e.target], u = local[e.source];
+    if (t < 0 || u < 0 || (t >= out.free_nodes && u >= out.free_nodes)) continue;
+    PoseGraphEdge copy = e;
+    copy.target = t;
+    copy.source = u;
+    sub.AddEdge(copy);
+  }
+  out.summary = OptimizePoseGraph(options, &sub);
+  for (int i = 0; i < out.free_nodes; ++i) graph->SetWorldFromNode(order[i], sub.WorldFromNode(i));
+  return out;
 }
 
 }  // namespace magist3r

@@ -146,6 +146,22 @@ struct PoseGraphSummary {
 // options (options.Check()) or a sparse library that Ceres lacks.
 PoseGraphSummary OptimizePoseGraph(const PoseGraphOptions& options, PoseGraph* graph);
 
+// A local solve for a graph that grows: the nodes nearest (in edges, breadth
+// first) to `seeds` are optimised, at most max_free_nodes of them, with their
+// other neighbours held where they are and the rest of the graph left out.
+// The cost stays bounded as the graph grows; what lies beyond the window
+// waits for the next full solve (the map server's final one). With
+// max_free_nodes >= the nodes reachable from the seeds this is the full
+// solve of their components. The summary is the sub-problem's
+// (num_nodes = free + held nodes).
+struct LocalSolve {
+  PoseGraphSummary summary;
+  int free_nodes = 0;  // optimised
+  int held_nodes = 0;  // neighbours of the window, held
+};
+LocalSolve OptimizePoseGraphLocally(const PoseGraphOptions& options, PoseGraph* graph,
+                                    const std::vector<int>& seeds, int max_free_nodes);
+
 // Variance component estimation (Foerstner): optimises with the calibration
 // report, divides each edge type's informations by its variance factor, and
 // repeats `rounds` times or until every factor is within `tolerance` of 1.

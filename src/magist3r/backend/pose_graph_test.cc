@@ -201,6 +201,37 @@ TEST(PoseGraphOptimizer, LoopClosureRemovesInjectedDrift) {
   EXPECT_THAT(report, HasSubstr("huber(3.75)"));
 }
 
+TEST(PoseGraphOptimizer, LocalSolveMovesOnlyTheWindowAndIsTheFullSolveWhenTheWindowHoldsAll) {
+  const SyntheticPoseGraph s = MakeSyntheticPoseGraph(SmallRing());
+  PoseGraphOptions options;
+  // A window of 30 nodes around the last node: only they move; their other
+  // neighbours are held (they are in the sub-problem, fixed), the rest is
+  // not touched.
+  PoseGraph local = s.graph;
+  const LocalSolve l = OptimizePoseGraphLocally(options, &local, {119}, 30);
+  EXPECT_TRUE(l.summary.usable) << l.summary.FullReport();
+  EXPECT_EQ(l.free_nodes, 30);
+  EXPECT_GT(l.held_nodes, 0);
+  EXPECT_EQ(l.summary.num_nodes, l.free_nodes + l.held_nodes);
+  EXPECT_EQ(l.summary.num_fixed_nodes, l.held_nodes);
+  int moved = 0;
+  for (int i = 0; i < local.NumNodes(); ++i)
+    moved += (local.WorldFromNode(i).translation - s.graph.WorldFromNode(i).translation).norm() > 1e-9;
+  EXPECT_GT(moved, 20);
+  EXPECT_LE(moved, 30);
+  EXPECT_LT((local.WorldFromNode(0).translation - s.graph.WorldFromNode(0).translation).norm(), 1e-12);
+  // The window's own edges fit better than before (its cost fell).
+  EXPECT_LT(l.summary.final_cost, l.summary.initial_cost);
+  // A window holding every node is the full solve.
+  PoseGraph all = s.graph, full = s.graph;
+  const LocalSolve w = OptimizePoseGraphLocally(options, &all, {5}, 1000);
+  EXPECT_EQ(w.free_nodes, 120);
+  EXPECT_EQ(w.held_nodes, 0);
+  OptimizePoseGraph(options, &full);
+  EXPECT_LT(MaxPositionDifference(all, full), 1e-6);
+  ExpectError([&] { OptimizePoseGraphLocally(options, &all, {0}, 0); }, "max_free_nodes");
+}
+
 TEST(PoseGraphOptimizer, CauchyLossDownWeightsAWrongLoopEdge) {
   SyntheticPoseGraphOptions so = SmallRing();
   so.num_outlier_loops = 1;

@@ -119,6 +119,32 @@ LoopEvaluation EvaluateLoops(const std::vector<LoopGroundTruthKeyframe>& keyfram
       }
   e.precision = e.detected > 0 ? static_cast<double>(e.true_positives) / e.detected : 1.0;
   e.recall = e.true_loops > 0 ? static_cast<double>(e.true_positives) / e.true_loops : 1.0;
+  // Per pair of agents.
+  std::map<std::pair<std::string, std::string>, AgentPairLoops> pairs;
+  auto pair_of = [&](int i, int j) -> AgentPairLoops& {
+    std::string a = keyframes[i].agent, b = keyframes[j].agent;
+    if (b < a) std::swap(a, b);
+    AgentPairLoops& p = pairs[{a, b}];
+    p.agent_a = a;
+    p.agent_b = b;
+    return p;
+  };
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (!excluded(i, j) && keyframes[i].agent != keyframes[j].agent) {
+        const bool true_loop = overlap[i][j] >= options.min_overlap;
+        const bool found = seen.count({i, j}) > 0;
+        if (!true_loop && !found) continue;
+        AgentPairLoops& p = pair_of(i, j);
+        p.true_loops += true_loop;
+        p.detected += found;
+        p.true_positives += true_loop && found;
+      }
+  for (auto& [key, p] : pairs) {
+    p.recall = p.true_loops > 0 ? static_cast<double>(p.true_positives) / p.true_loops : 1.0;
+    p.precision = p.detected > 0 ? static_cast<double>(p.true_positives) / p.detected : 1.0;
+    e.by_agent_pair.push_back(p);
+  }
   return e;
 }
 

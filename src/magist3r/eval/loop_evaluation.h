@@ -58,6 +58,17 @@ struct LoopPair {
   int submap_b = 0;
 };
 
+// The loops between two agents (agent_a < agent_b by name), counted as in
+// LoopEvaluation.
+struct AgentPairLoops {
+  std::string agent_a, agent_b;
+  int true_loops = 0;
+  int detected = 0;
+  int true_positives = 0;
+  double recall = 1;     // true_positives / true_loops (1 when there are none)
+  double precision = 1;  // true_positives / detected (1 when nothing is detected)
+};
+
 struct LoopEvaluation {
   int num_pairs = 0;        // pairs considered (after temporal and inter-agent exclusion)
   int true_loops = 0;       // of them, with overlap >= min_overlap
@@ -72,6 +83,9 @@ struct LoopEvaluation {
   // lost: join them with run.json's server.loops to see why).
   std::vector<LoopPair> missed_pairs;
   std::vector<double> missed_overlaps;
+  // Every pair of agents with a true loop or a detection between them, by
+  // agent names.
+  std::vector<AgentPairLoops> by_agent_pair;
   std::string Summary() const;
 };
 

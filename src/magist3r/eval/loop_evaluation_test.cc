@@ -1,3 +1,4 @@
+#include <map>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -101,9 +102,46 @@ TEST(EvaluateLoops, InterAgentOnlyLeavesOutSameAgentPairs) {
   EXPECT_NEAR(inter.recall, 1.0 / 3, 1e-12);
   ASSERT_EQ(inter.false_positive_pairs.size(), 1u);
   EXPECT_EQ(inter.false_positive_pairs[0].agent_a, "b");
+  // By pair of agents: the one pair a - b holds all of it.
+  ASSERT_EQ(inter.by_agent_pair.size(), 1u);
+  EXPECT_EQ(inter.by_agent_pair[0].agent_a, "a");
+  EXPECT_EQ(inter.by_agent_pair[0].agent_b, "b");
+  EXPECT_EQ(inter.by_agent_pair[0].true_loops, 3);
+  EXPECT_EQ(inter.by_agent_pair[0].detected, 2);
+  EXPECT_EQ(inter.by_agent_pair[0].true_positives, 1);
+  EXPECT_NEAR(inter.by_agent_pair[0].recall, 1.0 / 3, 1e-12);
   // Even with no temporal exclusion, no same-agent pair is counted.
   o.temporal_exclusion = 0;
   EXPECT_EQ(EvaluateLoops(k, detected, o).num_pairs, 9);
+}
+
+TEST(EvaluateLoops, RecallByPairOfAgents) {
+  // c sees what a sees (two true loops with a, one with b); nobody sees d's
+  // view; the run found c - a once and one false c - d loop.
+  std::vector<LoopGroundTruthKeyframe> k = {
+      Keyframe("a", 0, 0, 0, true),    Keyframe("b", 0, 5, 0, true), Keyframe("c", 0, 0.1, 0, true),
+      Keyframe("c", 3, 5.1, 0, true),  Keyframe("a", 4, 5.05, 0, true), Keyframe("d", 0, 20, 180, true),
+  };
+  const std::vector<LoopPair> detected = {{"c", 0, "a", 0}, {"d", 0, "c", 3}};
+  LoopEvaluationOptions o;
+  o.inter_agent_only = true;
+  const LoopEvaluation e = EvaluateLoops(k, detected, o);
+  std::map<std::string, AgentPairLoops> by;
+  for (const AgentPairLoops& p : e.by_agent_pair) by[p.agent_a + p.agent_b] = p;
+  ASSERT_EQ(by.size(), 4u) << "a-b, a-c, b-c, c-d";
+  EXPECT_EQ(by["ab"].true_loops, 1);  // a4 - b0
+  EXPECT_EQ(by["ab"].detected, 0);
+  EXPECT_EQ(by["ac"].true_loops, 2);  // a0 - c0, a4 - c3
+  EXPECT_EQ(by["ac"].true_positives, 1);
+  EXPECT_NEAR(by["ac"].recall, 0.5, 1e-12);
+  EXPECT_EQ(by["bc"].true_loops, 1);  // b0 - c3
+  EXPECT_EQ(by["cd"].true_loops, 0);
+  EXPECT_EQ(by["cd"].detected, 1);
+  EXPECT_NEAR(by["cd"].precision, 0.0, 1e-12);
+  EXPECT_NEAR(by["cd"].recall, 1.0, 1e-12);  // nothing to find
+  int sum = 0;
+  for (const AgentPairLoops& p : e.by_agent_pair) sum += p.true_loops;
+  EXPECT_EQ(sum, e.true_loops);
 }
 
 TEST(EvaluateLoops, UnknownKeyframeIsAnError) {

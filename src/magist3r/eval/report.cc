@@ -90,6 +90,14 @@ nlohmann::ordered_json PairsJson(const std::vector<LoopPair>& pairs, const std::
 }
 
 nlohmann::ordered_json LoopJson(const LoopEvaluation& e, double min_overlap) {
+  nlohmann::ordered_json by_pair = nlohmann::ordered_json::array();
+  for (const AgentPairLoops& p : e.by_agent_pair)
+    by_pair.push_back({{"agents", {p.agent_a, p.agent_b}},
+                       {"true_loops", p.true_loops},
+                       {"detected", p.detected},
+                       {"true_positives", p.true_positives},
+                       {"recall", p.recall},
+                       {"precision", p.precision}});
   return nlohmann::ordered_json{{"pairs", e.num_pairs},
                                 {"true_loops", e.true_loops},
                                 {"detected", e.detected},
@@ -99,7 +107,8 @@ nlohmann::ordered_json LoopJson(const LoopEvaluation& e, double min_overlap) {
                                 {"recall", e.recall},
                                 {"min_overlap", min_overlap},
                                 {"missed", PairsJson(e.missed_pairs, e.missed_overlaps)},
-                                {"false_positive_pairs", PairsJson(e.false_positive_pairs, e.false_positive_overlaps)}};
+                                {"false_positive_pairs", PairsJson(e.false_positive_pairs, e.false_positive_overlaps)},
+                                {"by_agent_pair", by_pair}};
 }
 
 // Rows of the loop table: label and evaluation.
@@ -405,6 +414,14 @@ std::string MetricsMarkdown(const EvalResult& r) {
       o << "| " << label << " | " << e->num_pairs << " | " << e->true_loops << " | " << e->detected << " | "
         << e->true_positives << " | " << e->false_positives << " | " << Fmt(e->precision * 100, 1) << "% | "
         << Fmt(e->recall * 100, 1) << "% |\n";
+    if (r.inter_agent_loops && !r.inter_agent_loops->by_agent_pair.empty()) {
+      o << "\nInter-agent loops by pair of agents:\n\n";
+      o << "| agents | true loops | detected | TP | precision | recall |\n";
+      o << "| --- | ---: | ---: | ---: | ---: | ---: |\n";
+      for (const AgentPairLoops& p : r.inter_agent_loops->by_agent_pair)
+        o << "| " << p.agent_a << " - " << p.agent_b << " | " << p.true_loops << " | " << p.detected << " | "
+          << p.true_positives << " | " << Fmt(p.precision * 100, 1) << "% | " << Fmt(p.recall * 100, 1) << "% |\n";
+    }
   }
   return o.str();
 }
@@ -492,6 +509,14 @@ std::string ReportHtml(const EvalResult& r) {
         << "</td><td>" << e->detected << "</td><td>" << e->true_positives << "</td><td>" << e->false_positives
         << "</td><td>" << Fmt(e->precision * 100, 1) << "%</td><td>" << Fmt(e->recall * 100, 1)
         << "%</td></tr>\n";
+    if (r.inter_agent_loops && !r.inter_agent_loops->by_agent_pair.empty()) {
+      o << "</table>\n<h3>Inter-agent loops by pair of agents</h3>\n<table><tr><th>agents</th><th>true loops</th>"
+           "<th>detected</th><th>TP</th><th>precision</th><th>recall</th></tr>\n";
+      for (const AgentPairLoops& p : r.inter_agent_loops->by_agent_pair)
+        o << "<tr><td>" << Escape(p.agent_a) << " - " << Escape(p.agent_b) << "</td><td>" << p.true_loops
+          << "</td><td>" << p.detected << "</td><td>" << p.true_positives << "</td><td>"
+          << Fmt(p.precision * 100, 1) << "%</td><td>" << Fmt(p.recall * 100, 1) << "%</td></tr>\n";
+    }
     o << "</table>\n<p>A pair of keyframes is a true loop when their ground-truth views overlap by at least "
       << Fmt(r.options.loops.min_overlap, 2) << "; detections are the map server's accepted loops.</p>\n";
   }

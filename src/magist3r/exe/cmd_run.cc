@@ -36,7 +36,7 @@ struct RunArgs {
   RunOptions options;
   bool quiet = false;
   bool no_pgo = false;
-  bool no_cloud_verification = false;
+  bool cloud_verification = false;
   bool no_fusion = false;
   bool no_eval = false;
   bool overwrite = false;
@@ -281,7 +281,7 @@ void RunCommand(RunArgs* args) {
   RunOptions& opt = args->options;
   opt.pipeline.progress = !args->quiet;
   opt.server.optimize = !args->no_pgo;
-  opt.server.cloud_verification = !args->no_cloud_verification;
+  opt.server.cloud_verification = args->cloud_verification;
   opt.server.merge = ParseMergeStrategy(args->merge);
   opt.fusion = !args->no_fusion && !opt.final_ricp_baseline;
   opt.source.rgbd.max_width = std::max(opt.source.rgbd.max_width, 0);
@@ -432,8 +432,9 @@ void AddRunCommand(CLI::App& app) {
                   "--merge joint: frames per side in the joint window")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
-  cmd->add_flag("--no-cloud-verification", args->no_cloud_verification,
-                "Loops: do not register a candidate that failed feature verification again on the submaps' clouds");
+  cmd->add_flag("--cloud-verification", args->cloud_verification,
+                "Loops: register an inter-agent candidate that failed feature verification again on the two "
+                "submaps' clouds (FPFH RANSAC + ICP), verified by the same dense check (slower; off by default)");
   cmd->add_option("--cloud-voxel", o.server.cloud_aligner.ricp_voxel_relative,
                   "Cloud verification: FPFH voxel, relative to the query's median depth")
       ->capture_default_str();
@@ -445,6 +446,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--cloud-iterations", o.server.cloud_aligner.ricp_max_iterations,
                   "Cloud verification: RANSAC iterations at most")
+      ->capture_default_str();
+  cmd->add_option("--local-optimization-nodes", o.server.local_optimization_nodes,
+                  "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "
+                  "what changed, at most this many (0: always the whole graph; the final solve is whole)")
       ->capture_default_str();
   cmd->add_option("--optimize-loop-interval", o.server.loop_optimize_interval,
                   "Map server: after a new loop, optimise only when this many submaps came since the last "

@@ -49,8 +49,9 @@ struct ServerArgs {
   std::string http, http_port_file;
   std::string merge = "points";
   bool no_pgo = false;
-  bool no_cloud_verification = false;
+  bool cloud_verification = false;
   int loop_optimize_interval = 0;
+  int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   double max_wait = 10.0;
   int inbox_capacity = 8;
   int max_message_mb = 256;
@@ -89,8 +90,9 @@ void ServerCommand(const ServerArgs& a) {
 #endif
   if (a.joint_frames > 0) so.merger.joint_frames_per_side = a.joint_frames;
   so.optimize = !a.no_pgo;
-  so.cloud_verification = !a.no_cloud_verification;
+  so.cloud_verification = a.cloud_verification;
   so.loop_optimize_interval = a.loop_optimize_interval;
+  so.local_optimization_nodes = a.local_optimization_nodes;
   // The retrieval descriptor, which the agents compute on their side with
   // the same vocabulary or weights; the server keeps one for submaps sent
   // without features.
@@ -320,8 +322,13 @@ void AddServerCommand(CLI::App& app) {
                   "--merge magma: the backbones' image size")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", a->no_pgo, "Do not optimise the pose graph (loops still link agents)");
-  cmd->add_flag("--no-cloud-verification", a->no_cloud_verification,
-                "Loops: do not register a candidate that failed feature verification again on the submaps' clouds");
+  cmd->add_flag("--cloud-verification", a->cloud_verification,
+                "Loops: register an inter-agent candidate that failed feature verification again on the two "
+                "submaps' clouds (FPFH RANSAC + ICP), verified by the same dense check (slower; off by default)");
+  cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
+                  "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "
+                  "what changed, at most this many (0: always the whole graph; the final solve is whole)")
+      ->capture_default_str();
   cmd->add_option("--optimize-loop-interval", a->loop_optimize_interval,
                   "After a new loop, optimise only when this many submaps came since the last optimisation (0: every loop)")
       ->capture_default_str();

@@ -34,6 +34,8 @@ void MapServerOptions::Check() const {
   free_space.Check();
   scheduler.Check();
   cloud_aligner.Check();
+  MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "option local_optimization_nodes must be >= 0, got ",
+                   local_optimization_nodes);
   MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "option cloud_max_per_query must be >= 0, got ",
                    cloud_max_per_query);
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
@@ -333,6 +335,8 @@ void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
     r.in_graph = true;
     r.pending = false;
     r.failure.clear();  // the "waits for loops that agree" of an earlier decision
+    changed_nodes_.push_back(node_of_.at({r.query_agent, r.query_submap}));
+    changed_nodes_.push_back(node_of_.at({r.candidate_agent, r.candidate_submap}));
   }
   switch (d.outcome) {
     case LinkOutcome::kLinked:
@@ -415,6 +419,7 @@ void MapServer::Process(SubmapMessage message) {
     linker_.SetWorldNode(node);
   }
   nodes_.push_back({message.agent, local});
+  changed_nodes_.push_back(node);
   linker_.AddNode(node, prev_node);
   node_of_[{message.agent, local}] = node;
   map.AddSubmap(std::move(message.submap), world_from_node, 0);
@@ -487,6 +492,8 @@ void MapServer::Process(SubmapMessage message) {
       graph_.AddEdge(e);
       r.in_graph = true;
       new_loop = true;
+      changed_nodes_.push_back(e.target);
+      changed_nodes_.push_back(e.source);
     }
   }
   const LoopMergerStats ms = merger_->stats();
@@ -520,9 +527,17 @@ void MapServer::Optimize(bool final) {
     } else {
       report_.last_optimization = OptimizePoseGraph(o, &graph_);
     }
+  } else if (options_.local_optimization_nodes > 0 && graph_.NumNodes() > options_.local_optimization_nodes) {
+    // (loop ends first: the window grows from them)
+    std::vector<int> seeds;
+    for (auto it = changed_nodes_.rbegin(); it != changed_nodes_.rend(); ++it) seeds.push_back(*it);
+    report_.last_optimization =
+        OptimizePoseGraphLocally(options_.pose_graph, &graph_, seeds, options_.local_optimization_nodes).summary;
+    report_.local_optimizations++;
   } else {
     report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);
   }
+  changed_nodes_.clear();
   report_.optimizations++;
   report_.optimization_seconds += t.Seconds();
   report_.optimization_log.push_back({graph_.NumNodes(), graph_.NumEdges(), t.Seconds()});

@@ -65,6 +65,14 @@ struct MapServerOptions {
   // (docs/benchmarks.md, "Map server at scale"); the final optimisation runs
   // regardless.
   int loop_optimize_interval = 0;
+  // Once the graph has more nodes than this, the optimisations while the map
+  // grows are local (backend's OptimizePoseGraphLocally): the nodes nearest
+  // to what changed since the last one (new submaps, ends of new loops), at
+  // most this many, with their other neighbours held; the final optimisation
+  // solves the whole graph. 0: always the whole graph. Every scene of the
+  // benchmark suite stays under the default, so its results are whole-graph
+  // solves.
+  int local_optimization_nodes = 200;
   // How a verified loop's Sim(3) is estimated (map/loop_merger.h).
   MergeStrategy merge = MergeStrategy::kPoints;
   LoopMergerOptions merger;
@@ -88,7 +96,7 @@ struct MapServerOptions {
   // baselines and low resolution ORB keeps too few true matches; the point
   // maps still overlap. A loop found so still needs PCM and the free-space
   // check to link anything.
-  bool cloud_verification = true;
+  bool cloud_verification = false;
   // At most this many of a query's failed inter-agent candidates (best
   // descriptor score first) are registered on the clouds.
   int cloud_max_per_query = 2;
@@ -125,6 +133,7 @@ struct MapServerReport {
   int accepted_intra = 0;
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
+  int local_optimizations = 0;  // of optimizations, local solves (see local_optimization_nodes)
   int cloud_tried = 0, cloud_verified = 0;  // cloud verification (see the options)
   double cloud_seconds = 0;
   int rejected_loops = 0; // inter-agent loops PCM rejected
@@ -250,6 +259,8 @@ class MapServer {
   LinkCheck ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
                          int moved_node) const;
   void Optimize(bool final = false);
+  // Nodes added or joined by a new loop edge since the last optimisation.
+  std::vector<int> changed_nodes_;
   void UpdateComponents();
   void Publish();
   int AgentIndex(const std::string& agent) const;

@@ -376,6 +376,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"magma_merges", r.magma_merges},
           {"magma_seconds", r.magma_seconds},
           {"optimizations", r.optimizations},
+          {"local_optimizations", r.local_optimizations},
           {"detection_seconds", r.detection_seconds},
           {"merge_seconds", r.merge_seconds},
           {"optimization_seconds", r.optimization_seconds},
