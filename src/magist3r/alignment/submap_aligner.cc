@@ -20,7 +20,7 @@ void AlignerOptions::Check() const {
                    "aligner option min_inlier_ratio must be in [0, 1], got ", min_inlier_ratio);
   MAGIST3R_REQUIRE(max_relative_rms > 0, "aligner option max_relative_rms must be > 0, got ",
                    max_relative_rms);
-  MAGIST3R_REQUIRE(rms_keep > 0 && rms_keep <= 1, "aligner option rms_keep must be in (0, 1], got ",
+  MAGIST3R_REQUIRE(rms_keep > 0 && rms_keep <= 1, "aligner option rms_keep (--merge-rms-keep) must be in (0, 1], got ",
                    rms_keep);
   MAGIST3R_REQUIRE(information_effective_points >= 1,
                    "aligner option information_effective_points must be >= 1");

@@ -11,6 +11,18 @@ endif()
 target_compile_definitions(magist3r_loop PRIVATE
   MAGIST3R_DEFAULT_VOCABULARY="${PROJECT_SOURCE_DIR}/data/orb_vocabulary.bin"
   MAGIST3R_DATA_FROM_BINDIR="${MAGIST3R_DATA_FROM_BINDIR}")
+# Hamming distances (descriptor matching, vocabulary words) are this
+# library's hot loop: on x86-64 the POPCNT instruction (every x86-64 CPU since
+# 2008-2009, the x86-64-v2 level) instead of libgcc's __popcountdi2 call,
+# which took a fifth of the map server's time (docs/benchmarks.md, "Map server
+# at scale"). Other architectures keep the compiler's default.
+include(CheckCXXCompilerFlag)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  check_cxx_compiler_flag(-mpopcnt MAGIST3R_HAVE_MPOPCNT)
+  if(MAGIST3R_HAVE_MPOPCNT)
+    target_compile_options(magist3r_loop PRIVATE -mpopcnt)
+  endif()
+endif()
 # Recall and precision of loop detection on a dataset (docs/benchmarks.md);
 # a tool outside the library, not a test.
 add_executable(loop_benchmark loop_benchmark_main.cc loop_benchmark.cc)

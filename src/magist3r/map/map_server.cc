@@ -34,9 +34,9 @@ void MapServerOptions::Check() const {
   free_space.Check();
   scheduler.Check();
   cloud_aligner.Check();
-  MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "option local_optimization_nodes must be >= 0, got ",
+  MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "--local-optimization-nodes must be >= 0, got ",
                    local_optimization_nodes);
-  MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "option cloud_max_per_query must be >= 0, got ",
+  MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "--cloud-max-per-query must be >= 0, got ",
                    cloud_max_per_query);
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
   MAGIST3R_REQUIRE(loop_optimize_interval >= 0 && loop_optimize_interval <= 1000000,
