@@ -34,6 +34,8 @@ void MapServerOptions::Check() const {
   free_space.Check();
   scheduler.Check();
   cloud_aligner.Check();
+  MAGIST3R_REQUIRE(local_optimization_iterations >= 1, "local_optimization_iterations must be >= 1, got ",
+                   local_optimization_iterations);
   MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "--local-optimization-nodes must be >= 0, got ",
                    local_optimization_nodes);
   MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "--cloud-max-per-query must be >= 0, got ",
@@ -531,8 +533,10 @@ void MapServer::Optimize(bool final) {
     // (loop ends first: the window grows from them)
     std::vector<int> seeds;
     for (auto it = changed_nodes_.rbegin(); it != changed_nodes_.rend(); ++it) seeds.push_back(*it);
+    PoseGraphOptions o = options_.pose_graph;
+    o.max_iterations = std::min(o.max_iterations, options_.local_optimization_iterations);
     report_.last_optimization =
-        OptimizePoseGraphLocally(options_.pose_graph, &graph_, seeds, options_.local_optimization_nodes).summary;
+        OptimizePoseGraphLocally(o, &graph_, seeds, options_.local_optimization_nodes).summary;
     report_.local_optimizations++;
   } else {
     report_.last_optimization = OptimizePoseGraph(options_.pose_graph, &graph_);

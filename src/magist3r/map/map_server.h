@@ -73,6 +73,10 @@ struct MapServerOptions {
   // benchmark suite stays under the default, so its results are whole-graph
   // solves.
   int local_optimization_nodes = 200;
+  // Levenberg-Marquardt iterations of a local solve at most (the final solve
+  // keeps pose_graph.max_iterations): a window that moved a little converges
+  // in a few, and the next solve or the final one goes on from there.
+  int local_optimization_iterations = 20;
   // How a verified loop's Sim(3) is estimated (map/loop_merger.h).
   MergeStrategy merge = MergeStrategy::kPoints;
   LoopMergerOptions merger;

@@ -10,7 +10,7 @@
 // database holds N times the base agents' keyframes.
 //
 //   map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4] [--loop-interval 0]
-//                        [--calibration-max-nodes N] [--local-nodes N]
+//                        [--calibration-max-nodes N] [--local-nodes N] [--local-iterations N]
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -45,7 +45,7 @@ double Percentile(std::vector<double> v, std::size_t a, std::size_t b, double q)
 
 int main(int argc, char** argv) {
   std::vector<int> agent_counts = {8, 16, 32};
-  int frames = 160, base = 4, loop_interval = 0, calibration_max_nodes = -1, local_nodes = -1;
+  int frames = 160, base = 4, loop_interval = 0, calibration_max_nodes = -1, local_nodes = -1, local_iterations = -1;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--agents")) {
       agent_counts.clear();
@@ -58,16 +58,19 @@ int main(int argc, char** argv) {
       calibration_max_nodes = std::stoi(argv[i + 1]);
     } else if (!std::strcmp(argv[i], "--local-nodes")) {
       local_nodes = std::stoi(argv[i + 1]);
+    } else if (!std::strcmp(argv[i], "--local-iterations")) {
+      local_iterations = std::stoi(argv[i + 1]);
     } else if (!std::strcmp(argv[i], "--base")) {
       base = std::stoi(argv[i + 1]);
     } else {
-      std::fprintf(stderr, "usage: map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4] [--loop-interval 0] [--calibration-max-nodes N] [--local-nodes N]\n");
+      std::fprintf(stderr, "usage: map_server_benchmark [--agents 8,16,32] [--frames 160] [--base 4] [--loop-interval 0] [--calibration-max-nodes N] [--local-nodes N] [--local-iterations N]\n");
       return 2;
     }
   }
   MapServerOptions options;
   options.loop_optimize_interval = loop_interval;
   if (local_nodes >= 0) options.local_optimization_nodes = local_nodes;
+  if (local_iterations >= 1) options.local_optimization_iterations = local_iterations;
   // The final solve's calibration report (one sparse solve per node) is skipped above this many nodes.
   if (calibration_max_nodes >= 0) options.pose_graph.calibration_max_nodes = calibration_max_nodes;
   Timer make;
