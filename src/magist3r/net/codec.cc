@@ -155,6 +155,29 @@ void EncodeQuantisedPoints(const PointCloud& c, v1::Submap* out) {
   out->set_confidence_q16(std::move(cq));
 }
 
+// Code 0 = no depth (0 or not finite), else 1 + steps of depth_step above
+// depth_min.
+void EncodeQuantisedDepth(const DepthImage& depth, v1::DenseFrame* out) {
+  double lo = std::numeric_limits<double>::max(), hi = 0;
+  for (float v : depth.data)
+    if (std::isfinite(v) && v > 0) {
+      lo = std::min<double>(lo, v);
+      hi = std::max<double>(hi, v);
+    }
+  if (hi == 0) lo = 0;
+  const double step = std::max((hi - lo) / 65534.0, 1e-12);
+  v1::FloatImage* im = out->mutable_depth();
+  im->set_width(depth.width);
+  im->set_height(depth.height);
+  im->set_channels(depth.channels);
+  out->set_depth_min(lo);
+  out->set_depth_step(step);
+  std::string q;
+  q.reserve(depth.data.size() * 2);
+  for (float v : depth.data) PutU16(&q, std::isfinite(v) && v > 0 ? 1.0 + (v - lo) / step : 0.0);
+  out->set_depth_q16(std::move(q));
+}
+
 void EncodeSubmap(const Submap& s, v1::Submap* out, const EncodeOptions& options) {
   out->set_id(s.id);
   out->set_window_index(s.window_index);
@@ -186,7 +209,11 @@ void EncodeSubmap(const Submap& s, v1::Submap* out, const EncodeOptions& options
     o->set_frame(d.frame);
     EncodeCamera(d.camera, o->mutable_camera());
     EncodeRigid(d.submap_from_cam.rotation, d.submap_from_cam.translation, o->mutable_submap_from_cam());
-    EncodeImage(d.depth, o->mutable_depth());
+    if (options.quantise_points && !d.depth.empty()) {
+      EncodeQuantisedDepth(d.depth, o);
+    } else {
+      EncodeImage(d.depth, o->mutable_depth());
+    }
     EncodeImage(d.confidence, o->mutable_confidence());
     EncodeImage(d.rgb, o->mutable_rgb());
     EncodePoints(d.point_map, o->mutable_point_map());
@@ -295,7 +322,28 @@ Submap DecodeSubmap(const v1::Submap& in, const std::string& agent, const Decode
     MAGIST3R_REQUIRE(known, field, ".frame: ", d.frame(), " is not a frame of the submap");
     o.camera = DecodeCamera(d.camera(), field + ".camera", limits);
     o.submap_from_cam = DecodeRigid(d.submap_from_cam(), field + ".submap_from_cam");
-    o.depth = DecodeImage<float>(d.depth(), field + ".depth", limits);
+    if (d.depth_q16().empty()) {
+      o.depth = DecodeImage<float>(d.depth(), field + ".depth", limits);
+    } else {
+      MAGIST3R_REQUIRE(d.depth().data().empty(), field, ".depth_q16: goes instead of depth.data, not with it");
+      MAGIST3R_REQUIRE(d.depth().channels() == 1, field, ".depth: 1 channel, got ", d.depth().channels());
+      MAGIST3R_REQUIRE(d.depth().width() >= 1 && d.depth().width() <= limits.max_image_side &&
+                           d.depth().height() >= 1 && d.depth().height() <= limits.max_image_side,
+                       field, ".depth: size must be in [1, ", limits.max_image_side, "], got ", d.depth().width(),
+                       "x", d.depth().height());
+      const std::size_t n = static_cast<std::size_t>(d.depth().width()) * d.depth().height();
+      MAGIST3R_REQUIRE(d.depth_q16().size() == 2 * n, field, ".depth_q16: 2 bytes per pixel (", 2 * n, "), got ",
+                       d.depth_q16().size());
+      MAGIST3R_REQUIRE(std::isfinite(d.depth_min()) && d.depth_min() >= 0 && std::isfinite(d.depth_step()) &&
+                           d.depth_step() > 0,
+                       field, ".depth_min and depth_step: must be finite, >= 0 and > 0, got ", d.depth_min(), " and ",
+                       d.depth_step());
+      o.depth = DepthImage(d.depth().width(), d.depth().height(), 1, 0.0f);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double code = GetU16(d.depth_q16(), i);
+        if (code > 0) o.depth.data[i] = static_cast<float>(d.depth_min() + (code - 1) * d.depth_step());
+      }
+    }
     o.confidence = DecodeImage<float>(d.confidence(), field + ".confidence", limits);
     o.rgb = DecodeImage<std::uint8_t>(d.rgb(), field + ".rgb", limits);
     const std::size_t pixels = static_cast<std::size_t>(o.camera.width) * o.camera.height;

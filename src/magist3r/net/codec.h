@@ -38,7 +38,8 @@ struct DecodeLimits {
 struct EncodeOptions {
   // The submap's points and confidence as 16-bit steps (about 11 bytes a
   // point with colours, instead of 19); lossy, at most half a step of
-  // 1/65535 of the cloud's extent per axis.
+  // 1/65535 of the cloud's extent per axis. The dense frames' depth too:
+  // 16-bit steps of 1/65534 of its range, 2 bytes a pixel instead of 4.
   bool quantise_points = false;
 };
 void EncodeSubmapMessage(const SubmapMessage& message, v1::SubmitRequest* out, const EncodeOptions& options = {});

@@ -55,6 +55,29 @@ TEST(Codec, QuantisedPointsStayWithinHalfAStep) {
     ASSERT_EQ(a.confidence.size(), b.confidence.size());
     for (std::size_t i = 0; i < a.size(); ++i)
       ASSERT_NEAR(a.confidence[i], b.confidence[i], 0.5 * small.submap().confidence_step() + 1e-6);
+    // The keyframe's depth: within half a step, no depth stays no depth,
+    // 2 bytes a pixel.
+    ASSERT_EQ(m.submap.dense.size(), r.submap.dense.size());
+    for (std::size_t k = 0; k < m.submap.dense.size(); ++k) {
+      const DepthImage& da = m.submap.dense[k].depth;
+      const DepthImage& db = r.submap.dense[k].depth;
+      ASSERT_FALSE(da.empty());
+      ASSERT_EQ(da.width, db.width);
+      ASSERT_EQ(da.height, db.height);
+      const v1::DenseFrame& qd = small.submap().dense(static_cast<int>(k));
+      EXPECT_TRUE(qd.depth().data().empty());
+      EXPECT_EQ(qd.depth_q16().size(), 2 * da.data.size());
+      int empty = 0;
+      for (std::size_t i = 0; i < da.data.size(); ++i) {
+        if (!(da.data[i] > 0)) {
+          ASSERT_EQ(db.data[i], 0.0f) << i;
+          ++empty;
+          continue;
+        }
+        ASSERT_NEAR(da.data[i], db.data[i], 0.5 * qd.depth_step() + 1e-6) << i;
+      }
+      EXPECT_LT(empty, static_cast<int>(da.data.size()));
+    }
   }
   const auto error_of = [](const v1::SubmitRequest& r) -> std::string {
     try {
@@ -72,6 +95,19 @@ TEST(Codec, QuantisedPointsStayWithinHalfAStep) {
   EncodeSubmapMessage(messages[0], &bad, q);
   bad.mutable_submap()->mutable_points_q16()->push_back('x');
   EXPECT_NE(error_of(bad).find("6 bytes per point"), std::string::npos) << error_of(bad);
+  bad.Clear();
+  EncodeSubmapMessage(messages[0], &bad, q);
+  ASSERT_GT(bad.submap().dense_size(), 0);
+  bad.mutable_submap()->mutable_dense(0)->mutable_depth_q16()->push_back('x');
+  EXPECT_NE(error_of(bad).find("submap.dense[0].depth_q16: 2 bytes per pixel"), std::string::npos) << error_of(bad);
+  bad.Clear();
+  EncodeSubmapMessage(messages[0], &bad, q);
+  bad.mutable_submap()->mutable_dense(0)->set_depth_step(0);
+  EXPECT_NE(error_of(bad).find("submap.dense[0].depth_min and depth_step"), std::string::npos) << error_of(bad);
+  bad.Clear();
+  EncodeSubmapMessage(messages[0], &bad, q);
+  bad.mutable_submap()->mutable_dense(0)->mutable_depth()->add_data(1.0f);
+  EXPECT_NE(error_of(bad).find("instead of depth.data"), std::string::npos) << error_of(bad);
 }
 
 // What an agent says of its video (Hello) and each frame it sends on demand

@@ -35,7 +35,7 @@ using namespace magist3r;
 
 int main(int argc, char** argv) {
   std::vector<int> counts = {8, 16, 32};
-  int frames = 80, base = 4, inbox = 8;
+  int frames = 80, base = 4, inbox = 8, width = 160;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--agents")) {
       counts.clear();
@@ -44,10 +44,12 @@ int main(int argc, char** argv) {
       frames = std::stoi(argv[i + 1]);
     } else if (!std::strcmp(argv[i], "--base")) {
       base = std::stoi(argv[i + 1]);
+    } else if (!std::strcmp(argv[i], "--width")) {
+      width = std::stoi(argv[i + 1]);
     } else if (!std::strcmp(argv[i], "--inbox")) {
       inbox = std::stoi(argv[i + 1]);
     } else {
-      std::fprintf(stderr, "usage: net_benchmark [--agents 8,16,32] [--frames 80] [--base 4] [--inbox 8]\n");
+      std::fprintf(stderr, "usage: net_benchmark [--agents 8,16,32] [--frames 80] [--base 4] [--inbox 8] [--width 160]\n");
       return 2;
     }
   }
@@ -55,7 +57,7 @@ int main(int argc, char** argv) {
   options.scheduler.inbox_capacity = inbox;
   const std::vector<std::vector<SubmapMessage>> messages = [&] {
     MapServer probe(options);
-    return testing::BoxRoomAgentMessages(base, frames, probe.MessageNeeds());
+    return testing::BoxRoomAgentMessages(base, frames, probe.MessageNeeds(), width);
   }();
   std::printf("%d base agents, %zu submaps each; inbox %d per agent; store synchronous=FULL on %s\n", base,
               messages[0].size(), inbox, std::filesystem::temp_directory_path().c_str());
@@ -63,19 +65,24 @@ int main(int argc, char** argv) {
     // What a message is made of: the keyframe's sparse features (what a
     // keyframe-based system such as COVINS sends: keypoints, ORB descriptors,
     // their 3D points) beside the submap's dense points.
-    std::size_t total = 0, features = 0, points = 0, n = 0;
+    std::size_t total = 0, quantised = 0, features = 0, points = 0, n = 0;
     for (const auto& list : messages)
       for (const SubmapMessage& m : list) {
-        v1::SubmitRequest req;
+        v1::SubmitRequest req, small;
         net::EncodeSubmapMessage(m, &req);
+        net::EncodeOptions q;
+        q.quantise_points = true;
+        net::EncodeSubmapMessage(m, &small, q);
+        quantised += small.ByteSizeLong();
         total += req.ByteSizeLong();
         features += req.features().ByteSizeLong() + req.retrieval_descriptor().ByteSizeLong();
         points += static_cast<std::size_t>(req.submap().points_size()) * 4 + req.submap().colors().size() +
                   static_cast<std::size_t>(req.submap().confidence_size()) * 4;
         ++n;
       }
-    std::printf("a message: %.0f KB, of which the keyframe's features and descriptor %.0f KB, the dense points %.0f KB\n",
-                total / 1e3 / n, features / 1e3 / n, points / 1e3 / n);
+    std::printf("a message (%dx%d): %.0f KB, of which the keyframe's features and descriptor %.0f KB, the dense "
+                "points %.0f KB; quantised (--point-precision 16, points and depth): %.0f KB\n",
+                width, width * 3 / 4, total / 1e3 / n, features / 1e3 / n, points / 1e3 / n, quantised / 1e3 / n);
   }
   std::printf("%7s %8s %10s %22s %12s %10s %12s %10s %9s\n", "agents", "submaps", "KB/submap", "ack ms mean/p95/max",
               "acked/s", "acked_s", "served_s", "retries", "rss_MiB");

@@ -6,12 +6,13 @@
 
 namespace magist3r::testing {
 
-std::vector<std::vector<SubmapMessage>> BoxRoomAgentMessages(int base, int frames, const MessageOptions& needs) {
+std::vector<std::vector<SubmapMessage>> BoxRoomAgentMessages(int base, int frames, const MessageOptions& needs,
+                                                             int width) {
   std::vector<std::vector<SubmapMessage>> out(base);
   for (int i = 0; i < base; ++i) {
     BoxRoomOptions b;
-    b.width = 160;
-    b.height = 120;
+    b.width = width;
+    b.height = width * 3 / 4;
     b.num_frames = frames;
     b.arc = 6.0;
     b.start_angle = 6.28318 * i / base;

@@ -12,6 +12,8 @@ namespace magist3r::testing {
 // `agents` base agents, `frames` frames each (160 x 120, every 2nd frame,
 // windows of 5), starting at evenly spaced angles so that they see the same
 // places; each agent's messages are named "base" (rename them to use).
-std::vector<std::vector<SubmapMessage>> BoxRoomAgentMessages(int agents, int frames, const MessageOptions& needs);
+// `width`: the images' width (height 3/4 of it), the source predicting at it.
+std::vector<std::vector<SubmapMessage>> BoxRoomAgentMessages(int agents, int frames, const MessageOptions& needs,
+                                                             int width = 160);
 
 }  // namespace magist3r::testing
