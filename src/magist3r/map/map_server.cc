@@ -439,13 +439,13 @@ void MapServer::Process(SubmapMessage message) {
 
   // 2.-4. Loops.
   Timer t;
-  const std::vector<DetectedLoop> detected =
+  std::vector<DetectedLoop> detected =
       features ? detector_->Process(message.agent, local, std::move(descriptor), std::move(features))
                : detector_->Process(map.submap(local));
   report_.detection_seconds += t.Seconds();
   bool new_loop = false;
   int cloud_tries = 0;
-  for (DetectedLoop d : detected) {
+  for (DetectedLoop& d : detected) {
     report_.candidates++;
     const bool inter = d.query_agent != d.candidate_agent;
     if (!d.verification.verified && inter && cloud_aligner_ && cloud_tries < options_.cloud_max_per_query) {
@@ -530,9 +530,9 @@ void MapServer::Optimize(bool final) {
       report_.last_optimization = OptimizePoseGraph(o, &graph_);
     }
   } else if (options_.local_optimization_nodes > 0 && graph_.NumNodes() > options_.local_optimization_nodes) {
-    // (loop ends first: the window grows from them)
-    std::vector<int> seeds;
-    for (auto it = changed_nodes_.rbegin(); it != changed_nodes_.rend(); ++it) seeds.push_back(*it);
+    // Newest first, so loop ends come before the submaps they close on: the
+    // window grows from them.
+    const std::vector<int> seeds(changed_nodes_.rbegin(), changed_nodes_.rend());
     PoseGraphOptions o = options_.pose_graph;
     o.max_iterations = std::min(o.max_iterations, options_.local_optimization_iterations);
     report_.last_optimization =

@@ -46,8 +46,9 @@ namespace magist3r {
 // inter-agent recall while the agreement keeps false links out.
 LoopDetectorOptions DefaultServerLoopOptions();
 // Cloud verification's registration: FPFH at 10 % of the query's median
-// depth with 2,000 RANSAC iterations, ICP refined down to 5 % (0.2-0.5 s a
-// candidate on 2 cores at 256x144, not the 6 s of the RICP merge's defaults).
+// depth with 2,000 RANSAC iterations, ICP refined down to 5 % (0.2-1.3 s a
+// candidate on 2 cores, not the 6 s of the RICP merge's defaults;
+// docs/benchmarks.md, "The apartment").
 AlignerOptions DefaultCloudAlignerOptions();
 
 struct MapServerOptions {
@@ -263,8 +264,6 @@ class MapServer {
   LinkCheck ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
                          int moved_node) const;
   void Optimize(bool final = false);
-  // Nodes added or joined by a new loop edge since the last optimisation.
-  std::vector<int> changed_nodes_;
   void UpdateComponents();
   void Publish();
   int AgentIndex(const std::string& agent) const;
@@ -273,7 +272,10 @@ class MapServer {
   MapServerOptions options_;
   std::unique_ptr<LoopDetector> detector_;
   std::unique_ptr<LoopMerger> merger_;
-  std::unique_ptr<SubmapAligner> cloud_aligner_;
+  std::unique_ptr<SubmapAligner> cloud_aligner_;  // null: cloud verification off
+  // Nodes added or joined by a new loop edge since the last optimisation
+  // (the seeds of a local solve).
+  std::vector<int> changed_nodes_;
   LinkValidator validator_;
   std::map<std::string, AgentMap> maps_;
   std::vector<std::string> server_agents_;  // agents the server thread knows, in registration order

@@ -494,9 +494,10 @@ std::vector<std::string> PrepareRunOutputFolder(const std::string& out_dir, cons
                        "to replace the previous run's own files (other files are left alone)");
       std::vector<std::string> kept;
       for (const std::string& e : entries) (previous.count(e) ? remove : kept).push_back(e);
-      if (!kept.empty())
+      if (!kept.empty()) {
         MAGIST3R_LOG(WARNING) << "--overwrite: " << out_dir << " also holds files that are not the previous "
                               << "run's; they are left as they are: " << list(kept);
+      }
     }
   }
   // Created and written now, so that a folder the run cannot write fails

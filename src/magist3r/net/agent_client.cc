@@ -256,9 +256,10 @@ void AgentClient::StartServingFrames(const AgentSequence* sequence) {
       // The server said it needs no more frames, or refused the stream for
       // good: this agent is done serving.
       if (told_to_end || (!s.ok() && !Impl::Retryable(s) && s.error_code() != grpc::StatusCode::CANCELLED)) {
-        if (!s.ok())
+        if (!s.ok()) {
           MAGIST3R_LOG(WARNING) << "agent " << impl->options.agent << ": the server refused its frames: "
                                 << s.error_message();
+        }
         std::lock_guard<std::mutex> lock(impl->mutex);
         impl->frames_ended = true;
         impl->frames_cv.notify_all();

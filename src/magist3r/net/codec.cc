@@ -178,6 +178,29 @@ void EncodeQuantisedDepth(const DepthImage& depth, v1::DenseFrame* out) {
   out->set_depth_q16(std::move(q));
 }
 
+// The inverse of EncodeQuantisedDepth, every field checked.
+DepthImage DecodeQuantisedDepth(const v1::DenseFrame& d, const std::string& field, const DecodeLimits& limits) {
+  MAGIST3R_REQUIRE(d.depth().data().empty(), field, ".depth_q16: goes instead of depth.data, not with it");
+  MAGIST3R_REQUIRE(d.depth().channels() == 1, field, ".depth: 1 channel, got ", d.depth().channels());
+  MAGIST3R_REQUIRE(d.depth().width() >= 1 && d.depth().width() <= limits.max_image_side && d.depth().height() >= 1 &&
+                       d.depth().height() <= limits.max_image_side,
+                   field, ".depth: size must be in [1, ", limits.max_image_side, "], got ", d.depth().width(), "x",
+                   d.depth().height());
+  const std::size_t n = static_cast<std::size_t>(d.depth().width()) * d.depth().height();
+  MAGIST3R_REQUIRE(d.depth_q16().size() == 2 * n, field, ".depth_q16: 2 bytes per pixel (", 2 * n, "), got ",
+                   d.depth_q16().size());
+  MAGIST3R_REQUIRE(std::isfinite(d.depth_min()) && d.depth_min() >= 0 && std::isfinite(d.depth_step()) &&
+                       d.depth_step() > 0,
+                   field, ".depth_min and depth_step: must be finite, >= 0 and > 0, got ", d.depth_min(), " and ",
+                   d.depth_step());
+  DepthImage depth(d.depth().width(), d.depth().height(), 1, 0.0f);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double code = GetU16(d.depth_q16(), i);
+    if (code > 0) depth.data[i] = static_cast<float>(d.depth_min() + (code - 1) * d.depth_step());
+  }
+  return depth;
+}
+
 void EncodeSubmap(const Submap& s, v1::Submap* out, const EncodeOptions& options) {
   out->set_id(s.id);
   out->set_window_index(s.window_index);
@@ -322,28 +345,8 @@ Submap DecodeSubmap(const v1::Submap& in, const std::string& agent, const Decode
     MAGIST3R_REQUIRE(known, field, ".frame: ", d.frame(), " is not a frame of the submap");
     o.camera = DecodeCamera(d.camera(), field + ".camera", limits);
     o.submap_from_cam = DecodeRigid(d.submap_from_cam(), field + ".submap_from_cam");
-    if (d.depth_q16().empty()) {
-      o.depth = DecodeImage<float>(d.depth(), field + ".depth", limits);
-    } else {
-      MAGIST3R_REQUIRE(d.depth().data().empty(), field, ".depth_q16: goes instead of depth.data, not with it");
-      MAGIST3R_REQUIRE(d.depth().channels() == 1, field, ".depth: 1 channel, got ", d.depth().channels());
-      MAGIST3R_REQUIRE(d.depth().width() >= 1 && d.depth().width() <= limits.max_image_side &&
-                           d.depth().height() >= 1 && d.depth().height() <= limits.max_image_side,
-                       field, ".depth: size must be in [1, ", limits.max_image_side, "], got ", d.depth().width(),
-                       "x", d.depth().height());
-      const std::size_t n = static_cast<std::size_t>(d.depth().width()) * d.depth().height();
-      MAGIST3R_REQUIRE(d.depth_q16().size() == 2 * n, field, ".depth_q16: 2 bytes per pixel (", 2 * n, "), got ",
-                       d.depth_q16().size());
-      MAGIST3R_REQUIRE(std::isfinite(d.depth_min()) && d.depth_min() >= 0 && std::isfinite(d.depth_step()) &&
-                           d.depth_step() > 0,
-                       field, ".depth_min and depth_step: must be finite, >= 0 and > 0, got ", d.depth_min(), " and ",
-                       d.depth_step());
-      o.depth = DepthImage(d.depth().width(), d.depth().height(), 1, 0.0f);
-      for (std::size_t i = 0; i < n; ++i) {
-        const double code = GetU16(d.depth_q16(), i);
-        if (code > 0) o.depth.data[i] = static_cast<float>(d.depth_min() + (code - 1) * d.depth_step());
-      }
-    }
+    o.depth = d.depth_q16().empty() ? DecodeImage<float>(d.depth(), field + ".depth", limits)
+                                    : DecodeQuantisedDepth(d, field, limits);
     o.confidence = DecodeImage<float>(d.confidence(), field + ".confidence", limits);
     o.rgb = DecodeImage<std::uint8_t>(d.rgb(), field + ".rgb", limits);
     const std::size_t pixels = static_cast<std::size_t>(o.camera.width) * o.camera.height;
