@@ -85,6 +85,9 @@ void AgentCommand(AgentArgs& a) {
   needs.descriptor = CreateGlobalDescriptor(dso);
   needs.orb = hello.orb;
   needs.keyframe_dense = hello.keyframe_dense;
+  MAGIST3R_REQUIRE(hello.keyframe_depth_width >= 0, "map server ", a.client.server,
+                   ": field keyframe_depth_width is negative (", hello.keyframe_depth_width, ")");
+  needs.keyframe_depth_width = hello.keyframe_depth_width;
   MAGIST3R_REQUIRE(needs.descriptor->dimension() == hello.descriptor_dimension, "map server ", a.client.server,
                    ": its ", hello.descriptor, " descriptor has ", hello.descriptor_dimension, " dimensions, this agent's ",
                    needs.descriptor->dimension(),

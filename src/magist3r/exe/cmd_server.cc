@@ -52,6 +52,7 @@ struct ServerArgs {
   bool cloud_verification = false;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
+  int free_space_depth_width = LinkValidatorOptions{}.depth_width;
   double max_wait = 10.0;
   int inbox_capacity = 8;
   int max_message_mb = 256;
@@ -93,6 +94,7 @@ void ServerCommand(const ServerArgs& a) {
   so.cloud_verification = a.cloud_verification;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
+  so.free_space.depth_width = a.free_space_depth_width;
   // The retrieval descriptor, which the agents compute on their side with
   // the same vocabulary or weights; the server keeps one for submaps sent
   // without features.
@@ -328,6 +330,9 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "
                   "what changed, at most this many (0: always the whole graph; the final solve is whole)")
+      ->capture_default_str();
+  cmd->add_option("--free-space-depth-width", a->free_space_depth_width,
+                  "Link validation: the agents send keyframe depth maps at most this wide (0 = as predicted)")
       ->capture_default_str();
   cmd->add_option("--optimize-loop-interval", a->loop_optimize_interval,
                   "After a new loop, optimise only when this many submaps came since the last optimisation (0: every loop)")

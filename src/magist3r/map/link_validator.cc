@@ -25,6 +25,8 @@ void LinkValidatorOptions::Check() const {
                    max_points_per_submap);
   MAGIST3R_REQUIRE(min_confidence_quantile >= 0 && min_confidence_quantile < 1,
                    "--free-space-min-confidence-quantile must be in [0, 1), got ", min_confidence_quantile);
+  MAGIST3R_REQUIRE(depth_width == 0 || depth_width >= 16, "--free-space-depth-width must be 0 (as predicted) or >= 16, got ",
+                   depth_width);
 }
 
 LinkValidator::LinkValidator(const LinkValidatorOptions& options) : options_(options) { options_.Check(); }

@@ -48,6 +48,12 @@ struct LinkValidatorOptions {
   // 3R model errs most (far surfaces, depth edges, grazing views), and they
   // contradict a true link as often as a false one.
   double min_confidence_quantile = 0.0;
+  // The keyframe depth maps the check projects into are at most this wide
+  // (0: as predicted). The agent resizes the keyframe's depth (nearest
+  // neighbour, the camera scaled with it) before sending: at 256 px a
+  // comparison's 3x3 neighbourhood still spans a few centimetres at room
+  // depths, and a 518 x 388 keyframe's depth costs a quarter of the bytes.
+  int depth_width = 256;
   void Check() const;
 };
 

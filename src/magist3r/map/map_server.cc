@@ -204,6 +204,7 @@ MessageOptions MapServer::MessageNeeds() const {
   o.descriptor = detector_->shared_descriptor();
   o.orb = options_.loop.orb;
   o.keyframe_dense = options_.merge == MergeStrategy::kJoint;
+  o.keyframe_depth_width = options_.free_space.depth_width;
   return o;
 }
 

@@ -1,4 +1,5 @@
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <thread>
 
@@ -543,6 +544,82 @@ TEST(MapServer, FeaturesComputedByTheAgentGiveTheSameRunWithSmallerMessages) {
   server.FinishAgent(seqs[0]->name());
   server.Finish();
   EXPECT_EQ(server.report().submaps, 1);
+}
+
+// Only the free-space check reads the keyframe's depth on the server, and it
+// needs no more than LinkValidatorOptions::depth_width: the agent resizes the
+// depth (nearest neighbour, the camera scaled with it). At 320 x 240 the
+// depth travels at 256 x 192; the links and poses are those of the full
+// depth, and the free-space check reads nearly the same share.
+TEST(MapServer, TheKeyframeDepthTravelsAtTheWidthTheFreeSpaceCheckAsksFor) {
+  const auto seqs = TwoBoxRoomAgents();
+  MapServer full(MapServerOptions{}), small(MapServerOptions{});
+  MessageOptions needs_full = full.MessageNeeds();
+  needs_full.keyframe_depth_width = 0;
+  const MessageOptions needs_small = small.MessageNeeds();
+  ASSERT_EQ(needs_small.keyframe_depth_width, LinkValidatorOptions{}.depth_width);
+  ASSERT_EQ(needs_small.keyframe_depth_width, 256);
+  std::size_t bytes_full = 0, bytes_small = 0;
+  for (MapServer* server : {&full, &small}) {
+    const MessageOptions& needs = server == &small ? needs_small : needs_full;
+    for (const auto& s : seqs) server->RegisterAgent(s->name());
+    for (const auto& s : seqs) {
+      SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+      so.width = 0;
+      SimulatedSource source(so);
+      AgentPipeline pipeline(*s, source, Options());
+      pipeline.SetSubmapCallback([&](const AgentMap& map, int index) {
+        SubmapMessage m = MakeSubmapMessage(map, index, needs);
+        const DenseFrame* kf = m.submap.Dense(m.submap.Keyframe().frame);
+        ASSERT_NE(kf, nullptr);
+        const SubmapFrame& f = m.submap.Keyframe();
+        if (server == &small) {
+          ASSERT_EQ(kf->depth.width, 256);
+          ASSERT_EQ(kf->depth.height, 192);
+          EXPECT_EQ(kf->camera.width, 256);
+          EXPECT_NEAR(kf->camera.fx, f.camera.fx * 0.8, 1e-9);
+          // A pixel of the small map holds the depth of the full map's pixel
+          // under its centre.
+          const DenseFrame* whole = map.submap(index).Dense(f.frame);
+          ASSERT_NE(whole, nullptr);
+          for (const auto& [u, v] : {std::pair{10, 20}, {128, 96}, {250, 190}}) {
+            const Eigen::Vector2d p = f.camera.Project(kf->camera.Unproject(Eigen::Vector2d(u, v), 1.0));
+            EXPECT_EQ(kf->depth.at(u, v), whole->depth.at(static_cast<int>(std::floor(p.x() + 0.5)),
+                                                           static_cast<int>(std::floor(p.y() + 0.5))));
+          }
+        } else {
+          EXPECT_EQ(kf->depth.width, 320);
+        }
+        (server == &small ? bytes_small : bytes_full) += MessageBytes(m);
+        server->Submit(std::move(m));
+      });
+      pipeline.Run();
+      server->FinishAgent(s->name());
+    }
+    server->Finish();
+  }
+  EXPECT_LT(bytes_small, bytes_full);
+  ASSERT_GT(full.report().accepted_inter, 0);
+  EXPECT_EQ(small.report().accepted_inter, full.report().accepted_inter);
+  EXPECT_EQ(small.report().components.size(), full.report().components.size());
+  std::map<std::pair<int, int>, double> violation;
+  for (const LoopRecord& l : full.report().loops)
+    if (l.free_space_violation >= 0) violation[{l.query_submap, l.candidate_submap}] = l.free_space_violation;
+  int compared = 0;
+  for (const LoopRecord& l : small.report().loops) {
+    auto it = violation.find({l.query_submap, l.candidate_submap});
+    if (l.free_space_violation < 0 || it == violation.end()) continue;
+    EXPECT_NEAR(l.free_space_violation, it->second, 0.02);
+    ++compared;
+  }
+  EXPECT_GT(compared, 0);
+  for (const auto& s : seqs) {
+    const AgentMap& x = full.agent_map(s->name());
+    const AgentMap& y = small.agent_map(s->name());
+    ASSERT_EQ(x.NumSubmaps(), y.NumSubmaps());
+    for (int i = 0; i < x.NumSubmaps(); ++i)
+      EXPECT_LT((x.WorldFromSubmap(i).translation - y.WorldFromSubmap(i).translation).norm(), 1e-9);
+  }
 }
 
 TEST(MapServer, BadOptionsAndUnknownAgents) {

@@ -1,5 +1,10 @@
 #include "magist3r/map/messages.h"
 
+#include <algorithm>
+#include <cmath>
+
+#include "magist3r/frontend/resample.h"
+
 namespace magist3r {
 
 SubmapMessage MakeSubmapMessage(const AgentMap& map, int index, const MessageOptions& options) {
@@ -14,7 +19,16 @@ SubmapMessage MakeSubmapMessage(const AgentMap& map, int index, const MessageOpt
     m.descriptor = options.descriptor->Compute(m.submap, *features);
     m.features = std::move(features);
   }
-  if (!options.keyframe_dense && m.features) m.submap.KeepKeyframeDepthOnly();
+  if (!options.keyframe_dense && m.features) {
+    m.submap.KeepKeyframeDepthOnly();
+    const int w = options.keyframe_depth_width;
+    for (DenseFrame& d : m.submap.dense) {
+      if (w <= 0 || d.depth.empty() || d.depth.width <= w) continue;
+      const int h = std::max(1, static_cast<int>(std::lround(static_cast<double>(d.depth.height) * w / d.depth.width)));
+      d.depth = ResizeDepthNearest(d.depth, w, h);
+      d.camera = d.camera.Scaled(w, h);
+    }
+  }
   m.agent_from_submap = map.WorldFromSubmap(index);
   for (const SubmapEdge& e : map.edges()) {
     if (e.source == index) {

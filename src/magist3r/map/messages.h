@@ -47,6 +47,10 @@ struct MessageOptions {
   // depth): the joint merger and server-side features read it. Otherwise
   // only the keyframe's depth travels (the free-space check of a link).
   bool keyframe_dense = true;
+  // When only the keyframe's depth travels: resize it (nearest neighbour, the
+  // camera scaled with it) to at most this width (0: as predicted). The
+  // server's free-space check asks for LinkValidatorOptions::depth_width.
+  int keyframe_depth_width = 0;
 };
 
 // The `joint` inter-agent merge asks the agents' point-map source for one

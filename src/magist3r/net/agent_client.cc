@@ -149,6 +149,7 @@ HelloResult AgentClient::Hello(const AgentSequence* sequence) {
   r.descriptor_dimension = reply.descriptor_dimension();
   r.orb = DecodeOrbOptions(reply.orb());
   r.keyframe_dense = reply.keyframe_dense();
+  r.keyframe_depth_width = reply.keyframe_depth_width();
   r.durable_submaps = reply.durable_submaps();
   r.serve_frames = reply.serve_frames();
   return r;

@@ -50,6 +50,7 @@ struct HelloResult {
   int descriptor_dimension = 0;
   OrbOptions orb;
   bool keyframe_dense = false;
+  int keyframe_depth_width = 0;  // 0: as predicted
   int durable_submaps = 0;
   bool serve_frames = false;  // the server will ask for frames (joint, magma)
 };

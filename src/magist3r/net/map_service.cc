@@ -145,6 +145,7 @@ class MapService::Impl final : public v1::MapService::Service {
       reply->set_descriptor_dimension(needs.descriptor ? needs.descriptor->dimension() : 0);
       EncodeOrbOptions(needs.orb, reply->mutable_orb());
       reply->set_keyframe_dense(needs.keyframe_dense);
+      reply->set_keyframe_depth_width(needs.keyframe_depth_width);
       reply->set_durable_submaps(state->durable);
       if (s_.options_.frames) {
         if (req->has_sequence())
