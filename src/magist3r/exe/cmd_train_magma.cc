@@ -249,10 +249,17 @@ void RunTrain(TrainArgs a) {
                     {"data", a.data}, {"val_data", a.val_data}, {"train_samples", train.samples.size()},
                     {"val_samples", val.samples.size()}, {"backbone_resolution", a.resolution},
                     {"vggt_omega_weights", a.backbones.vggt_omega_weights},
-                    {"salad_weights", a.backbones.salad_weights}};
+                    {"salad_weights", a.backbones.salad_weights},
+                    {"world_size", a.train.data_parallel.world_size}};
   std::printf("train-magma: %lld parameters, %zu training and %zu validation merges (%.0f s to prepare), steps %d..%d\n",
               static_cast<long long>(trainer->num_parameters()), train.samples.size(), val.samples.size(), prep_s,
               trainer->step(), a.train.total_steps);
+  if (a.train.data_parallel.world_size > 1)
+    std::printf("train-magma: rank %d of %d (c10d Gloo, master %s): %d of every %d merges of a batch here\n",
+                a.train.data_parallel.rank, a.train.data_parallel.world_size, a.train.data_parallel.master.c_str(),
+                (a.batch + a.train.data_parallel.world_size - 1 - a.train.data_parallel.rank) /
+                    a.train.data_parallel.world_size,
+                a.batch);
   std::vector<const MagmaTrainSample*> val_ptrs;
   for (const auto& s : val.samples) val_ptrs.push_back(&s);
   auto validate = [&] {
@@ -270,7 +277,10 @@ void RunTrain(TrainArgs a) {
   if (trainer->step() == 0) validate();
   Timer timer;
   const int first = trainer->step();
-  ProgressBar bar("train-magma", static_cast<std::size_t>(std::max(0, a.train.total_steps - first)), !a.quiet);
+  // Data-parallel: every rank computes its share of each batch and writes the
+  // same weights into its own --out; rank 0 alone shows progress.
+  const bool show = !a.quiet && a.train.data_parallel.rank == 0;
+  ProgressBar bar("train-magma", static_cast<std::size_t>(std::max(0, a.train.total_steps - first)), show);
   MagmaLossValues last;
   while (trainer->step() < a.train.total_steps) {
     const int step = trainer->step();
@@ -475,6 +485,18 @@ void AddTrainMagmaCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--device", a->train.device, "Torch device")->capture_default_str();
   cmd->add_option("--threads", a->train.num_threads, "Torch intra-op threads (0 = default)")->capture_default_str();
+  cmd->add_option("--world-size", a->train.data_parallel.world_size,
+                  "Data-parallel training (c10d Gloo): processes in all, each started with the same options and "
+                  "its own --rank and --out")
+      ->capture_default_str();
+  cmd->add_option("--rank", a->train.data_parallel.rank, "Data-parallel: this process's rank in [0, --world-size)")
+      ->capture_default_str();
+  cmd->add_option("--master", a->train.data_parallel.master,
+                  "Data-parallel: HOST:PORT of rank 0 (its rendezvous store)")
+      ->capture_default_str();
+  cmd->add_option("--dist-timeout", a->train.data_parallel.timeout_seconds,
+                  "Data-parallel: seconds to wait for the other ranks")
+      ->capture_default_str();
   cmd->add_flag("--quiet", a->quiet, "No progress bars");
   cmd->callback([a] { RunTrain(*a); });
 }

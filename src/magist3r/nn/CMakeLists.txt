@@ -14,6 +14,7 @@ find_package(Torch REQUIRED)
 magist3r_library(nn
   SOURCES
     torch_runtime.cc
+    data_parallel.cc
     config_json.cc
     vggt/vggt_config.cc
     vggt/layers.cc
@@ -40,6 +41,18 @@ magist3r_library(nn
     magma/magma_trainer.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
+# Data-parallel training: c10d's ProcessGroupGloo (in Debian's libtorch)
+# includes the Gloo headers of libgloo-dev; without them it is compiled out.
+find_path(GLOO_INCLUDE_DIR gloo/context.h)
+find_library(GLOO_LIBRARY gloo)
+if(GLOO_INCLUDE_DIR AND GLOO_LIBRARY)
+  message(STATUS "magist3r: data-parallel training with c10d Gloo (${GLOO_LIBRARY})")
+  set_source_files_properties(data_parallel.cc PROPERTIES COMPILE_DEFINITIONS "USE_C10D_GLOO;MAGIST3R_HAVE_GLOO"
+                            SKIP_PRECOMPILE_HEADERS ON)
+  target_link_libraries(magist3r_nn PRIVATE ${GLOO_LIBRARY})
+else()
+  message(STATUS "magist3r: no libgloo-dev: data-parallel training compiled out")
+endif()
 # torch/torch.h is most of the compile time: one precompiled header for the folder.
 target_precompile_headers(magist3r_nn PRIVATE <torch/torch.h>)
 

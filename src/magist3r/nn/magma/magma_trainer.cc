@@ -12,6 +12,7 @@
 #include "magist3r/io/safetensors.h"
 #include "magist3r/nn/magma/magma_model.h"
 #include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/nn/data_parallel.h"
 #include "magist3r/nn/torch_runtime.h"
 #include "magist3r/nn/vggt/weights.h"
 #include "magist3r/util/check.h"
@@ -214,7 +215,16 @@ void MagmaTrainOptions::Check() const {
                    "loss weights (--w-reg, --w-pose, --w-geo) must be >= 0 and not all 0, got ", w_reg, ", ", w_pose,
                    ", ", w_geo);
   MAGIST3R_REQUIRE(num_threads >= 0 && num_threads <= 1024, "--threads must be in [0, 1024], got ", num_threads);
+  const MagmaDataParallel& d = data_parallel;
+  MAGIST3R_REQUIRE(d.world_size >= 1 && d.world_size <= 1024, "--world-size must be in [1, 1024], got ", d.world_size);
+  MAGIST3R_REQUIRE(d.rank >= 0 && d.rank < d.world_size, "--rank must be in [0, --world-size ", d.world_size,
+                   "), got ", d.rank);
+  MAGIST3R_REQUIRE(d.world_size == 1 || nn::DataParallelAvailable(), "--world-size ", d.world_size,
+                   ": this binary was built without c10d Gloo (install libgloo-dev and rebuild), so it trains in "
+                   "one process only");
 }
+
+bool MagmaDataParallelAvailable() { return nn::DataParallelAvailable(); }
 
 std::vector<float> PoseEncodingOf(const double* cam_from_global, const double* intrinsics, int width, int height,
                                   double scale) {
@@ -253,6 +263,37 @@ struct MagmaTrainer::Impl {
   std::unique_ptr<torch::optim::AdamW> optimizer;
   std::vector<std::pair<std::string, torch::Tensor>> params;  // trainable, by checkpoint name
   int step = 0;
+  std::unique_ptr<nn::DataParallelGroup> group;  // world size > 1 only
+
+  int world() const { return group ? group->world_size() : 1; }
+  int rank() const { return group ? group->rank() : 0; }
+
+  // Gradients and the batch's loss sums summed over the ranks.
+  void AllReduce(MagmaLossValues* sum) {
+    if (!group) return;
+    // A parameter some rank's samples reached has a gradient everywhere
+    // (zeros where they did not), as one process's batch would give it.
+    torch::Tensor defined = torch::zeros({static_cast<int64_t>(params.size())}, torch::kFloat32);
+    for (std::size_t i = 0; i < params.size(); ++i)
+      if (params[i].second.grad().defined()) defined[static_cast<int64_t>(i)] = 1.0f;
+    std::vector<torch::Tensor> flags = {defined};
+    group->AllReduceSum(flags);
+    std::vector<torch::Tensor> grads;
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      if (flags[0][static_cast<int64_t>(i)].item<float>() == 0) continue;
+      torch::Tensor& p = params[i].second;
+      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+      grads.push_back(p.grad());
+    }
+    group->AllReduceSum(grads);
+    std::vector<torch::Tensor> losses = {
+        torch::tensor({sum->total, sum->reg, sum->pose, sum->geo}, torch::kFloat64)};
+    group->AllReduceSum(losses);
+    sum->total = losses[0][0].item<double>();
+    sum->reg = losses[0][1].item<double>();
+    sum->pose = losses[0][2].item<double>();
+    sum->geo = losses[0][3].item<double>();
+  }
 
   magma::MagmaInputs Inputs(const MagmaTrainSample& s) const {
     s.Check(config);
@@ -288,6 +329,17 @@ std::unique_ptr<MagmaTrainer> MagmaTrainer::Create(const MagmaTrainOptions& opti
     magma::RandomizeMagmaWeights(*impl.model, options.seed);
   }
   impl.model->train();
+  if (options.data_parallel.world_size > 1) {
+    nn::DataParallelOptions d;
+    d.world_size = options.data_parallel.world_size;
+    d.rank = options.data_parallel.rank;
+    d.master = options.data_parallel.master;
+    d.timeout_seconds = options.data_parallel.timeout_seconds;
+    impl.group = std::make_unique<nn::DataParallelGroup>(d);
+    std::vector<torch::Tensor> weights;
+    for (const auto& item : impl.model->named_parameters(true)) weights.push_back(item.value());
+    impl.group->Broadcast(weights);
+  }
   std::vector<torch::Tensor> tensors;
   // The port registers its parameters without gradients (inference); all of MAGMA trains.
   for (const auto& item : impl.model->named_parameters(true)) {
@@ -371,6 +423,7 @@ MagmaLossValues MagmaTrainer::Step(const std::vector<const MagmaTrainSample*>& b
   MagmaLossValues sum;
   const double b = static_cast<double>(batch.size());
   for (std::size_t i = 0; i < batch.size(); ++i) {
+    if (static_cast<int>(i % impl.world()) != impl.rank()) continue;  // another rank's share
     const MagmaTrainSample& s = *batch[i];
     const magma::MagmaOutput out = impl.model->forward(impl.Inputs(s));
     const auto [j, k] = DrawPair(s, impl.options.seed, impl.step, static_cast<int>(i));
@@ -385,6 +438,7 @@ MagmaLossValues MagmaTrainer::Step(const std::vector<const MagmaTrainSample*>& b
     sum.pose += v.pose / b;
     sum.geo += v.geo / b;
   }
+  impl.AllReduce(&sum);
   std::vector<torch::Tensor> tensors;
   for (const auto& [name, p] : impl.params)
     if (p.grad().defined()) tensors.push_back(p);

@@ -63,6 +63,23 @@ struct MagmaLossValues {
   double lr = 0;         // of the step (Step only)
 };
 
+// Data-parallel training (c10d Gloo, nn/data_parallel.h): world_size
+// processes, each started with its rank, meet at rank 0's master address.
+// Every rank is given the same global batch and computes the samples i with
+// i % world_size == rank; the gradients are summed over the ranks before
+// clipping and AdamW, so every rank takes the step one process would take on
+// the whole batch (up to the order of float sums). Rank 0's initial weights
+// are broadcast to the others.
+struct MagmaDataParallel {
+  int world_size = 1;
+  int rank = 0;
+  std::string master = "127.0.0.1:29500";  // host:port of rank 0
+  double timeout_seconds = 300;
+};
+
+// Whether this build has c10d Gloo (Debian's libgloo-dev at build time).
+bool MagmaDataParallelAvailable();
+
 struct MagmaTrainOptions {
   std::string config;        // JSON; empty = the released model
   std::string init_weights;  // start from these weights; empty = random init from `seed`
@@ -77,6 +94,7 @@ struct MagmaTrainOptions {
   double beta = 1.0;  // the paper's
   double w_reg = 1.0, w_pose = 1.0, w_geo = 0.8;
   std::uint64_t seed = 0;
+  MagmaDataParallel data_parallel;
 
   // Throws magist3r::Error naming the bad option.
   void Check() const;
@@ -92,6 +110,8 @@ class MagmaTrainer {
   ~MagmaTrainer();
 
   // One optimiser step on the batch; returns its losses (before the step).
+  // Data-parallel: the same global batch on every rank (this rank computes
+  // its share), the losses those of the whole batch.
   MagmaLossValues Step(const std::vector<const MagmaTrainSample*>& batch);
   // Mean losses without gradients (validation); draws as at step `step()`.
   MagmaLossValues Evaluate(const std::vector<const MagmaTrainSample*>& samples);

@@ -8,6 +8,13 @@
 #include <fstream>
 #include <random>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -241,6 +248,133 @@ TEST(MagmaTrainer, ResumeTakesTheSameNextStepAsAnUninterruptedRun) {
   ro.weights = dir + "/resumed.safetensors";
   ro.config = kDevConfig;
   EXPECT_NO_THROW(MagmaRunner::Create(ro));
+}
+
+// Data-parallel training over two real processes on loopback (c10d Gloo):
+// the test re-runs its own binary as rank 1. Three samples per step, so the
+// shares are uneven (rank 0 computes samples 0 and 2, rank 1 sample 1). Both
+// ranks end with the same weights, and those are the weights of one process
+// given the whole batch, up to the order of the float sums.
+constexpr const char* kRankVariable = "MAGIST3R_TEST_DATA_PARALLEL_RANK1";
+
+int FreeLoopbackPort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  socklen_t len = sizeof a;
+  const bool ok = bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+                  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0;
+  close(fd);
+  return ok ? ntohs(a.sin_port) : 0;
+}
+
+TEST(MagmaTrainer, DataParallelOverTwoProcessesTakesTheStepsOfOneProcess) {
+  if (!MagmaDataParallelAvailable()) GTEST_SKIP() << "built without c10d Gloo (libgloo-dev)";
+  const char* child = std::getenv(kRankVariable);
+  const std::string dir = child ? std::string(child) : ::testing::TempDir() + "/magma_data_parallel";
+  const MagmaTrainSample a = DevSample(1), b = DevSample(2), c = DevSample(3);
+  const std::vector<const MagmaTrainSample*> batch = {&a, &b, &c};
+  auto train = [&](MagmaTrainOptions o, const std::string& weights) {
+    auto t = MagmaTrainer::Create(o);
+    std::vector<MagmaLossValues> v;
+    for (int i = 0; i < 3; ++i) v.push_back(t->Step(batch));
+    t->SaveWeights(weights);
+    return v;
+  };
+  MagmaTrainOptions o = DevOptions();
+  o.data_parallel.world_size = 2;
+  if (child) {  // rank 1, started by rank 0 below
+    std::ifstream port_file(dir + "/port");
+    std::string master;
+    port_file >> master;
+    o.data_parallel.rank = 1;
+    o.data_parallel.master = master;
+    o.data_parallel.timeout_seconds = 60;
+    train(o, dir + "/rank1.safetensors");
+    return;
+  }
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const int port = FreeLoopbackPort();
+  ASSERT_GT(port, 0);
+  o.data_parallel.master = "127.0.0.1:" + std::to_string(port);
+  o.data_parallel.timeout_seconds = 60;
+  std::ofstream(dir + "/port") << o.data_parallel.master << "\n";
+  // Rank 1: this binary, this test only.
+  const std::string self = std::filesystem::read_symlink("/proc/self/exe");
+  const std::string filter = "--gtest_filter=MagmaTrainer.DataParallelOverTwoProcessesTakesTheStepsOfOneProcess";
+  std::vector<std::string> env_strings = {std::string(kRankVariable) + "=" + dir};
+  for (char** e = environ; *e != nullptr; ++e) env_strings.emplace_back(*e);
+  std::vector<char*> envp, argv = {const_cast<char*>(self.c_str()), const_cast<char*>(filter.c_str()), nullptr};
+  for (std::string& e : env_strings) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    execve(self.c_str(), argv.data(), envp.data());
+    _exit(127);
+  }
+  std::vector<MagmaLossValues> parallel;
+  try {
+    parallel = train(o, dir + "/rank0.safetensors");
+  } catch (const std::exception& e) {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    FAIL() << e.what();
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "rank 1 failed (status " << status << ")";
+
+  const std::vector<MagmaLossValues> one = train(DevOptions(), dir + "/one.safetensors");
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(parallel[i].total, one[i].total, 1e-5 * std::abs(one[i].total)) << "step " << i;
+    EXPECT_NEAR(parallel[i].geo, one[i].geo, 1e-5 * std::abs(one[i].geo) + 1e-9) << "step " << i;
+    EXPECT_NEAR(parallel[i].grad_norm, one[i].grad_norm, 1e-4 * one[i].grad_norm) << "step " << i;
+  }
+  auto r0 = SafetensorsFile::Open(dir + "/rank0.safetensors");
+  auto r1 = SafetensorsFile::Open(dir + "/rank1.safetensors");
+  auto single = SafetensorsFile::Open(dir + "/one.safetensors");
+  ASSERT_EQ(r0->Names(), single->Names());
+  double worst = 0, moved = 0;
+  for (const std::string& name : r0->Names()) {
+    const std::vector<float> x = r0->Get(name).ToFloat(), y = r1->Get(name).ToFloat(), z = single->Get(name).ToFloat();
+    EXPECT_EQ(x, y) << name << ": the ranks' weights differ";
+    for (std::size_t i = 0; i < x.size(); ++i) worst = std::max(worst, static_cast<double>(std::abs(x[i] - z[i])));
+  }
+  // Three steps at lr 1e-3 move the weights by about 3e-3; the data-parallel
+  // run must land on the one-process run's weights far closer than that.
+  auto init = MagmaTrainer::Create(DevOptions());
+  init->SaveWeights(dir + "/init.safetensors");
+  auto w_init = SafetensorsFile::Open(dir + "/init.safetensors");
+  for (const std::string& name : single->Names()) {
+    const std::vector<float> x = single->Get(name).ToFloat(), y = w_init->Get(name).ToFloat();
+    for (std::size_t i = 0; i < x.size(); ++i) moved = std::max(moved, static_cast<double>(std::abs(x[i] - y[i])));
+  }
+  EXPECT_GT(moved, 1e-3);
+  EXPECT_LT(worst, 1e-5) << "largest difference to the one-process weights";
+}
+
+TEST(MagmaTrainer, DataParallelOptionsAreNamed) {
+  MagmaTrainOptions o = DevOptions();
+  o.data_parallel.world_size = 2;
+  o.data_parallel.rank = 2;
+  try {
+    MagmaTrainer::Create(o);
+    FAIL() << "rank 2 of 2 accepted";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("--rank must be in [0, --world-size 2), got 2"));
+  }
+  o.data_parallel.rank = 1;
+  o.data_parallel.master = "no-port";
+  try {
+    MagmaTrainer::Create(o);
+    FAIL() << "a master without a port accepted";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr(MagmaDataParallelAvailable() ? "--master: expected HOST:PORT" : "libgloo-dev"));
+  }
 }
 
 std::string ResumeError(const std::string& path, const MagmaTrainOptions& o) {
