@@ -147,7 +147,7 @@ void AddAgentCommand(CLI::App& app) {
   cmd->add_option("--server", a->client.server, "The map server, HOST:PORT")->required();
   cmd->add_option("--dataset", a->dataset, "Dataset folder (or video file)")->required();
   cmd->add_option("--agent", a->client.agent, "This agent's name in the dataset (and on the server)")->required();
-  cmd->add_option("--format", a->format, "Dataset layout: auto, replica, aria, tum, scannet, images, video")
+  cmd->add_option("--format", a->format, "Dataset layout: auto, replica, aria, tum, scannet, scannetpp, ase, images, video")
       ->capture_default_str();
   cmd->add_option("--source", a->source.name, "Point-map source: " + PointMapSourceNames())->capture_default_str();
   cmd->add_option("--sim-preset", a->sim_preset, "simulated source: error model preset (mild, vggt-like, hard)")

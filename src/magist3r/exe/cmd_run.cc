@@ -331,7 +331,7 @@ void AddRunCommand(CLI::App& app) {
   auto* cmd = app.add_subcommand("run", "Reconstruct the agents of a dataset (trajectories, map, run.json)");
   RunOptions& o = args->options;
   cmd->add_option("--dataset", args->dataset, "Dataset folder (or video file)")->required();
-  cmd->add_option("--format", args->format, "Dataset layout: auto, replica, aria, tum, scannet, images, video")
+  cmd->add_option("--format", args->format, "Dataset layout: auto, replica, aria, tum, scannet, scannetpp, ase, images, video")
       ->capture_default_str();
   cmd->add_option("--agents", args->agents, "Comma-separated agent names, or 'all'")->capture_default_str();
   cmd->add_option("--out", args->out, "Output folder")->required();

@@ -36,7 +36,7 @@ void AddVocabularyCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-features", args->options.orb.max_features, "ORB features per image")
       ->capture_default_str();
-  cmd->add_option("--format", args->options.dataset.format, "Dataset layout (auto, replica, aria, tum, scannet, images, video)")
+  cmd->add_option("--format", args->options.dataset.format, "Dataset layout (auto, replica, aria, tum, scannet, scannetpp, ase, images, video)")
       ->capture_default_str();
   cmd->callback([args] {
     VocabularyTrainingSummary s;

@@ -10,6 +10,8 @@ magist3r_library(io
     ply.cc
     replica_dataset.cc
     scannet_dataset.cc
+    scannetpp_dataset.cc
+    ase_dataset.cc
     safetensors.cc
     trajectory.cc
     tum_dataset.cc
@@ -24,3 +26,6 @@ magist3r_test(io_test
     io_test_util.cc
   DEPS magist3r_io)
 magist3r_test(safetensors_test SOURCES safetensors_test.cc DEPS magist3r_io)
+# The ScanNet++ and ASE readers on scenes written from the test-support
+# library's generated box room.
+magist3r_test(dataset_formats_test SOURCES dataset_formats_test.cc io_test_util.cc DEPS magist3r_io magist3r_testing)

@@ -14,11 +14,12 @@ namespace fs = std::filesystem;
 namespace magist3r {
 
 void DatasetOptions::Check() const {
-  static const char* kFormats[] = {"auto", "replica", "aria", "tum", "scannet", "images", "video"};
+  static const char* kFormats[] = {"auto", "replica", "aria", "tum", "scannet", "scannetpp", "ase", "images", "video"};
   bool known = false;
   for (const char* f : kFormats) known = known || format == f;
   MAGIST3R_REQUIRE(known, "--format: unknown format '", format,
-                   "' (auto, replica, aria, tum, scannet, images, video)");
+                   "' (auto, replica, aria, tum, scannet, scannetpp, ase, images, video)");
+  MAGIST3R_REQUIRE(ase_size >= 16 && ase_size <= 4096, "--ase-size must be in [16, 4096], got ", ase_size);
   MAGIST3R_REQUIRE(stride >= 1, "DatasetOptions.stride must be >= 1, got ", stride);
   MAGIST3R_REQUIRE(std::isfinite(fps) && fps > 0, "DatasetOptions.fps must be positive, got ",
                    fps);
@@ -70,6 +71,10 @@ std::string DetectFolderFormat(const fs::path& dir) {
   if (fs::is_directory(dir / "color", ec) && fs::is_directory(dir / "depth", ec) &&
       fs::is_directory(dir / "pose", ec) && fs::is_directory(dir / "intrinsic", ec))
     return "scannet";
+  if (fs::is_regular_file(dir / "iphone" / "pose_intrinsic_imu.json", ec) ||
+      fs::is_regular_file(dir / "pose_intrinsic_imu.json", ec))
+    return "scannetpp";
+  if (fs::is_directory(dir / "rgb", ec) && fs::is_regular_file(dir / "trajectory.csv", ec)) return "ase";
   if (fs::is_directory(dir / "results", ec)) return "auto-replica";
   // A subfolder with any results entry (even a broken one) makes a
   // Replica-layout scene, so that the reader names what is wrong with it.
@@ -108,7 +113,8 @@ std::unique_ptr<Dataset> OpenDataset(const std::string& path, const DatasetOptio
   if (format == "auto") {
     format = DetectFolderFormat(path);
     MAGIST3R_REQUIRE(!format.empty(), "cannot tell the dataset format of folder ", path,
-                     ": no rgb.txt (tum), no color/ depth/ pose/ intrinsic/ folders (scannet), no subfolder "
+                     ": no rgb.txt (tum), no color/ depth/ pose/ intrinsic/ folders (scannet), no "
+                     "iphone/pose_intrinsic_imu.json (scannetpp), no rgb/ with trajectory.csv (ase), no subfolder "
                      "with results/ (replica/aria), no .jpg/.png "
                      "images and no videos in it");
     if (format == "auto-replica") {
@@ -119,6 +125,8 @@ std::unique_ptr<Dataset> OpenDataset(const std::string& path, const DatasetOptio
   if (format == "replica" || format == "aria") return OpenReplicaDataset(path, replica_format, options);
   if (format == "tum") return OpenTumDataset(path, options);
   if (format == "scannet") return OpenScanNetDataset(path, options);
+  if (format == "scannetpp") return OpenScanNetPPDataset(path, options);
+  if (format == "ase") return OpenAseDataset(path, options);
   if (format == "images") return OpenImageFolderDataset(path, options);
   MAGIST3R_CHECK(format == "video", format);
   return OpenVideoDataset(path, options);

@@ -52,6 +52,9 @@ struct DatasetOptions {
   // unreadable folder, bad frames or poses) is an error naming it; with this
   // set it is left out with a warning and listed in Dataset::skipped_agents.
   bool skip_bad_agents = false;
+  // For "ase": the side of the upright pinhole camera the fisheye frames are
+  // rectified into (the fisheye's focal length scaled by side / 512).
+  int ase_size = 512;
 
   void Check() const;
 };

@@ -29,6 +29,31 @@
 //   (registered sensors: one centre and orientation). Frames are the numbered
 //   colour images; each needs its depth map and pose file. Timestamps n / fps.
 //   One agent named after the folder. Auto-detected by the four folders.
+// "scannetpp" (ScanNet++ iPhone data, frames extracted by the ScanNet++
+//   toolkit's prepare_iphone_data): SCENE/iphone/ (or that folder itself)
+//   with rgb/frame_%06d.jpg, depth/frame_%06d.png (16-bit millimetres, 256 x
+//   192; optional) and pose_intrinsic_imu.json: per frame name "intrinsic"
+//   (3x3 at the colour size), "aligned_pose" (camera-to-world 4x4 in the
+//   laser scan's frame, OpenCV axes, as the toolkit back-projects with it;
+//   "pose" when there is no aligned one), "timestamp" (seconds). As for
+//   "scannet", the agent's camera is the depth camera (the intrinsic scaled
+//   by depth width / colour width, as the toolkit scales it) and the colour
+//   frames are resampled into it. A frame without an entry has no ground
+//   truth. One agent named after the scene folder. Auto-detected by
+//   pose_intrinsic_imu.json.
+// "ase" (Aria Synthetic Environments): SCENE/rgb/vignette%07d.jpg (704 or
+//   1408 px square, Aria's fisheye RGB camera), optional
+//   SCENE/depth/depth%07d.png (16-bit millimetres along the ray from the
+//   camera centre) and SCENE/trajectory.csv (a header, then per frame
+//   graph_uid, tracking_timestamp_us, utc_timestamp_ns, tx ty tz, qx qy qz qw
+//   of world_from_device). The calibration is the dataset's one
+//   (projectaria_tools' getAseRgbCalibration: Fisheye624 and the RGB
+//   camera's pose on the device). Frames are rectified into an upright
+//   pinhole camera of ase_size x ase_size (default 512, the fisheye's focal
+//   length at 512; the image turned 90 degrees clockwise as the ASE tutorial
+//   shows it): colour bilinear, depth nearest and converted to z-depth;
+//   outside the fisheye's valid radius black and no depth. One agent named
+//   after the scene folder. Auto-detected by rgb/ and trajectory.csv.
 // "images": the .jpg/.jpeg/.png files of a folder sorted by name, one agent
 //   named after the folder; camera.json in the folder, else a centred camera
 //   with default_hfov_deg; timestamps index / fps.
@@ -49,6 +74,7 @@
 #include <memory>
 #include <string>
 
+#include "magist3r/geometry/fisheye624.h"
 #include "magist3r/io/dataset.h"
 
 namespace magist3r {
@@ -58,6 +84,19 @@ std::unique_ptr<Dataset> OpenReplicaDataset(const std::string& scene, const std:
                                             const DatasetOptions& options);
 std::unique_ptr<Dataset> OpenTumDataset(const std::string& folder, const DatasetOptions& options);
 std::unique_ptr<Dataset> OpenScanNetDataset(const std::string& scene, const DatasetOptions& options);
+std::unique_ptr<Dataset> OpenScanNetPPDataset(const std::string& scene, const DatasetOptions& options);
+std::unique_ptr<Dataset> OpenAseDataset(const std::string& scene, const DatasetOptions& options);
+
+// The ASE calibration (for the reader and the fixtures of the tests): the
+// RGB fisheye at 704 or 1408 px, its valid radius, the camera's pose on the
+// device, the rectified pinhole camera of `size` px, and the upright
+// camera's pose in the fisheye camera's frame (a 90-degree turn).
+Fisheye624 AseRgbFisheye(int image_size);
+double AseRgbValidRadius(int image_size);
+Rigid3d AseDeviceFromRgbCamera();
+PinholeCamera AseRectifiedCamera(int size);
+Rigid3d AseFisheyeFromUpright();
+
 std::unique_ptr<Dataset> OpenImageFolderDataset(const std::string& folder,
                                                 const DatasetOptions& options);
 std::unique_ptr<Dataset> OpenVideoDataset(const std::string& path, const DatasetOptions& options);

@@ -8,7 +8,7 @@
 # box-room agents' submap messages (agent_messages: the scale benchmarks). Built
 # always: the benchmarks use it too.
 magist3r_library(testing
-  SOURCES testing_scene.cc testing_rooms.cc synthetic_pose_graph.cc scene_fixture.cc tcp_proxy.cc
+  SOURCES testing_scene.cc testing_rooms.cc synthetic_pose_graph.cc scene_fixture.cc tcp_proxy.cc dataset_fixtures.cc
           agent_messages.cc
   DEPS magist3r_map magist3r_synthetic magist3r_frontend magist3r_loop magist3r_backend magist3r_eval magist3r_io
        magist3r_geometry)
