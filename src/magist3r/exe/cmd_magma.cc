@@ -41,6 +41,7 @@ struct MagmaBenchArgs {
   int views = 10;
   int repeat = 2;
   bool train = false;  // time training steps (forward, backward, AdamW) instead
+  std::string mixed_precision = "off";  // --train: off or bf16
 };
 
 void AddRunnerOptions(CLI::App* cmd, MagmaRunnerOptions& o) {
@@ -137,6 +138,7 @@ void RunMagmaTrainBench(const MagmaBenchArgs& args) {
   o.device = args.runner.device;
   o.num_threads = args.runner.num_threads;
   o.warmup_steps = 0;
+  o.mixed_precision = args.mixed_precision;
   Timer load_timer;
   auto trainer = MagmaTrainer::Create(o);
   const double load_s = load_timer.Seconds();
@@ -167,8 +169,10 @@ void RunMagmaTrainBench(const MagmaBenchArgs& args) {
     const float K[9] = {static_cast<float>(res), 0, res / 2.0f, 0, static_cast<float>(res), res / 2.0f, 0, 0, 1};
     s.gt_intrinsics.insert(s.gt_intrinsics.end(), K, K + 9);
   }
-  std::printf("magma-bench --train: %lld parameters, device %s, one merge of %d references + %d new views per step\n",
-              static_cast<long long>(trainer->num_parameters()), o.device.c_str(), args.refs, args.views);
+  std::printf("magma-bench --train: %lld parameters, device %s, mixed precision %s, one merge of %d references + %d "
+              "new views per step\n",
+              static_cast<long long>(trainer->num_parameters()), o.device.c_str(), o.mixed_precision.c_str(), args.refs,
+              args.views);
   std::printf("  model and optimiser ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
   const BenchRuns t = TimeRuns(
       args.repeat, [&] { trainer->Step({&s}); }, [&](double x) { return StrCat(x, " s per training step"); });
@@ -226,6 +230,8 @@ void AddMagmaCommand(CLI::App& app) {
   bcmd->add_option("--views", bench->views, "New views per merge")->capture_default_str();
   bcmd->add_option("--repeat", bench->repeat, "Timed runs")->capture_default_str();
   bcmd->add_flag("--train", bench->train, "Time training steps (forward, backward, AdamW) on one random merge");
+  bcmd->add_option("--mixed-precision", bench->mixed_precision, "--train: off (float32) or bf16 autocast")
+      ->capture_default_str();
   AddRunnerOptions(bcmd, bench->runner);
   bcmd->callback([bench] { RunMagmaBench(*bench); });
 }

@@ -250,7 +250,8 @@ void RunTrain(TrainArgs a) {
                     {"val_samples", val.samples.size()}, {"backbone_resolution", a.resolution},
                     {"vggt_omega_weights", a.backbones.vggt_omega_weights},
                     {"salad_weights", a.backbones.salad_weights},
-                    {"world_size", a.train.data_parallel.world_size}};
+                    {"world_size", a.train.data_parallel.world_size},
+                    {"mixed_precision", a.train.mixed_precision}};
   std::printf("train-magma: %lld parameters, %zu training and %zu validation merges (%.0f s to prepare), steps %d..%d\n",
               static_cast<long long>(trainer->num_parameters()), train.samples.size(), val.samples.size(), prep_s,
               trainer->step(), a.train.total_steps);
@@ -485,6 +486,9 @@ void AddTrainMagmaCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--device", a->train.device, "Torch device")->capture_default_str();
   cmd->add_option("--threads", a->train.num_threads, "Torch intra-op threads (0 = default)")->capture_default_str();
+  cmd->add_option("--mixed-precision", a->train.mixed_precision,
+                  "off (float32) or bf16 (MAGMA's forward under bfloat16 autocast; losses and AdamW in float32)")
+      ->capture_default_str();
   cmd->add_option("--world-size", a->train.data_parallel.world_size,
                   "Data-parallel training (c10d Gloo): processes in all, each started with the same options and "
                   "its own --rank and --out")

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <Eigen/Geometry>
+#include <ATen/autocast_mode.h>
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
@@ -215,6 +216,9 @@ void MagmaTrainOptions::Check() const {
                    "loss weights (--w-reg, --w-pose, --w-geo) must be >= 0 and not all 0, got ", w_reg, ", ", w_pose,
                    ", ", w_geo);
   MAGIST3R_REQUIRE(num_threads >= 0 && num_threads <= 1024, "--threads must be in [0, 1024], got ", num_threads);
+  MAGIST3R_REQUIRE(mixed_precision == "off" || mixed_precision == "bf16",
+                   "--mixed-precision must be off or bf16 (float16 needs a gradient scaler, which LibTorch's C++ API "
+                   "lacks), got '", mixed_precision, "'");
   const MagmaDataParallel& d = data_parallel;
   MAGIST3R_REQUIRE(d.world_size >= 1 && d.world_size <= 1024, "--world-size must be in [1, 1024], got ", d.world_size);
   MAGIST3R_REQUIRE(d.rank >= 0 && d.rank < d.world_size, "--rank must be in [0, --world-size ", d.world_size,
@@ -255,6 +259,48 @@ MagmaLossValues MagmaLossesOf(const MagmaTrainSample& s, const std::vector<float
                                FromVector(pose_enc, {v, 9}, cpu), j, k, o));
 }
 
+namespace {
+
+// LibTorch's autocast in bfloat16 for the scope, on the device's type.
+class Bf16Autocast {
+ public:
+  Bf16Autocast(bool enable, const torch::Device& device) : active_(enable), cuda_(device.is_cuda()) {
+    if (!active_) return;
+    if (cuda_) {
+      prev_enabled_ = at::autocast::is_enabled();
+      prev_dtype_ = at::autocast::get_autocast_gpu_dtype();
+      at::autocast::set_enabled(true);
+      at::autocast::set_autocast_gpu_dtype(at::kBFloat16);
+    } else {
+      prev_enabled_ = at::autocast::is_cpu_enabled();
+      prev_dtype_ = at::autocast::get_autocast_cpu_dtype();
+      at::autocast::set_cpu_enabled(true);
+      at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+    }
+    at::autocast::increment_nesting();
+  }
+  ~Bf16Autocast() {
+    if (!active_) return;
+    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
+    if (cuda_) {
+      at::autocast::set_enabled(prev_enabled_);
+      at::autocast::set_autocast_gpu_dtype(prev_dtype_);
+    } else {
+      at::autocast::set_cpu_enabled(prev_enabled_);
+      at::autocast::set_autocast_cpu_dtype(prev_dtype_);
+    }
+  }
+  Bf16Autocast(const Bf16Autocast&) = delete;
+  Bf16Autocast& operator=(const Bf16Autocast&) = delete;
+
+ private:
+  bool active_, cuda_;
+  bool prev_enabled_ = false;
+  at::ScalarType prev_dtype_ = at::kBFloat16;
+};
+
+}  // namespace
+
 struct MagmaTrainer::Impl {
   MagmaTrainOptions options;
   MagmaConfig config;
@@ -266,6 +312,19 @@ struct MagmaTrainer::Impl {
   std::unique_ptr<nn::DataParallelGroup> group;  // world size > 1 only
 
   int world() const { return group ? group->world_size() : 1; }
+
+  // MAGMA's forward, under bf16 autocast when asked; outputs in float32.
+  magma::MagmaOutput Forward(const MagmaTrainSample& s) {
+    magma::MagmaOutput out;
+    {
+      Bf16Autocast autocast(options.mixed_precision == "bf16", device);
+      out = model->forward(Inputs(s));
+    }
+    out.pts3d = out.pts3d.to(torch::kFloat32);
+    out.conf = out.conf.to(torch::kFloat32);
+    out.pose_enc = out.pose_enc.to(torch::kFloat32);
+    return out;
+  }
   int rank() const { return group ? group->rank() : 0; }
 
   // Gradients and the batch's loss sums summed over the ranks.
@@ -425,7 +484,7 @@ MagmaLossValues MagmaTrainer::Step(const std::vector<const MagmaTrainSample*>& b
   for (std::size_t i = 0; i < batch.size(); ++i) {
     if (static_cast<int>(i % impl.world()) != impl.rank()) continue;  // another rank's share
     const MagmaTrainSample& s = *batch[i];
-    const magma::MagmaOutput out = impl.model->forward(impl.Inputs(s));
+    const magma::MagmaOutput out = impl.Forward(s);
     const auto [j, k] = DrawPair(s, impl.options.seed, impl.step, static_cast<int>(i));
     const Terms t = ComputeTerms(s, out.pts3d, out.conf, out.pose_enc, j, k, impl.options);
     MAGIST3R_REQUIRE(std::isfinite(t.total.item<double>()), s.origin, ": the training loss is not finite at step ",
@@ -460,7 +519,7 @@ MagmaLossValues MagmaTrainer::Evaluate(const std::vector<const MagmaTrainSample*
   const double n = static_cast<double>(samples.size());
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const MagmaTrainSample& s = *samples[i];
-    const magma::MagmaOutput out = impl.model->forward(impl.Inputs(s));
+    const magma::MagmaOutput out = impl.Forward(s);
     // Validation draws its pairs from the sample index only, the same at every step.
     const auto [j, k] = DrawPair(s, impl.options.seed, -1, static_cast<int>(i));
     const MagmaLossValues v = ValuesOf(ComputeTerms(s, out.pts3d, out.conf, out.pose_enc, j, k, impl.options));
@@ -477,7 +536,7 @@ void MagmaTrainer::Predict(const MagmaTrainSample& s, std::vector<float>* pts3d,
                            std::vector<float>* pose_enc) {
   torch::NoGradGuard no_grad;
   impl_->model->eval();
-  const magma::MagmaOutput out = impl_->model->forward(impl_->Inputs(s));
+  const magma::MagmaOutput out = impl_->Forward(s);
   impl_->model->train();
   auto flat = [](const torch::Tensor& t, std::vector<float>* v) {
     const torch::Tensor c = t.to(torch::kCPU, torch::kFloat32).contiguous();

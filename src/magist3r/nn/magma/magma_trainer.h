@@ -95,6 +95,12 @@ struct MagmaTrainOptions {
   double w_reg = 1.0, w_pose = 1.0, w_geo = 0.8;
   std::uint64_t seed = 0;
   MagmaDataParallel data_parallel;
+  // "off" (float32) or "bf16": MAGMA's forward under LibTorch's autocast in
+  // bfloat16 (matrix products in bf16, reductions and norms in float32; on
+  // the CPU and on CUDA), the losses and the optimiser in float32. bf16 needs
+  // no loss scaling; float16 would, and LibTorch's C++ API has no gradient
+  // scaler, so it is not offered.
+  std::string mixed_precision = "off";
 
   // Throws magist3r::Error naming the bad option.
   void Check() const;

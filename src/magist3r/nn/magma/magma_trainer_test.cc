@@ -206,6 +206,31 @@ TEST(MagmaTrainer, AFewStepsOnATinyBatchLowerTheLoss) {
   EXPECT_LT(after.pose, before.pose);
 }
 
+// bf16 autocast (here on the CPU): the first step's loss is float32's within
+// bf16's precision, and the steps lower the loss as they do in float32.
+TEST(MagmaTrainer, Bf16MixedPrecisionTrainsLikeFloat32) {
+  const MagmaTrainSample a = DevSample(1), b = DevSample(2);
+  const std::vector<const MagmaTrainSample*> batch = {&a, &b};
+  MagmaTrainOptions o = DevOptions();
+  auto fp32 = MagmaTrainer::Create(o);
+  o.mixed_precision = "bf16";
+  auto bf16 = MagmaTrainer::Create(o);
+  const MagmaLossValues first32 = fp32->Step(batch), first16 = bf16->Step(batch);
+  EXPECT_NE(first16.total, first32.total);  // bf16 did run
+  EXPECT_NEAR(first16.total, first32.total, 0.03 * std::abs(first32.total));
+  EXPECT_NEAR(first16.grad_norm, first32.grad_norm, 0.1 * first32.grad_norm);
+  for (int i = 0; i < 15; ++i) bf16->Step(batch);
+  const MagmaLossValues after = bf16->Evaluate(batch);
+  EXPECT_LT(after.total, first16.total - 0.2 * std::abs(first16.total)) << first16.total << " -> " << after.total;
+  o.mixed_precision = "fp16";
+  try {
+    MagmaTrainer::Create(o);
+    FAIL() << "fp16 accepted";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("--mixed-precision must be off or bf16"));
+  }
+}
+
 TEST(MagmaTrainer, ScheduleWarmsUpThenDecaysToTheFloor) {
   MagmaTrainOptions o = DevOptions();
   o.lr = 1e-3;

@@ -27,6 +27,11 @@ LayerNormImpl::LayerNormImpl(int64_t d, double e, bool affine, const torch::Tens
 }
 
 torch::Tensor LayerNormImpl::forward(const torch::Tensor& x) {
+  // Under CPU autocast (LibTorch 1.13) a bf16 input meets float32 weights,
+  // which the CPU kernel refuses: normalise in the weights' precision, as
+  // CUDA autocast does for layer_norm. Same dtypes: unchanged.
+  if (weight.defined() && x.scalar_type() != weight.scalar_type())
+    return torch::layer_norm(x.to(weight.scalar_type()), {dim}, weight, bias, eps);
   return torch::layer_norm(x, {dim}, weight, bias, eps);
 }
 
