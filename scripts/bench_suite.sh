@@ -25,7 +25,9 @@
 # generator keeps their co-visibility graph connected (overlap.json).
 # Configurations: points, joint, ricp (full tier), points without the pose
 # graph, each agent alone then RICP (the paper's baseline), single agent
-# (--no-fusion: every agent in its own frame, scored with its own alignment).
+# (--no-fusion: every agent in its own frame, scored with its own alignment);
+# on request (--configs magma) MAGMA as the inter-agent merge with the shipped
+# magma-tiny.
 #
 # Writes WORK/results.jsonl (one line per run), WORK/suite.md (the tables) and
 # WORK/spread.svg (joint ATE of every run, per configuration and scene type).
@@ -67,7 +69,7 @@ fi
 if [ -n "$CONFIG_LIST" ]; then
   IFS=, read -r -a CONFIGS <<<"$CONFIG_LIST"
   for c in "${CONFIGS[@]}"; do
-    case "$c" in points|joint|ricp|nopgo|final_ricp|single) ;; *) echo "bench_suite.sh: --configs: unknown configuration '$c'" >&2; exit 2 ;; esac
+    case "$c" in points|joint|ricp|nopgo|final_ricp|single|magma) ;; *) echo "bench_suite.sh: --configs: unknown configuration '$c'" >&2; exit 2 ;; esac
   done
 fi
 SCENES=${SCENES:-$W/scenes}
@@ -105,6 +107,12 @@ flags() {  # config
     nopgo) echo "--merge points --no-pgo" ;;
     final_ricp) echo "--final-ricp --final-ricp-max-points $RICP_POINTS" ;;
     single) echo "--no-fusion" ;;
+    # MAGMA as the inter-agent merge with the shipped magma-tiny and its dev
+    # backbones (README, "Training MAGMA"); only with --configs magma.
+    magma) echo "--merge magma --magma-weights data/magma/magma_tiny.safetensors --magma-config data/magma/magma_tiny.json \
+      --magma-refs 6 --magma-views 6 --vggt-omega-weights data/vggt_omega/parity/dev.safetensors \
+      --vggt-omega-config data/vggt_omega/parity/dev.json --salad-weights data/salad/parity/dev.safetensors \
+      --salad-config data/salad/parity/dev.json --backbone-resolution 224" ;;
   esac
 }
 
