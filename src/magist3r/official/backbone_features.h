@@ -9,36 +9,36 @@
 #include <utility>
 #include <vector>
 
-#include <opencv2/imgproc.hpp>
-
 #include "magist3r/io/dataset.h"
 #include "magist3r/nn/magma/magma_backbones.h"
+#include "magist3r/nn/vggt/preprocess.h"
 #include "magist3r/official/reconstructor.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r::official {
 
-// recon.py's load_frame: the centre square, bicubic to the backbones'
-// resolution (OpenCV's bicubic; PIL's differs slightly), Lanczos to MAGMA's
-// size for the colours.
+// recon.py's load_frame: the centre square ((W - s) / 2, (H - s) / 2), then
+// Pillow's BICUBIC to the backbones' resolution and Pillow's LANCZOS to
+// MAGMA's size for the colours, both byte-exact (nn/vggt/preprocess.h; test
+// OfficialLoadFrame against data/magma/load_frame/, made with Pillow).
 struct LoadedFrame {
   std::vector<float> chw;          // [3, r, r] in [0, 1]
   std::vector<std::uint8_t> rgb;   // [res, res, 3]
 };
 inline LoadedFrame LoadFrame(const RgbImage& image, int r, int res) {
   const int side = std::min(image.width, image.height);
-  const cv::Mat full(image.height, image.width, CV_8UC3, const_cast<std::uint8_t*>(image.data.data()));
-  const cv::Mat square = full(cv::Rect((image.width - side) / 2, (image.height - side) / 2, side, side));
-  cv::Mat hr, lr;
-  cv::resize(square, hr, cv::Size(r, r), 0, 0, cv::INTER_CUBIC);
-  cv::resize(square, lr, cv::Size(res, res), 0, 0, cv::INTER_LANCZOS4);
+  MAGIST3R_REQUIRE(image.channels == 3 && side > 0, "load_frame: an RGB image is required");
+  RgbImage square(side, side, 3);
+  const int left = (image.width - side) / 2, top = (image.height - side) / 2;
+  for (int y = 0; y < side; ++y) std::copy_n(image.row(y + top) + 3 * left, 3 * side, square.row(y));
+  const RgbImage hr = side == r ? square : ResizeBicubicPil(square, r, r);
+  const RgbImage lr = side == res ? square : ResizeLanczosPil(square, res, res);
   LoadedFrame f;
   f.chw.resize(static_cast<std::size_t>(3) * r * r);
   for (int y = 0; y < r; ++y)
     for (int x = 0; x < r; ++x)
-      for (int c = 0; c < 3; ++c)
-        f.chw[(static_cast<std::size_t>(c) * r + y) * r + x] = hr.at<cv::Vec3b>(y, x)[c] / 255.0f;
-  f.rgb.assign(lr.data, lr.data + static_cast<std::size_t>(res) * res * 3);
+      for (int c = 0; c < 3; ++c) f.chw[(static_cast<std::size_t>(c) * r + y) * r + x] = hr.at(x, y, c) / 255.0f;
+  f.rgb = lr.data;
   return f;
 }
 

@@ -9,11 +9,43 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "magist3r/io/image_io.h"
 #include "magist3r/nn/magma/magma_runner.h"
+#include "magist3r/official/backbone_features.h"
 #include "magist3r/official/registration.h"
 
 namespace magist3r::official {
 namespace {
+
+// recon.py's load_frame, byte for byte: the centre square, Pillow's BICUBIC to
+// 416 and LANCZOS to 224 (data/magma/load_frame/, made with Pillow by
+// scripts/make_load_frame_vectors.py: up- and downsampling on both).
+TEST(OfficialLoadFrame, MatchesPillowByteForByte) {
+  const std::string dir = std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/load_frame/";
+  std::ifstream in(dir + "load_frame.json");
+  const nlohmann::json doc = nlohmann::json::parse(in);
+  const int hr_res = doc["hr_res"], l2w = doc["l2w_res"];
+  ASSERT_EQ(doc["cases"].size(), 3u);
+  for (const auto& c : doc["cases"]) {
+    const RgbImage image = ReadRgbImage(dir + c["input"].get<std::string>());
+    const RgbImage hr = ReadRgbImage(dir + c["hr"].get<std::string>());
+    const RgbImage lr = ReadRgbImage(dir + c["lr"].get<std::string>());
+    const LoadedFrame f = LoadFrame(image, hr_res, l2w);
+    EXPECT_EQ(f.rgb, lr.data) << c["input"];
+    int differ = 0;
+    for (int y = 0; y < hr_res; ++y)
+      for (int x = 0; x < hr_res; ++x)
+        for (int ch = 0; ch < 3; ++ch) {
+          const float v = f.chw[(static_cast<std::size_t>(ch) * hr_res + y) * hr_res + x] * 255.0f;
+          differ += std::lround(v) != hr.at(x, y, ch);
+        }
+    EXPECT_EQ(differ, 0) << c["input"];
+  }
+}
 
 const std::string kParity = std::string(MAGIST3R_SOURCE_DIR) + "/data/magma/parity/";
 

@@ -18,6 +18,21 @@ double BicubicFilter(double x) {
   return 0.0;
 }
 
+// Pillow's lanczos_filter: sinc(x) sinc(x / 3) on [-3, 3).
+double SincFilter(double x) {
+  if (x == 0.0) return 1.0;
+  x *= M_PI;
+  return std::sin(x) / x;
+}
+double LanczosFilter(double x) { return (-3.0 <= x && x < 3.0) ? SincFilter(x) * SincFilter(x / 3.0) : 0.0; }
+
+struct Filter {
+  double (*function)(double);
+  double support;
+};
+constexpr Filter kBicubic{BicubicFilter, 2.0};
+constexpr Filter kLanczos{LanczosFilter, 3.0};
+
 // Pillow's precompute_coeffs + normalize_coeffs_8bpc for the whole input range.
 struct Coefficients {
   int ksize = 0;
@@ -25,8 +40,8 @@ struct Coefficients {
   std::vector<std::int32_t> k;  // out_size * ksize, fixed point
 };
 
-Coefficients Precompute(int in_size, int out_size) {
-  constexpr double kSupport = 2.0;
+Coefficients Precompute(int in_size, int out_size, const Filter& filter) {
+  const double kSupport = filter.support;
   const float in0 = 0.0f, in1 = static_cast<float>(in_size);
   double scale = static_cast<double>(in1 - in0) / out_size;
   double filterscale = scale < 1.0 ? 1.0 : scale;
@@ -47,7 +62,7 @@ Coefficients Precompute(int in_size, int out_size) {
     xmax -= xmin;
     double ww = 0.0;
     for (int x = 0; x < xmax; ++x) {
-      w[x] = BicubicFilter((x + xmin - center + 0.5) * ss);
+      w[x] = filter.function((x + xmin - center + 0.5) * ss);
       ww += w[x];
     }
     for (int x = 0; x < xmax; ++x) {
@@ -79,13 +94,15 @@ const char* VggtPreprocessModeName(VggtPreprocessMode mode) {
   return mode == VggtPreprocessMode::kCrop ? "crop" : "pad";
 }
 
-Image<std::uint8_t> ResizeBicubicPil(const Image<std::uint8_t>& in, int out_w, int out_h) {
-  MAGIST3R_REQUIRE(!in.empty() && out_w > 0 && out_h > 0, "ResizeBicubicPil: bad sizes ", in.width, "x",
+namespace {
+
+Image<std::uint8_t> ResizePil(const Image<std::uint8_t>& in, int out_w, int out_h, const Filter& filter) {
+  MAGIST3R_REQUIRE(!in.empty() && out_w > 0 && out_h > 0, "PIL-style resize: bad sizes ", in.width, "x",
                    in.height, " -> ", out_w, "x", out_h);
   const int ch = in.channels;
   Image<std::uint8_t> src = in;
   if (out_w != in.width) {
-    const Coefficients c = Precompute(in.width, out_w);
+    const Coefficients c = Precompute(in.width, out_w, filter);
     Image<std::uint8_t> tmp(out_w, in.height, ch);
     for (int y = 0; y < in.height; ++y) {
       const std::uint8_t* row = src.row(y);
@@ -103,7 +120,7 @@ Image<std::uint8_t> ResizeBicubicPil(const Image<std::uint8_t>& in, int out_w, i
     src = std::move(tmp);
   }
   if (out_h != in.height) {
-    const Coefficients c = Precompute(in.height, out_h);
+    const Coefficients c = Precompute(in.height, out_h, filter);
     Image<std::uint8_t> tmp(src.width, out_h, ch);
     for (int yy = 0; yy < out_h; ++yy) {
       const std::int32_t* k = &c.k[static_cast<std::size_t>(yy) * c.ksize];
@@ -118,6 +135,16 @@ Image<std::uint8_t> ResizeBicubicPil(const Image<std::uint8_t>& in, int out_w, i
     src = std::move(tmp);
   }
   return src;
+}
+
+}  // namespace
+
+Image<std::uint8_t> ResizeBicubicPil(const Image<std::uint8_t>& in, int out_w, int out_h) {
+  return ResizePil(in, out_w, out_h, kBicubic);
+}
+
+Image<std::uint8_t> ResizeLanczosPil(const Image<std::uint8_t>& in, int out_w, int out_h) {
+  return ResizePil(in, out_w, out_h, kLanczos);
 }
 
 RgbImage ToRgbOnWhite(const Image<std::uint8_t>& in) {

@@ -24,6 +24,8 @@ const char* VggtPreprocessModeName(VggtPreprocessMode mode);
 // downscale factor, fixed-point coefficients, horizontal pass then vertical
 // pass, each rounded and clipped to 8 bits.
 Image<std::uint8_t> ResizeBicubicPil(const Image<std::uint8_t>& in, int out_width, int out_height);
+// The same with Pillow's LANCZOS (a = 3, support 3 scaled alike).
+Image<std::uint8_t> ResizeLanczosPil(const Image<std::uint8_t>& in, int out_width, int out_height);
 
 // A 1-, 3- or 4-channel 8-bit image as RGB; RGBA is composited on opaque
 // white with Pillow's alpha_composite rounding.

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# False links on look-alike scenes: two rooms with the same size, furniture and
+# textures, one agent in each, walks that share no route (as the e2e test
+# MultiAgent.LookAlikeRoomsDoNotProduceAFalseMerge). For each variant (a
+# quoted list of `magist3r run` options) runs scene seeds 11, 1, 2, 3 under the
+# mild and vggt-like sources and prints per run whether agent_1 was linked and
+# at which joint ATE (a link above 15 cm is a false one), the verified
+# inter-agent loops and the links the free-space check refused.
+#
+#   bash scripts/look_alike_check.sh [--work DIR] [VARIANT ...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
+W=/tmp/magist3r_look_alike
+if [ "${1:-}" = --work ]; then W=$2; shift 2; fi
+VARIANTS=("$@")
+[ ${#VARIANTS[@]} -gt 0 ] || VARIANTS=("")
+mkdir -p "$W/scenes"
+for seed in 11 1 2 3; do
+  scene="$W/scenes/look_alike_$seed"
+  [ -f "$scene/gt_points.ply" ] || "$BIN" simulate --scene apartment --rooms 2 --agents 2 --frames 450 --overlap 0 \
+    --look-alike --seed "$seed" --width 320 --height 180 --quiet --out "$scene" >"$scene.sim.log" 2>&1
+done
+i=0
+for v in "${VARIANTS[@]}"; do
+  i=$((i + 1))
+  false_links=0 links=0 runs=0
+  for seed in 11 1 2 3; do
+    for preset in mild vggt-like; do
+      out="$W/v$i/${seed}_$preset"
+      rm -rf "$out"
+      # shellcheck disable=SC2086
+      "$BIN" run --dataset "$W/scenes/look_alike_$seed" --out "$out" --quiet --sim-preset "$preset" $v \
+        >"$out.log" 2>&1 || true
+      line=$(python3 - "$out" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+try:
+    run = json.load(open(os.path.join(out, "run.json")))
+    m = json.load(open(os.path.join(out, "metrics.json")))
+except Exception as e:
+    print("error", str(e)[:80]); sys.exit()
+linked = run["agents"]["agent_1"]["in_world"]
+ate = m["joint"]["ate_rmse_cm"] if m.get("joint") else float("nan")
+loops = [l for l in run["server"].get("loops", []) if l["query"][0] != l["candidate"][0]]
+verified = sum(1 for l in loops if l.get("verified"))
+refused = run["server"].get("refused_links", 0)
+print(f"{'linked' if linked else 'apart'} {ate:.2f} {verified} {refused}")
+PY
+)
+      runs=$((runs + 1))
+      read -r state ate verified refused <<<"$line"
+      if [ "$state" = linked ]; then
+        links=$((links + 1))
+        python3 -c "import sys; sys.exit(0 if float('$ate') > 15 else 1)" && false_links=$((false_links + 1))
+      fi
+      printf '%-40s seed %2s %-9s %s\n' "${v:-(defaults)}" "$seed" "$preset" "$line"
+    done
+  done
+  printf '%-40s %d runs: %d linked, %d false links (joint ATE > 15 cm)\n' "${v:-(defaults)}" "$runs" "$links" "$false_links"
+done
