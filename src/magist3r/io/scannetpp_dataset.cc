@@ -23,25 +23,15 @@ namespace {
 constexpr double kScanNetPPDepthScale = 1000.0;  // millimetres
 constexpr double kScanNetPPFps = 60.0;          // the iPhone video's rate
 
-Eigen::Matrix4d Matrix4Of(const nlohmann::json& j, const std::string& where) {
-  MAGIST3R_REQUIRE(j.is_array() && j.size() == 4, where, ": expected a 4x4 matrix (4 rows)");
-  Eigen::Matrix4d m;
-  for (int r = 0; r < 4; ++r) {
-    MAGIST3R_REQUIRE(j[r].is_array() && j[r].size() == 4, where, ": row ", r, " must hold 4 numbers");
-    for (int c = 0; c < 4; ++c) {
-      MAGIST3R_REQUIRE(j[r][c].is_number(), where, ": entry (", r, ", ", c, ") is not a number");
-      m(r, c) = j[r][c].get<double>();
-    }
-  }
-  return m;
-}
-
-Eigen::Matrix3d Matrix3Of(const nlohmann::json& j, const std::string& where) {
-  MAGIST3R_REQUIRE(j.is_array() && j.size() == 3, where, ": expected a 3x3 matrix (3 rows)");
-  Eigen::Matrix3d m;
-  for (int r = 0; r < 3; ++r) {
-    MAGIST3R_REQUIRE(j[r].is_array() && j[r].size() == 3, where, ": row ", r, " must hold 3 numbers");
-    for (int c = 0; c < 3; ++c) {
+// An n x n matrix written as n rows of n numbers.
+Eigen::MatrixXd MatrixOf(const nlohmann::json& j, int n, const std::string& where) {
+  MAGIST3R_REQUIRE(j.is_array() && static_cast<int>(j.size()) == n, where, ": expected a ", n, "x", n, " matrix (",
+                   n, " rows)");
+  Eigen::MatrixXd m(n, n);
+  for (int r = 0; r < n; ++r) {
+    MAGIST3R_REQUIRE(j[r].is_array() && static_cast<int>(j[r].size()) == n, where, ": row ", r, " must hold ", n,
+                     " numbers");
+    for (int c = 0; c < n; ++c) {
       MAGIST3R_REQUIRE(j[r][c].is_number(), where, ": entry (", r, ", ", c, ") is not a number");
       m(r, c) = j[r][c].get<double>();
     }
@@ -95,7 +85,7 @@ std::unique_ptr<Dataset> OpenScanNetPPDataset(const std::string& scene, const Da
   const auto first = meta.find(color[0].stem);
   MAGIST3R_REQUIRE(first != meta.end() && first->contains("intrinsic"), json_path, ": no \"intrinsic\" for ",
                    color[0].stem, ", the first frame");
-  const Eigen::Matrix3d K = Matrix3Of((*first)["intrinsic"], json_path + ": " + color[0].stem + ".intrinsic");
+  const Eigen::Matrix3d K = MatrixOf((*first)["intrinsic"], 3, json_path + ": " + color[0].stem + ".intrinsic");
   MAGIST3R_REQUIRE(K(0, 0) > 0 && K(1, 1) > 0 && std::isfinite(K(0, 2)) && std::isfinite(K(1, 2)), json_path, ": ",
                    color[0].stem, ".intrinsic needs positive focal lengths");
   const PinholeCamera color_camera = PinholeCamera::FromK(K, cw, ch);
@@ -130,7 +120,7 @@ std::unique_ptr<Dataset> OpenScanNetPPDataset(const std::string& scene, const Da
       // ARKit's own frame, when no alignment exists.
       const char* key = e->contains("aligned_pose") ? "aligned_pose" : (e->contains("pose") ? "pose" : nullptr);
       if (key != nullptr) {
-        const Eigen::Matrix4d m = Matrix4Of((*e)[key], where + "." + key);
+        const Eigen::Matrix4d m = MatrixOf((*e)[key], 4, where + "." + key);
         if (m.allFinite())
           f.world_from_cam = WorldFromCamMatrix(m, where + "." + key);
         else
