@@ -24,7 +24,8 @@ done
 i=0
 for v in "${VARIANTS[@]}"; do
   i=$((i + 1))
-  false_links=0 links=0 runs=0
+  false_links=0 links=0 runs=0 errors=0
+  mkdir -p "$W/v$i"
   for seed in 11 1 2 3; do
     for preset in mild vggt-like; do
       out="$W/v$i/${seed}_$preset"
@@ -50,6 +51,7 @@ PY
 )
       runs=$((runs + 1))
       read -r state ate verified refused <<<"$line"
+      [ "$state" = error ] && errors=$((errors + 1))
       if [ "$state" = linked ]; then
         links=$((links + 1))
         python3 -c "import sys; sys.exit(0 if float('$ate') > 15 else 1)" && false_links=$((false_links + 1))
@@ -57,5 +59,6 @@ PY
       printf '%-40s seed %2s %-9s %s\n' "${v:-(defaults)}" "$seed" "$preset" "$line"
     done
   done
-  printf '%-40s %d runs: %d linked, %d false links (joint ATE > 15 cm)\n' "${v:-(defaults)}" "$runs" "$links" "$false_links"
+  printf '%-40s %d runs: %d linked, %d false links (joint ATE > 15 cm), %d failed runs\n' "${v:-(defaults)}" "$runs" \
+    "$links" "$false_links" "$errors"
 done
