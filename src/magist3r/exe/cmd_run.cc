@@ -472,6 +472,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--min-link-loops", o.server.linker.min_link_loops,
                   "Mutually consistent loops needed to link two components")
       ->capture_default_str();
+  cmd->add_option("--single-loop-min-views", o.server.linker.single_loop_min_views,
+                  "Link two components on a single loop when the free-space check compared at least this many "
+                  "submaps on each side (0: never; a link needs --min-link-loops)")
+      ->capture_default_str();
   cmd->add_option("--link-max-rotation", o.server.linker.max_rotation_deg,
                   "Loop consistency (PCM): largest rotation between two loops' hypotheses (degrees)")
       ->capture_default_str();

@@ -11,6 +11,7 @@ namespace magist3r {
 
 void ComponentLinkerOptions::Check() const {
   MAGIST3R_REQUIRE(min_link_loops >= 1, "--min-link-loops must be >= 1, got ", min_link_loops);
+  MAGIST3R_REQUIRE(single_loop_min_views >= 0, "--single-loop-min-views must be >= 0, got ", single_loop_min_views);
   MAGIST3R_REQUIRE(max_rotation_deg > 0, "--link-max-rotation must be > 0, got ",
                    max_rotation_deg);
   MAGIST3R_REQUIRE(max_scale_ratio > 0, "--link-max-scale must be > 0, got ",
@@ -230,10 +231,20 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
     return d;
   }
 
-  if (d.clique >= options_.min_link_loops && d.clique > d.contradicted) {
+  const bool enough = d.clique >= options_.min_link_loops;
+  const bool single = !enough && options_.single_loop_min_views > 0 && validate;
+  if ((enough || single) && d.clique > d.contradicted) {
     // The loop's hypothesis moves the source's component onto the target's.
     d.check = validate ? validate(rt, rs, Hypothesis(loop.edge), loop.edge.target, loop.edge.source)
                        : LinkCheck{};
+    if (single && d.check.ok &&
+        std::min(d.check.views_fixed, d.check.views_moved) < options_.single_loop_min_views) {
+      d.outcome = LinkOutcome::kPending;
+      d.reason = StrCat("PCM: ", d.clique, " consistent loop; a single-loop link needs ",
+                        options_.single_loop_min_views, " submaps a side in the free-space check, it had ",
+                        d.check.views_fixed, " and ", d.check.views_moved);
+      return d;
+    }
     if (!d.check.ok) {
       for (std::uint64_t c = with; c != 0; c &= c - 1) loops_[set[std::countr_zero(c)]].status = Status::kRejected;
       d.outcome = LinkOutcome::kRefused;

@@ -45,6 +45,12 @@ struct ComponentLinkerOptions {
   // PCM looks at most at this many of the newest loops of a pair (the
   // maximum clique is exponential in the worst case).
   int max_loops_per_pair = 48;
+  // A link on a single loop (fewer than min_link_loops): allowed when the
+  // link validator compared at least this many submaps on each side and
+  // accepted; with fewer the loop waits for a second one. 0: never. Early in
+  // the walks a look-alike loop passes a free-space check that has few views
+  // to contradict it (docs/benchmarks.md, "Single-loop links").
+  int single_loop_min_views = 0;
 
   void Check() const;
 };
@@ -72,6 +78,8 @@ struct LinkCheck {
   double violation = -1;  // -1: not measured
   std::string failure;
   double worst_view_violation = -1;  // the largest share of one view (-1: not measured)
+  // The evidence: submaps of each side that took part (-1: not measured).
+  int views_fixed = -1, views_moved = -1;
 };
 
 struct LinkDecision {

@@ -141,6 +141,64 @@ TEST(ComponentLinker, ARefusedLinkLeavesTheComponentsApart) {
   EXPECT_EQ(linker.NumPending(), 0) << "the refused clique does not come back";
 }
 
+// --single-loop-min-views: one loop links two components only when the
+// free-space check compared enough submaps on each side; with fewer it waits
+// for a second loop; a refused check refuses it as for two loops.
+TEST(ComponentLinker, ASingleLoopLinksOnlyWithEnoughEvidence) {
+  ComponentLinkerOptions o;
+  o.single_loop_min_views = 3;
+  auto check = [](int fixed, int moved, bool ok = true) {
+    return [=](int, int, const Sim3d&, int, int) {
+      LinkCheck c;
+      c.ok = ok;
+      c.violation = ok ? 0.01 : 0.6;
+      c.failure = ok ? "" : "free space";
+      c.views_fixed = fixed;
+      c.views_moved = moved;
+      return c;
+    };
+  };
+  {
+    TwoAgents s;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    LinkDecision d = linker.AddLoop(s.Loop(1, 1, Sim3d(), 1), check(2, 5));
+    EXPECT_EQ(d.outcome, LinkOutcome::kPending);
+    EXPECT_NE(d.reason.find("needs 3 submaps a side"), std::string::npos) << d.reason;
+    EXPECT_FALSE(linker.SameComponent(0, TwoAgents::kPerAgent));
+    d = linker.AddLoop(s.Loop(3, 2, Sim3d(), 2), check(3, 3));
+    EXPECT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;  // two loops now: the usual rule
+  }
+  {
+    TwoAgents s;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    const LinkDecision d = linker.AddLoop(s.Loop(1, 1, Sim3d(), 1), check(3, 4));
+    EXPECT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
+    EXPECT_EQ(d.clique, 1);
+    EXPECT_TRUE(linker.SameComponent(0, TwoAgents::kPerAgent));
+  }
+  {
+    TwoAgents s;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    const LinkDecision d = linker.AddLoop(s.Loop(1, 1, kLookAlike, 1), check(6, 6, false));
+    EXPECT_EQ(d.outcome, LinkOutcome::kRefused);
+    EXPECT_FALSE(linker.SameComponent(0, TwoAgents::kPerAgent));
+  }
+  {
+    // Off (the default): one loop never links, whatever the evidence.
+    TwoAgents s;
+    ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    EXPECT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 1), check(16, 16)).outcome, LinkOutcome::kPending);
+  }
+}
+
 // The agreement tolerance is max_translation_relative times the query
 // submap's median depth in its component's units; the candidate side's scale
 // does not belong there. B's submap units are 3x the world's: with the

@@ -318,6 +318,8 @@ LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T
   c.violation = v.violation;
   c.worst_view_violation = v.worst_view_violation;
   c.failure = v.failure;
+  c.views_fixed = v.views_fixed;
+  c.views_moved = v.views_moved;
   return c;
 }
 
