@@ -7,16 +7,22 @@
 # at which joint ATE (a link above 15 cm is a false one), the verified
 # inter-agent loops and the links the free-space check refused.
 #
-#   bash scripts/look_alike_check.sh [--work DIR] [VARIANT ...]
+#   bash scripts/look_alike_check.sh [--work DIR] [--seeds "11 1 2 3"] [VARIANT ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
-W=/tmp/magist3r_look_alike
-if [ "${1:-}" = --work ]; then W=$2; shift 2; fi
+W=/tmp/magist3r_look_alike SEEDS="11 1 2 3"
+while (($#)); do
+  case "$1" in
+    --work) W=$2; shift 2 ;;
+    --seeds) SEEDS=$2; shift 2 ;;
+    *) break ;;
+  esac
+done
 VARIANTS=("$@")
 [ ${#VARIANTS[@]} -gt 0 ] || VARIANTS=("")
 mkdir -p "$W/scenes"
-for seed in 11 1 2 3; do
+for seed in $SEEDS; do
   scene="$W/scenes/look_alike_$seed"
   [ -f "$scene/gt_points.ply" ] || "$BIN" simulate --scene apartment --rooms 2 --agents 2 --frames 450 --overlap 0 \
     --look-alike --seed "$seed" --width 320 --height 180 --quiet --out "$scene" >"$scene.sim.log" 2>&1
@@ -26,7 +32,7 @@ for v in "${VARIANTS[@]}"; do
   i=$((i + 1))
   false_links=0 links=0 runs=0 errors=0
   mkdir -p "$W/v$i"
-  for seed in 11 1 2 3; do
+  for seed in $SEEDS; do
     for preset in mild vggt-like; do
       out="$W/v$i/${seed}_$preset"
       rm -rf "$out"
