@@ -59,6 +59,13 @@ Rigid3d AseFisheyeFromUpright() {
 
 namespace {
 
+// DIR/folder/<prefix><index, 7 digits><ext>: ASE's file names.
+std::string AseFile(const fs::path& dir, const char* folder, const char* prefix, long long index, const char* ext) {
+  std::string n = std::to_string(index);
+  n = std::string(n.size() < 7 ? 7 - n.size() : 0, '0') + n;
+  return (dir / folder / (prefix + n + ext)).string();
+}
+
 // One scene = one agent. Frames are rectified on every read with maps
 // computed once: for each pixel of the upright pinhole camera, where its ray
 // lands in the fisheye image.
@@ -139,16 +146,8 @@ class AseSequence : public AgentSequence {
                      " is out of range (", NumFrames(), " frames)");
     return static_cast<std::size_t>(frame);
   }
-  static std::string Seven(long long i) {
-    std::string s = std::to_string(i);
-    return std::string(s.size() < 7 ? 7 - s.size() : 0, '0') + s;
-  }
-  std::string RgbPath(int frame) const {
-    return (dir_ / "rgb" / ("vignette" + Seven(indices_[Checked(frame)]) + ".jpg")).string();
-  }
-  std::string DepthPath(int frame) const {
-    return (dir_ / "depth" / ("depth" + Seven(indices_[Checked(frame)]) + ".png")).string();
-  }
+  std::string RgbPath(int frame) const { return AseFile(dir_, "rgb", "vignette", indices_[Checked(frame)], ".jpg"); }
+  std::string DepthPath(int frame) const { return AseFile(dir_, "depth", "depth", indices_[Checked(frame)], ".png"); }
   void CheckSize(int w, int h, const std::string& path) const {
     MAGIST3R_REQUIRE(w == fisheye_size_ && h == fisheye_size_, path, ": image is ", w, "x", h,
                      ", the scene's first frame is ", fisheye_size_, "x", fisheye_size_);
@@ -219,9 +218,7 @@ std::unique_ptr<Dataset> OpenAseDataset(const std::string& scene, const DatasetO
   if (fs::exists(traj_path, ec)) trajectory = ReadAseTrajectory(traj_path);
 
   int size = 0, h = 0;
-  std::string first_name = std::to_string(all[0]);
-  first_name = std::string(first_name.size() < 7 ? 7 - first_name.size() : 0, '0') + first_name;
-  const std::string first = (dir / "rgb" / ("vignette" + first_name + ".jpg")).string();
+  const std::string first = AseFile(dir, "rgb", "vignette", all[0], ".jpg");
   ReadImageSize(first, &size, &h);
   MAGIST3R_REQUIRE(size == h && (size == 704 || size == 1408), first, ": ASE RGB frames are 704x704 or 1408x1408, "
                    "got ", size, "x", h);
@@ -232,11 +229,7 @@ std::unique_ptr<Dataset> OpenAseDataset(const std::string& scene, const DatasetO
   for (std::size_t k = 0; k < all.size(); k += options.stride) {
     const long long i = all[k];
     indices.push_back(i);
-    if (has_depth) {
-      std::string s = std::to_string(i);
-      s = std::string(s.size() < 7 ? 7 - s.size() : 0, '0') + s;
-      RequireFile(dir / "depth" / ("depth" + s + ".png"), StrCat("depth map of frame ", i));
-    }
+    if (has_depth) RequireFile(AseFile(dir, "depth", "depth", i, ".png"), StrCat("depth map of frame ", i));
     if (!trajectory.empty()) {
       MAGIST3R_REQUIRE(i < static_cast<long long>(trajectory.size()), traj_path, ": ", trajectory.size(),
                        " poses, but frame ", i, " exists (one line per frame, in frame order)");

@@ -100,7 +100,7 @@ int DataParallelGroup::world_size() const { return impl_->options.world_size; }
 
 namespace {
 
-// The tensors as one contiguous float tensor (Gloo reduces one tensor per
+// The tensors (CPU, one type) as one contiguous tensor (Gloo reduces one tensor per
 // call on the CPU), and back.
 torch::Tensor Flatten(const std::vector<torch::Tensor>& tensors) {
   std::vector<torch::Tensor> flat;
@@ -123,28 +123,27 @@ void Unflatten(const torch::Tensor& flat, std::vector<torch::Tensor>& tensors) {
   }
 }
 
-}  // namespace
-
-void DataParallelGroup::AllReduceSum(std::vector<torch::Tensor>& tensors) {
+// One collective on the tensors flattened into one, written back in place.
+template <typename Collective>
+void Run(std::vector<torch::Tensor>& tensors, int rank, const char* name, Collective collective) {
   if (tensors.empty()) return;
   std::vector<torch::Tensor> flat = {Flatten(tensors)};
   try {
-    impl_->group->allreduce(flat)->wait();
+    collective(flat)->wait();
   } catch (const std::exception& e) {
-    ThrowError("data-parallel training: rank ", rank(), ": all-reduce failed (another rank gone?): ", e.what());
+    ThrowError("data-parallel training: rank ", rank, ": ", name, " failed (another rank gone?): ", e.what());
   }
   Unflatten(flat[0], tensors);
 }
 
+}  // namespace
+
+void DataParallelGroup::AllReduceSum(std::vector<torch::Tensor>& tensors) {
+  Run(tensors, rank(), "all-reduce", [&](std::vector<torch::Tensor>& t) { return impl_->group->allreduce(t); });
+}
+
 void DataParallelGroup::Broadcast(std::vector<torch::Tensor>& tensors) {
-  if (tensors.empty()) return;
-  std::vector<torch::Tensor> flat = {Flatten(tensors)};
-  try {
-    impl_->group->broadcast(flat)->wait();
-  } catch (const std::exception& e) {
-    ThrowError("data-parallel training: rank ", rank(), ": broadcast failed (another rank gone?): ", e.what());
-  }
-  Unflatten(flat[0], tensors);
+  Run(tensors, rank(), "broadcast", [&](std::vector<torch::Tensor>& t) { return impl_->group->broadcast(t); });
 }
 
 #else  // no Gloo

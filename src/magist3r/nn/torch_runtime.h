@@ -17,4 +17,21 @@ torch::Device OpenDevice(const std::string& device, int num_threads);
 // The number of parameter values of a model.
 std::int64_t NumParameters(const torch::nn::Module& model);
 
+// LibTorch's autocast in bfloat16 for the scope, on the CPU or on CUDA (the
+// previous state restored at the end); nothing when `enable` is false. Uses
+// the API of the LibTorch it is built against (1.13: per-device functions;
+// 2.4 and later: by device type).
+class Bf16Autocast {
+ public:
+  Bf16Autocast(bool enable, bool cuda);
+  ~Bf16Autocast();
+  Bf16Autocast(const Bf16Autocast&) = delete;
+  Bf16Autocast& operator=(const Bf16Autocast&) = delete;
+
+ private:
+  bool active_, cuda_;
+  bool prev_enabled_ = false;
+  at::ScalarType prev_dtype_ = at::kBFloat16;
+};
+
 }  // namespace magist3r::nn

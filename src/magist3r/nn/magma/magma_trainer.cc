@@ -7,7 +7,6 @@
 #include <sstream>
 
 #include <Eigen/Geometry>
-#include <ATen/autocast_mode.h>
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
@@ -259,48 +258,6 @@ MagmaLossValues MagmaLossesOf(const MagmaTrainSample& s, const std::vector<float
                                FromVector(pose_enc, {v, 9}, cpu), j, k, o));
 }
 
-namespace {
-
-// LibTorch's autocast in bfloat16 for the scope, on the device's type.
-class Bf16Autocast {
- public:
-  Bf16Autocast(bool enable, const torch::Device& device) : active_(enable), cuda_(device.is_cuda()) {
-    if (!active_) return;
-    if (cuda_) {
-      prev_enabled_ = at::autocast::is_enabled();
-      prev_dtype_ = at::autocast::get_autocast_gpu_dtype();
-      at::autocast::set_enabled(true);
-      at::autocast::set_autocast_gpu_dtype(at::kBFloat16);
-    } else {
-      prev_enabled_ = at::autocast::is_cpu_enabled();
-      prev_dtype_ = at::autocast::get_autocast_cpu_dtype();
-      at::autocast::set_cpu_enabled(true);
-      at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
-    }
-    at::autocast::increment_nesting();
-  }
-  ~Bf16Autocast() {
-    if (!active_) return;
-    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
-    if (cuda_) {
-      at::autocast::set_enabled(prev_enabled_);
-      at::autocast::set_autocast_gpu_dtype(prev_dtype_);
-    } else {
-      at::autocast::set_cpu_enabled(prev_enabled_);
-      at::autocast::set_autocast_cpu_dtype(prev_dtype_);
-    }
-  }
-  Bf16Autocast(const Bf16Autocast&) = delete;
-  Bf16Autocast& operator=(const Bf16Autocast&) = delete;
-
- private:
-  bool active_, cuda_;
-  bool prev_enabled_ = false;
-  at::ScalarType prev_dtype_ = at::kBFloat16;
-};
-
-}  // namespace
-
 struct MagmaTrainer::Impl {
   MagmaTrainOptions options;
   MagmaConfig config;
@@ -317,7 +274,7 @@ struct MagmaTrainer::Impl {
   magma::MagmaOutput Forward(const MagmaTrainSample& s) {
     magma::MagmaOutput out;
     {
-      Bf16Autocast autocast(options.mixed_precision == "bf16", device);
+      nn::Bf16Autocast autocast(options.mixed_precision == "bf16", device.is_cuda());
       out = model->forward(Inputs(s));
     }
     out.pts3d = out.pts3d.to(torch::kFloat32);

@@ -3,10 +3,8 @@
 #include <numeric>
 
 #include <torch/version.h>
-#if TORCH_VERSION_MAJOR >= 2
-#include <ATen/autocast_mode.h>
-#endif
 
+#include "magist3r/nn/torch_runtime.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r::vggt {
@@ -15,45 +13,13 @@ namespace {
 // bf16 autocast on CUDA for the scope (LibTorch >= 2.0); no-op elsewhere.
 class CudaAutocastScope {
  public:
-  explicit CudaAutocastScope(bool enable) {
 #if TORCH_VERSION_MAJOR >= 2
-    if (!enable) return;
-    active_ = true;
-#if TORCH_VERSION_MAJOR > 2 || TORCH_VERSION_MINOR >= 4
-    prev_enabled_ = at::autocast::is_autocast_enabled(at::kCUDA);
-    prev_dtype_ = at::autocast::get_autocast_dtype(at::kCUDA);
-    at::autocast::set_autocast_enabled(at::kCUDA, true);
-    at::autocast::set_autocast_dtype(at::kCUDA, at::kBFloat16);
-#else
-    prev_enabled_ = at::autocast::is_enabled();
-    prev_dtype_ = at::autocast::get_autocast_gpu_dtype();
-    at::autocast::set_enabled(true);
-    at::autocast::set_autocast_gpu_dtype(at::kBFloat16);
-#endif
-    at::autocast::increment_nesting();
-#else
-    (void)enable;
-#endif
-  }
-  ~CudaAutocastScope() {
-#if TORCH_VERSION_MAJOR >= 2
-    if (!active_) return;
-    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
-#if TORCH_VERSION_MAJOR > 2 || TORCH_VERSION_MINOR >= 4
-    at::autocast::set_autocast_enabled(at::kCUDA, prev_enabled_);
-    at::autocast::set_autocast_dtype(at::kCUDA, prev_dtype_);
-#else
-    at::autocast::set_enabled(prev_enabled_);
-    at::autocast::set_autocast_gpu_dtype(prev_dtype_);
-#endif
-#endif
-  }
+  explicit CudaAutocastScope(bool enable) : scope_(enable, /*cuda=*/true) {}
 
  private:
-#if TORCH_VERSION_MAJOR >= 2
-  bool active_ = false;
-  bool prev_enabled_ = false;
-  at::ScalarType prev_dtype_ = at::kBFloat16;
+  nn::Bf16Autocast scope_;
+#else
+  explicit CudaAutocastScope(bool) {}
 #endif
 };
 
