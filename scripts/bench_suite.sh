@@ -6,9 +6,12 @@
 #   bash scripts/bench_suite.sh [--tier quick|full] [--split tuning|evaluation] [--work DIR]
 #                               [--preset vggt-like|mild|hard] [--types replica,aria,apartment4,office8]
 #                               [--configs points,joint,...] [--extra "RUN OPTIONS"] [--scenes DIR]
+#                               [--resume RESULTS.jsonl]
 # --extra adds options to every `magist3r run` (threshold sweeps on the tuning
 # split: scripts/tune_linking.sh); --scenes shares generated scenes between
-# work folders.
+# work folders. --resume takes the rows of an earlier results.jsonl (the
+# full tier takes longer than a working day here: its rows so far are kept in
+# docs/suite/) as done runs; each row names the binary's commit.
 #
 # Scene seeds are split once and for all (docs/benchmarks.md, "Seeds"):
 #   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
@@ -36,7 +39,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
 TIER=quick SPLIT=evaluation W="" PRESET=vggt-like TYPE_LIST=replica,aria,apartment4,office8
-CONFIG_LIST="" EXTRA="" SCENES=""
+CONFIG_LIST="" EXTRA="" SCENES="" RESUME=""
 while (($#)); do
   case "$1" in
     --tier) TIER=$2; shift 2 ;;
@@ -47,6 +50,7 @@ while (($#)); do
     --configs) CONFIG_LIST=$2; shift 2 ;;
     --extra) EXTRA=$2; shift 2 ;;
     --scenes) SCENES=$2; shift 2 ;;
+    --resume) RESUME=$2; shift 2 ;;
     *) echo "bench_suite.sh: unknown argument '$1' (see the header of $0)" >&2; exit 2 ;;
   esac
 done
@@ -132,7 +136,9 @@ one_run() {  # type scene_seed source_seed config
 import json, os, sys
 out, t, ss, src, c, rc, start, end = sys.argv[1:]
 row = {"type": t, "scene_seed": int(ss), "source_seed": int(src), "config": c, "rc": int(rc),
-       "wall_s": float(end) - float(start)}
+       "wall_s": float(end) - float(start), "commit": os.environ.get("SUITE_COMMIT", "unknown"),
+       "tier": os.environ.get("SUITE_TIER"), "preset": os.environ.get("SUITE_PRESET"),
+       "extra": os.environ.get("SUITE_EXTRA", "")}
 try:
     m = json.load(open(os.path.join(out, "metrics.json")))
     r = json.load(open(os.path.join(out, "run.json")))
@@ -166,6 +172,37 @@ print(json.dumps(row))
 PY
 }
 
+# The commit the binary was built from (MAGIST3R_BIN beside a COMMIT file, else this checkout's HEAD).
+if [ -f "$(dirname "$BIN")/COMMIT" ]; then SUITE_COMMIT=$(cat "$(dirname "$BIN")/COMMIT")
+else SUITE_COMMIT=$(git rev-parse --short HEAD 2>/dev/null || echo unknown); fi
+export SUITE_COMMIT SUITE_TIER=$TIER SUITE_PRESET=$PRESET SUITE_EXTRA=$EXTRA
+if [ -n "$RESUME" ]; then
+  [ -f "$RESUME" ] || { echo "bench_suite.sh: --resume: no such file: $RESUME" >&2; exit 2; }
+  mkdir -p "$W/runs"
+  python3 - "$RESUME" "$W/runs" "$TIER" "$PRESET" "$EXTRA" <<'PY'
+import json, os, sys
+path, runs, tier, preset, extra = sys.argv[1:]
+n = 0
+for i, line in enumerate(open(path), 1):
+    if not line.strip():
+        continue
+    try:
+        row = json.loads(line)
+        key = f"{row['type']}_{row['scene_seed']}_{row['source_seed']}_{row['config']}"
+    except (ValueError, KeyError) as e:
+        sys.exit(f"bench_suite.sh: --resume {path}, line {i}: not a suite row ({e})")
+    # Rows of another tier, preset or --extra are not this suite's runs.
+    if row.get("tier", tier) != tier or row.get("preset", preset) != preset or row.get("extra", "") != extra:
+        continue
+    d = os.path.join(runs, key)
+    if os.path.exists(os.path.join(d, "done.json")):
+        continue
+    os.makedirs(d, exist_ok=True)
+    json.dump(row, open(os.path.join(d, "done.json"), "w"))
+    n += 1
+print(f"bench_suite: {n} runs taken from {path}", file=sys.stderr)
+PY
+fi
 echo "bench_suite: tier $TIER, split $SPLIT, preset $PRESET, work $W${EXTRA:+, extra: $EXTRA}" >&2
 mkdir -p "$SCENES"
 for t in "${TYPES[@]}"; do
