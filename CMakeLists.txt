@@ -28,6 +28,47 @@ endif()
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(Magist3rHelpers)
 
+# Networks only (a GPU machine with a CUDA LibTorch and none of Debian's -dev
+# packages; scripts/device_check.sh): util, geometry, the safetensors part of
+# io, nn and a `magist3r` binary with the network commands (vggt, vggt-omega,
+# salad, magma and their benchmarks, parity, frontend-bench). Needs LibTorch
+# (-DCMAKE_PREFIX_PATH, e.g. from a Python wheel's torch.utils.cmake_prefix_path)
+# and the header-only Eigen, nlohmann/json and CLI11: found on the system, or
+# in MAGIST3R_HEADER_DEPS (a folder with eigen3/, nlohmann/ and CLI/ that
+# scripts/pack_header_deps.sh fills from this machine; it travels with the
+# tree). No tests (GoogleTest is not header-only): `magist3r parity` checks
+# the ports on the device.
+option(MAGIST3R_NETWORKS_ONLY "Build only the LibTorch networks and their commands" OFF)
+set(MAGIST3R_HEADER_DEPS "" CACHE PATH "Folder with eigen3/, nlohmann/ and CLI/ headers (MAGIST3R_NETWORKS_ONLY)")
+if(MAGIST3R_NETWORKS_ONLY)
+  find_package(Threads REQUIRED)
+  if(MAGIST3R_HEADER_DEPS)
+    foreach(_h eigen3/Eigen/Core nlohmann/json.hpp CLI/CLI.hpp)
+      if(NOT EXISTS "${MAGIST3R_HEADER_DEPS}/${_h}")
+        message(FATAL_ERROR "MAGIST3R_HEADER_DEPS=${MAGIST3R_HEADER_DEPS} has no ${_h} (fill it with scripts/pack_header_deps.sh)")
+      endif()
+    endforeach()
+    add_library(Eigen3::Eigen INTERFACE IMPORTED)
+    set_target_properties(Eigen3::Eigen PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${MAGIST3R_HEADER_DEPS}/eigen3")
+    add_library(nlohmann_json::nlohmann_json INTERFACE IMPORTED)
+    set_target_properties(nlohmann_json::nlohmann_json PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${MAGIST3R_HEADER_DEPS}")
+    add_library(CLI11::CLI11 INTERFACE IMPORTED)
+    set_target_properties(CLI11::CLI11 PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${MAGIST3R_HEADER_DEPS}")
+  else()
+    find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+    find_package(nlohmann_json 3 REQUIRED)
+    find_package(CLI11 REQUIRED)
+  endif()
+  set(MAGIST3R_WITH_TORCH ON)
+  set(MAGIST3R_BUILD_TESTS OFF)
+  add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+  add_compile_definitions(MAGIST3R_NETWORKS_ONLY)
+  foreach(layer util geometry io nn exe)
+    add_subdirectory(src/magist3r/${layer})
+  endforeach()
+  return()
+endif()
+
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)

@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
-"""Time the reference VGGT-Omega forward pass on CPU, for docs/benchmarks.md (next to
-`magist3r vggt-omega-bench`, same configuration, same machine).
+"""Time the reference VGGT-Omega forward pass (CPU, or --device cuda), for docs/benchmarks.md (next
+to `magist3r vggt-omega-bench`, same configuration, same machine).
 
     python3 scripts/bench_vggt_omega_reference.py --reference /tmp/vggt_omega_ref \
         --config data/vggt_omega/bench_2blocks.json --frames 10 --height 368 --width 480 --threads 2
 
 The configuration is magist3r's VGGT-Omega JSON (absent keys: the released 1B model); weights are
-random (timing only). Prints the time of each run and the peak RSS of the process.
+random (timing only). Prints the time of each run and the peak RSS of the process; --json FILE also
+writes them as one JSON object (times of every timed run, best, mean, peak RSS and, on CUDA, the
+peak of torch.cuda.max_memory_allocated() from the built model on). --warmup N runs N untimed
+forward passes first. The model is built on the CPU and moved to --device; --autocast bf16 runs the
+forward passes under torch.autocast(<device type>, dtype=torch.bfloat16). On CUDA the reference's
+VGGTOmega.forward runs its aggregator under its own torch.autocast("cuda") whatever --autocast says.
 """
 import argparse
 import json
@@ -27,6 +32,11 @@ def main():
     parser.add_argument("--width", type=int, default=480)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--warmup", type=int, default=0, help="untimed forward passes before the timed ones")
+    parser.add_argument("--json", metavar="FILE", help="also write the timings as one JSON object to FILE")
+    parser.add_argument("--device", default="cpu", help="where the forward passes run (cpu, cuda, cuda:N)")
+    parser.add_argument("--autocast", choices=("none", "bf16"), default="none",
+                        help="bf16: the forward passes under torch.autocast(<device type>, dtype=torch.bfloat16)")
     args = parser.parse_args()
 
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -34,6 +44,9 @@ def main():
     import make_vggt_omega_vectors as vectors
 
     vectors.install_shims()
+    device = vectors.resolve_device(args.device)
+    if device.type == "cpu" and args.autocast == "bf16":
+        vectors.install_cpu_autocast_shims()
     c = {"patch_size": 16, "embed_dim": 1024, "depth": 24, "num_heads": 16, "mlp_ratio": 4.0,
          "num_register_tokens": 16, "register_attention_block_indices": [2, 6, 9, 14, 20],
          "cached_layer_indices": [4, 11, 17, 23], "patch_embed": {}, "camera_head": {}, "dense_head": {}}
@@ -53,16 +66,26 @@ def main():
     print(f"reference VGGT-Omega: {n} parameters, built in {time.time() - t0:.2f} s, "
           f"RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB, torch {torch.__version__}, "
           f"{torch.get_num_threads()} threads")
+    model.to(device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
     images = torch.rand((args.frames, 3, args.height, args.width), generator=torch.Generator().manual_seed(0))
-    best = float("inf")
+    images = images.to(device)
+
+    def forward():
+        with vectors.forward_context(device, args.autocast):
+            return model(images)
+
+    def report(r, s, pred):
+        print(f"  run {r + 1}: {s:.2f} s ({args.frames / s:.3f} frames/s), depth {tuple(pred['depth'].shape)}")
+
     with torch.no_grad():
-        for r in range(args.repeat):
-            t = time.time()
-            pred = model(images)
-            s = time.time() - t
-            best = min(best, s)
-            print(f"  run {r + 1}: {s:.2f} s ({args.frames / s:.3f} frames/s), depth {tuple(pred['depth'].shape)}")
+        times = vectors.timed_runs(forward, device, args.warmup, args.repeat, report)
+    best = min(times, default=float("inf"))
     print(f"  window: best {best:.2f} s; peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    if args.json:
+        vectors.write_json(args.json, vectors.bench_record("vggt-omega", device, args.autocast, n, {
+            "frames": args.frames, "height": args.height, "width": args.width}, args.warmup, times))
 
 
 if __name__ == "__main__":

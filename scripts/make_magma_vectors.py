@@ -39,6 +39,17 @@ What it writes (see data/magma/README.md):
                            which magma_test computes the same way), and only the outputs are
                            stored, the maps at every 7th pixel (out.real.pts3d_sub, conf_sub) and
                            the pose encodings whole
+
+On a GPU (--device cuda, optionally --autocast bf16): the models are built and their weights set on
+the CPU exactly as without it (the w.* weights do not depend on the device), then they and the
+inputs move to the device for the forward passes, whose outputs come back as float32. --bench takes
+the same options, and --warmup N and --json FILE (the timings as one JSON object). The reference
+turns autocast off for its heads with torch.autocast('cuda', enabled=False); with --device cpu
+--autocast bf16 that turns the CPU autocast off too (make_salad_vectors.install_cpu_autocast_shims),
+and so does --backbones' VGGTOmegaWrapper around the VGGT-Omega aggregator (its autocast is
+enabled=images.is_cuda). On CUDA the reference's decoder takes xFormers'
+memory_efficient_attention where xformers is installed, and VGGTOmegaWrapper runs the aggregator
+under its own CUDA autocast (bfloat16 where supported) whatever --autocast says.
 """
 import argparse
 import json
@@ -52,6 +63,8 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from make_salad_vectors import write_safetensors  # noqa: E402
+from reference_device import (bench_record, forward_context, install_cpu_autocast_shims,  # noqa: E402
+                              resolve_device, timed_runs, to_cpu, write_json)
 
 # Every module of the released model, smaller sizes. The head width 16 keeps RoPE's pairs; the
 # camera head's 16 heads (fixed by the reference) get width 2.
@@ -201,8 +214,9 @@ def stacked_outputs(results, refs):
     }
 
 
-def run_case(model, c, refs, news, gen):
-    """The inputs in magist3r's layout and the reference's outputs, stacked over views."""
+def run_case(model, c, refs, news, gen, device=torch.device("cpu"), autocast="none"):
+    """The inputs in magist3r's layout (on the CPU) and the reference's outputs (float32 on the CPU),
+    stacked over views; the forward pass runs on `device`."""
     res, grid, n = c["l2w_res"], c["l2w_grid"] ** 2, c["num_pose_tokens"]
     v = refs + news
     inputs = {
@@ -212,15 +226,18 @@ def run_case(model, c, refs, news, gen):
         "pose_tokens": torch.randn((v, n, c["vggt_dim"]), generator=gen),
         "salad_tokens": torch.randn((v, grid, c["salad_dim"]), generator=gen),
     }
-    views = reference_views(inputs, refs)
-    return inputs, stacked_outputs(model(views, list(range(refs))), refs)
+    views = reference_views({k: t.to(device) for k, t in inputs.items()}, refs)
+    with forward_context(device, autocast):
+        out = stacked_outputs(model(views, list(range(refs))), refs)
+    return inputs, {k: to_cpu(t) for k, t in out.items()}
 
 
-def real_vectors(path):
+def real_vectors(path, device=torch.device("cpu"), autocast="none"):
     """The released model with formula weights on formula inputs (2 references, 2 new views)."""
     c = {"l2w_res": 224, "l2w_grid": 14, "num_pose_tokens": 17, "vggt_dim": 2048, "salad_dim": 768}
     model = build(None)
     formula_fill(model)
+    model.to(device)
     refs, news = 2, 2
     v, res, grid, n = refs + news, c["l2w_res"], c["l2w_grid"] ** 2, c["num_pose_tokens"]
     inputs = {
@@ -230,8 +247,10 @@ def real_vectors(path):
         "pose_tokens": formula_values("in.pose_tokens", (v, n, c["vggt_dim"]), "raw"),
         "salad_tokens": formula_values("in.salad_tokens", (v, grid, c["salad_dim"]), "raw"),
     }
-    views = reference_views(inputs, refs)
-    out = stacked_outputs(model(views, list(range(refs))), refs)
+    views = reference_views({k: t.to(device) for k, t in inputs.items()}, refs)
+    with forward_context(device, autocast):
+        out = stacked_outputs(model(views, list(range(refs))), refs)
+    out = {k: to_cpu(t) for k, t in out.items()}
     tensors = {"out.real.pts3d_sub": out["pts3d"][:, ::7, ::7], "out.real.conf_sub": out["conf"][:, ::7, ::7],
                "out.real.pose_enc": out["pose_enc"]}
     doc = {"references": refs, "new_views": news, "subsample": 7,
@@ -240,32 +259,40 @@ def real_vectors(path):
     print(f"wrote {path}: {os.path.getsize(path) / 1e3:.0f} kB")
 
 
-def bench(args):
+def bench(args, device):
     """What `magist3r magma-bench --refs R --views S --threads T` measures, on the reference."""
     import resource
-    import time
     torch.set_num_threads(args.threads)
     model = build(None)
+    n_params = sum(p.numel() for p in model.parameters())
+    model.to(device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
     c = RELEASED
     refs, news = args.bench_refs, args.bench_views
     gen = torch.Generator().manual_seed(0)
     v = refs + news
-    views = reference_views({
+    inputs = {
         "ref_pts": torch.randn((refs, c["l2w_res"], c["l2w_res"], 3), generator=gen),
         "src_pts": torch.randn((news, c["l2w_res"], c["l2w_res"], 3), generator=gen),
         "vggt_tokens": torch.randn((v, c["l2w_grid"] ** 2, c["vggt_dim"]), generator=gen),
         "pose_tokens": torch.randn((v, c["num_pose_tokens"], c["vggt_dim"]), generator=gen),
-        "salad_tokens": torch.randn((v, c["l2w_grid"] ** 2, c["salad_dim"]), generator=gen)}, refs)
-    best = float("inf")
-    for r in range(args.repeat):
-        start = time.perf_counter()
-        model(views, list(range(refs)))
-        s = time.perf_counter() - start
-        best = min(best, s)
-        print(f"  run {r + 1}: {s:.2f} s per merge")
+        "salad_tokens": torch.randn((v, c["l2w_grid"] ** 2, c["salad_dim"]), generator=gen)}
+    views = reference_views({k: t.to(device) for k, t in inputs.items()}, refs)
+
+    def forward():
+        with forward_context(device, args.autocast):
+            return model(views, list(range(refs)))
+
+    times = timed_runs(forward, device, args.warmup, args.repeat,
+                       lambda r, s, out: print(f"  run {r + 1}: {s:.2f} s per merge"))
+    best = min(times, default=float("inf"))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"reference MAGMA (torch {torch.__version__}, {args.threads} threads, {refs} references + {news} new views): "
           f"best {best:.2f} s per merge; peak RSS {peak:.0f} MiB")
+    if args.json:
+        write_json(args.json, bench_record("magma", device, args.autocast, n_params,
+                                           {"refs": refs, "views": news}, args.warmup, times))
 
 
 def read_safetensors(path, prefix):
@@ -287,7 +314,7 @@ def read_safetensors(path, prefix):
     return out
 
 
-def backbones_vectors(args):
+def backbones_vectors(args, device):
     """Backbones.forward of the release around the small VGGT-Omega and SALAD of our parity data."""
     data = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data")
     import make_salad_vectors as sv
@@ -328,7 +355,10 @@ def backbones_vectors(args):
     bb.NUM_POSE_TOKENS = 1 + omega_cfg["num_register_tokens"]  # its assert, for the small model
 
     images = 0.5 + 0.5 * formula_values("in.backbones.images", (2, 3, 416, 416), "raw")
-    out = backbones(images[None])
+    backbones.to(device)
+    with forward_context(device, args.autocast):
+        out = backbones(images[None].to(device))
+    out = {k: to_cpu(t) for k, t in out.items()}
     sub = lambda t: t[0][:, ::7, ::7].contiguous()  # noqa: E731
     tensors = {
         "out.vggt_tokens": out["vggt_tokens"][0], "out.pose_tokens": out["pose_tokens"][0],
@@ -360,17 +390,29 @@ def main():
     parser.add_argument("--salad", help="checkout of serizba/salad (--backbones)")
     parser.add_argument("--dinov2", help="checkout of facebookresearch/dinov2 (--backbones)")
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=0, help="--bench: untimed merges before the timed ones")
+    parser.add_argument("--json", metavar="FILE", help="--bench: also write the timings as one JSON object to FILE")
+    parser.add_argument("--device", default="cpu",
+                        help="where the forward passes run (cpu, cuda, cuda:N); the models are built and their "
+                             "weights set on the CPU whatever the device, the outputs come back as float32")
+    parser.add_argument("--autocast", choices=("none", "bf16"), default="none",
+                        help="bf16: the forward passes under torch.autocast(<device type>, dtype=torch.bfloat16)")
     args = parser.parse_args()
+    if not args.bench and (args.json or args.warmup):
+        parser.error("--json and --warmup need --bench")
+    device = resolve_device(args.device)
+    if device.type == "cpu" and args.autocast == "bf16":
+        install_cpu_autocast_shims()
 
     install_shims()
     sys.path.insert(0, os.path.abspath(args.vggt_omega))
     sys.path.insert(0, os.path.abspath(args.magist3r))
     torch.set_grad_enabled(False)
     if args.bench:
-        bench(args)
+        bench(args, device)
         return
     if args.backbones:
-        backbones_vectors(args)
+        backbones_vectors(args, device)
         return
     os.makedirs(os.path.join(args.out, "parity"), exist_ok=True)
 
@@ -390,9 +432,10 @@ def main():
     model = build(CONFIG)
     perturb(model, gen)
     tensors = {f"w.{k}": t for k, t in model.state_dict().items()}
+    model.to(device)  # after the weights are taken: they are those built on the CPU
     cases = {}
     for name, refs, news in CASES:
-        inputs, outputs = run_case(model, CONFIG, refs, news, gen)
+        inputs, outputs = run_case(model, CONFIG, refs, news, gen, device, args.autocast)
         for k, t in inputs.items():
             tensors[f"in.{name}.{k}"] = t
         for k, t in outputs.items():
@@ -414,7 +457,7 @@ def main():
     path = os.path.join(args.out, "parity", "dev.safetensors")
     write_safetensors(path, tensors, {"json": json.dumps(doc)})
     print(f"wrote {path}: {len(tensors)} tensors, {os.path.getsize(path) / 1e6:.2f} MB")
-    real_vectors(os.path.join(args.out, "parity", "real.safetensors"))
+    real_vectors(os.path.join(args.out, "parity", "real.safetensors"), device, args.autocast)
 
 
 if __name__ == "__main__":

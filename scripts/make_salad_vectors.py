@@ -29,8 +29,15 @@ What it writes (see data/salad/README.md):
   parity/dev.safetensors   w.<name>: a small random SALAD with the released structure (every kind
                            of tensor, smaller sizes, every value perturbed); in.<case>.images and
                            out.<case>.*: the reference on three cases.
+
+On a GPU (--device cuda, optionally --autocast bf16): the model is built and perturbed on the CPU
+exactly as without it (the w.* weights do not depend on the device), then it and the inputs move
+to the device for the forward passes (resize and normalisation included), whose outputs come back
+as float32. --bench takes the same options, and --warmup N and --json FILE (the timings as one JSON
+object).
 """
 import argparse
+import contextlib
 import importlib.util
 import json
 import math
@@ -43,6 +50,9 @@ os.environ.setdefault("XFORMERS_DISABLED", "1")
 
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from reference_device import (bench_record, forward_context, install_cpu_autocast_shims,  # noqa: E402
+                              resolve_device, timed_runs, to_cpu, write_json)
 
 # The small configuration: every module of the released model, smaller sizes. The position
 # embedding grid (img_size / patch = 4) differs from every case's token grid except case2's, so
@@ -165,25 +175,33 @@ def write_safetensors(path, tensors, metadata):
             f.write(data)
 
 
-def bench(refs, args):
+def bench(refs, args, device):
     """What `magist3r salad-bench --images N --threads T` measures, on the reference."""
     import resource
-    import time
     torch.set_num_threads(args.threads)
     model = Salad(refs, RELEASED_BACKBONE, {k: v for k, v in RELEASED_AGGREGATOR.items() if k != "num_channels"},
                   4).eval()
-    images = torch.rand((args.bench, 3, 384, 512), generator=torch.Generator().manual_seed(0))
-    best = float("inf")
-    for r in range(args.repeat):
-        start = time.perf_counter()
-        for i in range(0, args.bench, 8):  # batches of 8, as magist3r's default --batch
-            model.forward_normalized(model.preprocess(images[i:i + 8], RELEASED_BACKBONE_RESOLUTION))
-        s = time.perf_counter() - start
-        best = min(best, s)
-        print(f"  run {r + 1}: {s:.2f} s ({1000 * s / args.bench:.1f} ms per image)")
+    model.to(device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
+    images = torch.rand((args.bench, 3, 384, 512), generator=torch.Generator().manual_seed(0)).to(device)
+
+    def forward():
+        with forward_context(device, args.autocast):
+            for i in range(0, args.bench, 8):  # batches of 8, as magist3r's default --batch
+                model.forward_normalized(model.preprocess(images[i:i + 8], RELEASED_BACKBONE_RESOLUTION))
+
+    times = timed_runs(forward, device, args.warmup, args.repeat, lambda r, s, out: print(
+        f"  run {r + 1}: {s:.2f} s ({1000 * s / args.bench:.1f} ms per image)"))
+    best = min(times, default=float("inf"))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"reference SALAD (torch {torch.__version__}, {args.threads} threads): best {1000 * best / args.bench:.1f} "
           f"ms per image; peak RSS {peak:.0f} MiB")
+    if args.json:
+        write_json(args.json, bench_record(
+            "salad", device, args.autocast, sum(p.numel() for p in model.parameters()),
+            {"images": args.bench, "height": 384, "width": 512, "batch": 8,
+             "resolution": RELEASED_BACKBONE_RESOLUTION}, args.warmup, times))
 
 
 def main():
@@ -197,7 +215,19 @@ def main():
                              "512x384, --threads threads, and print ms per image and peak RSS")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=0, help="--bench: untimed runs before the timed ones")
+    parser.add_argument("--json", metavar="FILE", help="--bench: also write the timings as one JSON object to FILE")
+    parser.add_argument("--device", default="cpu",
+                        help="where the forward passes run (cpu, cuda, cuda:N); the model is built and perturbed "
+                             "on the CPU whatever the device, the outputs come back as float32")
+    parser.add_argument("--autocast", choices=("none", "bf16"), default="none",
+                        help="bf16: the forward passes under torch.autocast(<device type>, dtype=torch.bfloat16)")
     args = parser.parse_args()
+    if not args.bench and (args.json or args.warmup):
+        parser.error("--json and --warmup need --bench")
+    device = resolve_device(args.device)
+    if device.type == "cpu" and args.autocast == "bf16":
+        install_cpu_autocast_shims()
 
     install_stand_ins()
     sys.path.insert(0, os.path.abspath(args.dinov2))
@@ -209,7 +239,7 @@ def main():
     torch.set_grad_enabled(False)
 
     if args.bench:
-        bench(refs, args)
+        bench(refs, args, device)
         return
 
     # The released architecture's names and shapes (random init: no weights are involved).
@@ -229,13 +259,16 @@ def main():
     perturb(model, gen)
 
     tensors = {f"w.{n}": p for n, p in model.state_dict().items()}
+    model.to(device)  # after the weights are taken: they are those built on the CPU
     cases = {}
     # case0, case1: the whole wrapper path from images at any size (down- and up-sampling).
     # The resized input is kept for case0 only (size).
     for name, shape in (("case0", (1, 3, 400, 330)), ("case1", (2, 3, 90, 150))):
         images = torch.rand(shape, generator=gen)
-        x = model.preprocess(images, CONFIG["resolution"])
-        out = model.forward_normalized(x)
+        with forward_context(device, args.autocast):
+            x = model.preprocess(images.to(device), CONFIG["resolution"])
+            out = model.forward_normalized(x)
+        x, out = to_cpu(x), {k: to_cpu(v) for k, v in out.items()}
         tensors[f"in.{name}.images"] = images
         if name == "case0":
             tensors[f"out.{name}.preprocessed"] = x
@@ -246,7 +279,9 @@ def main():
     # interpolation) and a non-square grid.
     for name, shape in (("case2", (2, 3, 56, 56)), ("case3", (1, 3, 42, 70))):
         x = torch.randn(shape, generator=gen)
-        out = model.forward_normalized(x)
+        with forward_context(device, args.autocast):
+            out = model.forward_normalized(x.to(device))
+        out = {k: to_cpu(v) for k, v in out.items()}
         tensors[f"in.{name}.normalized"] = x
         for k, v in out.items():
             tensors[f"out.{name}.{k}"] = v

@@ -25,8 +25,19 @@ What it writes (see data/vggt_omega/README.md):
                            load_and_preprocess_images(images, mode, res)[i] * 255 for both modes at
                            416 and 512 (the values are exactly k / 255, so 8-bit PNG holds them)
   vggt_omega_1b_state_dict.tsv (with --tsv) every name and shape of the default VGGTOmega()
+
+On a GPU (--device cuda, optionally --autocast bf16): the model is built, perturbed and calibrated
+on the CPU exactly as without it (the w.* weights do not depend on the device), then it and the
+inputs move to the device for the forward passes (the cases and the RMSNorm), whose outputs come
+back as float32 (encoding_to_camera then runs on those on the CPU). Note that VGGTOmega.forward
+itself runs its aggregator under torch.autocast("cuda", bfloat16 where supported, else float16):
+on CUDA, --autocast none turns that off for the scope of the forward pass (float32_on_cuda: the
+reference's files are not touched), so that every output is float32. Its heads turn autocast off with
+torch.autocast("cuda", enabled=False); with --device cpu --autocast bf16 that turns the CPU
+autocast off too (install_cpu_autocast_shims: else its DenseHead raises on bfloat16 outputs).
 """
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -40,6 +51,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 from PIL import Image
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from reference_device import (bench_record, forward_context, install_cpu_autocast_shims,  # noqa: E402
+                              resolve_device, timed_runs, to_cpu, write_json)
 
 # The small configuration, in the JSON layout magist3r reads (the reference constructors' argument
 # names). Sizes shrink; every module type of the released model stays: the DINOv3-style patch
@@ -278,7 +292,18 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tsv", action="store_true", help="also write vggt_omega_1b_state_dict.tsv "
                                                            "(builds the full model: about 5 GB of memory)")
+    parser.add_argument("--device", default="cpu",
+                        help="where the forward passes run (cpu, cuda, cuda:N); the model is built, perturbed and "
+                             "calibrated on the CPU whatever the device, the outputs come back as float32")
+    parser.add_argument("--autocast", choices=("none", "bf16"), default="none",
+                        help="bf16: the forward passes under torch.autocast(<device type>, dtype=torch.bfloat16)")
     args = parser.parse_args()
+    device = resolve_device(args.device)
+    if device.type == "cuda":
+        print("note: VGGTOmega.forward runs its aggregator under torch.autocast('cuda') (bfloat16 where "
+              "supported); --autocast none turns that off for the vectors (float32_on_cuda)", file=sys.stderr)
+    if device.type == "cpu" and args.autocast == "bf16":
+        install_cpu_autocast_shims()
 
     sys.path.insert(0, os.path.abspath(args.reference))
     install_shims()
@@ -314,12 +339,17 @@ def main():
 
     tensors = {"w." + k: v.float() for k, v in sorted(model.state_dict().items())}
     n_params = sum(v.numel() for v in model.state_dict().values())
+    model.to(device)  # after the weights are taken: they are those built on the CPU
     inputs = []
     with torch.no_grad():
         for name, s, h, w in CASES:
             images = torch.rand((s, 3, h, w), generator=gen)
-            pred = model(images)
-            tokens, patch_start = model.aggregator(images[None])
+            x = images.to(device)
+            with forward_context(device, args.autocast):
+                pred = model(x)
+                tokens, patch_start = model.aggregator(x[None])
+            pred = {k: to_cpu(v) for k, v in pred.items()}
+            tokens = [to_cpu(t) for t in tokens]
             final = tokens[-1][0]
             tensors[f"in.{name}.images"] = images
             p = f"out.{name}."
@@ -345,7 +375,9 @@ def main():
         x = 3 * torch.randn((5, 24), generator=gen) + 0.5
         tensors["rmsnorm.x"] = x
         tensors["rmsnorm.weight"] = rms.weight.detach().clone()
-        tensors["rmsnorm.out"] = rms(x)
+        rms.to(device)
+        with forward_context(device, args.autocast):
+            tensors["rmsnorm.out"] = to_cpu(rms(x.to(device)))
 
     pre_dir = os.path.join(args.out, "preprocess")
     image_dir = os.path.join(pre_dir, "images")

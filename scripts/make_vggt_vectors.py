@@ -22,8 +22,18 @@ What it writes (see data/vggt/README.md):
   preprocess/*.png   the reference image preprocessing (load_and_preprocess_images) of both frames in
                      crop and pad mode, frame by frame (the reference values are exactly k / 255,
                      so 8-bit PNG holds them without loss).
+
+On a GPU (--device cuda, optionally --autocast bf16, as the reference's demos run): the model is
+built, perturbed and calibrated on the CPU exactly as without it (the w.* weights do not depend on
+the device), then it and the inputs move to the device for the forward passes, whose outputs come
+back as float32 (the reference utilities, pose_encoding_to_extri_intri and
+unproject_depth_map_to_point_map, then run on those on the CPU). The reference turns autocast off
+for its heads with torch.cuda.amp.autocast(enabled=False); with --device cpu --autocast bf16 that
+turns the CPU autocast off too (install_cpu_autocast_shims), so that the CPU path has the
+precision of the CUDA one (bfloat16 matrix products in the aggregator, float32 heads).
 """
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -38,6 +48,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 from PIL import Image
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from reference_device import (bench_record, forward_context, install_cpu_autocast_shims,  # noqa: E402
+                              resolve_device, timed_runs, to_cpu, write_json)
 
 # The small configuration. Sizes shrink; every module type of the released model stays:
 # DINOv2 patch embed with registers (position embedding interpolated, here both up and down),
@@ -231,9 +244,8 @@ def write_safetensors(path, tensors, metadata):
             f.write(data)
 
 
-def bench(args):
+def bench(args, device):
     import resource
-    import time
     here = os.path.dirname(os.path.abspath(__file__))
     with open(os.path.join(here, "..", "data", "vggt", "vggt_1b.json")) as f:
         config = json.load(f)["config"]
@@ -244,18 +256,26 @@ def bench(args):
     torch.manual_seed(0)
     model = build_model(config).eval()
     n = sum(p.numel() for p in model.parameters())
-    images = torch.rand((args.frames, 3, 392, 518), generator=torch.Generator().manual_seed(0))
-    best = float("inf")
+    model.to(device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
+    images = torch.rand((args.frames, 3, args.height, args.width), generator=torch.Generator().manual_seed(0))
+    images = images.to(device)
+
+    def forward():
+        with forward_context(device, args.autocast):
+            return model(images)
+
     with torch.no_grad():
-        for r in range(args.repeat):
-            start = time.perf_counter()
-            model(images)
-            s = time.perf_counter() - start
-            best = min(best, s)
-            print(f"  run {r + 1}: {s:.2f} s")
+        times = timed_runs(forward, device, args.warmup, args.repeat,
+                           lambda r, s, out: print(f"  run {r + 1}: {s:.2f} s"))
+    best = min(times, default=float("inf"))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"reference VGGT (torch {torch.__version__}, {args.threads} threads, {n:,} parameters, {args.frames} x "
-          f"518x392): best {best:.2f} s per window; peak RSS {peak:.0f} MiB")
+          f"{args.width}x{args.height}): best {best:.2f} s per window; peak RSS {peak:.0f} MiB")
+    if args.json:
+        write_json(args.json, bench_record("vggt", device, args.autocast, n, {
+            "frames": args.frames, "height": args.height, "width": args.width}, args.warmup, times))
 
 
 def main():
@@ -264,18 +284,33 @@ def main():
     parser.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "..", "data", "vggt", "parity"))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--bench", metavar="CONFIG_JSON",
-                        help="only time the reference: a window of --frames random images at 518x392 through the "
-                             "configuration CONFIG_JSON (magist3r's VggtConfig fields over the released VGGT-1B's; "
-                             "random weights), as `magist3r vggt-bench --config CONFIG_JSON` does")
+                        help="only time the reference: a window of --frames random images of --width x --height "
+                             "(518x392) through the configuration CONFIG_JSON (magist3r's VggtConfig fields over "
+                             "the released VGGT-1B's; random weights), as `magist3r vggt-bench --config "
+                             "CONFIG_JSON` does")
     parser.add_argument("--frames", type=int, default=2)
+    parser.add_argument("--height", type=int, default=392, help="--bench: image height (a multiple of 14)")
+    parser.add_argument("--width", type=int, default=518, help="--bench: image width (a multiple of 14)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--warmup", type=int, default=0, help="--bench: untimed forward passes before the timed ones")
+    parser.add_argument("--json", metavar="FILE", help="--bench: also write the timings as one JSON object to FILE")
+    parser.add_argument("--device", default="cpu",
+                        help="where the forward passes run (cpu, cuda, cuda:N); the model is built, perturbed and "
+                             "calibrated on the CPU whatever the device, the outputs come back as float32")
+    parser.add_argument("--autocast", choices=("none", "bf16"), default="none",
+                        help="bf16: the forward passes under torch.autocast(<device type>, dtype=torch.bfloat16)")
     args = parser.parse_args()
+    if not args.bench and (args.json or args.warmup):
+        parser.error("--json and --warmup need --bench")
+    device = resolve_device(args.device)
+    if device.type == "cpu" and args.autocast == "bf16":
+        install_cpu_autocast_shims()
 
     sys.path.insert(0, os.path.abspath(args.reference))
     install_stand_ins()
     if args.bench:
-        bench(args)
+        bench(args, device)
         return
     from vggt.utils.geometry import unproject_depth_map_to_point_map
     from vggt.utils.load_fn import load_and_preprocess_images
@@ -306,12 +341,17 @@ def main():
 
     tensors = {"w." + k: v.float() for k, v in sorted(model.state_dict().items())}
     n_params = sum(v.numel() for v in model.state_dict().values())
+    model.to(device)  # after the weights are taken: they are those built on the CPU
     inputs = []
     with torch.no_grad():
         for name, s, h, w in CASES:
             images = torch.rand((s, 3, h, w), generator=gen)
-            pred = model(images)
-            tokens, patch_start_idx = model.aggregator(images[None])
+            x = images.to(device)
+            with forward_context(device, args.autocast):
+                pred = model(x)
+                tokens, patch_start_idx = model.aggregator(x[None])
+            pred = {k: [to_cpu(t) for t in v] if isinstance(v, list) else to_cpu(v) for k, v in pred.items()}
+            tokens = [to_cpu(t) for t in tokens]
             tensors[f"in.{name}.images"] = images
             p = f"out.{name}."
             tensors[p + "pose_enc"] = pred["pose_enc"][0]

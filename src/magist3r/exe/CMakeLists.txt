@@ -1,3 +1,12 @@
+if(MAGIST3R_NETWORKS_ONLY)
+  # The network commands only (see the top-level CMakeLists.txt).
+  add_executable(magist3r main.cc network_cli.cc cmd_vggt.cc cmd_salad.cc cmd_vggt_omega.cc cmd_magma.cc
+                 cmd_parity.cc cmd_frontend_bench.cc)
+  target_link_libraries(magist3r PRIVATE magist3r_util magist3r_geometry magist3r_io magist3r_nn CLI11::CLI11)
+  target_compile_definitions(magist3r PRIVATE MAGIST3R_HAVE_VGGT)
+  set_target_properties(magist3r PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+  return()
+endif()
 find_package(CLI11 REQUIRED)
 # Every library the command line uses. Folders that exist are linked.
 set(_magist3r_exe_deps magist3r_util magist3r_geometry)

@@ -20,6 +20,7 @@
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 #ifdef MAGIST3R_HAVE_VGGT
+#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/magma/magma_runner.h"
 #include "magist3r/nn/magma/magma_trainer.h"
 #endif
@@ -42,6 +43,7 @@ struct MagmaBenchArgs {
   int repeat = 2;
   bool train = false;  // time training steps (forward, backward, AdamW) instead
   std::string mixed_precision = "off";  // --train: off or bf16
+  BenchOutput output;
 };
 
 void AddRunnerOptions(CLI::App* cmd, MagmaRunnerOptions& o) {
@@ -184,6 +186,7 @@ void RunMagmaBench(const MagmaBenchArgs& args) {
   MAGIST3R_REQUIRE(args.refs >= 1 && args.refs <= 64, "--refs must be in [1, 64], got ", args.refs);
   MAGIST3R_REQUIRE(args.views >= 1 && args.views <= 64, "--views must be in [1, 64], got ", args.views);
   MAGIST3R_REQUIRE(args.repeat >= 1 && args.repeat <= 100, "--repeat must be in [1, 100], got ", args.repeat);
+  args.output.Check();
   if (args.train) {
     MAGIST3R_REQUIRE(args.runner.weights.empty(), "magma-bench --train starts from random weights (no --weights)");
     RunMagmaTrainBench(args);
@@ -201,10 +204,18 @@ void RunMagmaBench(const MagmaBenchArgs& args) {
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.refs, args.views);
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
+  ResetPeakDeviceMemory(o.device);
   const BenchRuns t = TimeRuns(
-      args.repeat, [&] { runner->Run(in); }, [&](double s) { return StrCat(s, " s per merge"); });
-  std::printf("  best %.2f s per merge, mean %.2f s; peak RSS %.0f MiB (model %.0f MiB)\n", t.best, t.mean,
-              Mib(PeakRssBytes()), Mib(rss_model));
+      args.repeat, [&] { runner->Run(in); }, [&](double s) { return StrCat(s, " s per merge"); },
+      args.output.warmup, [&] { SynchronizeDevice(o.device); });
+  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  std::printf("  best %.2f s per merge, mean %.2f s; peak RSS %.0f MiB (model %.0f MiB)%s\n", t.best, t.mean,
+              Mib(PeakRssBytes()), Mib(rss_model),
+              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
+  WriteBenchJson(args.output, "magma", o.device, "none", TorchBuildDescription(o.device), o.num_threads,
+                 runner->num_parameters(),
+                 StrCat("{\"refs\": ", args.refs, ", \"views\": ", args.views, ", \"resolution\": ", c.l2w_res, "}"),
+                 t, peak_gpu);
 }
 
 }  // namespace
@@ -233,6 +244,7 @@ void AddMagmaCommand(CLI::App& app) {
   bcmd->add_option("--mixed-precision", bench->mixed_precision, "--train: off (float32) or bf16 autocast")
       ->capture_default_str();
   AddRunnerOptions(bcmd, bench->runner);
+  AddBenchOutputOptions(bcmd, bench->output);
   bcmd->callback([bench] { RunMagmaBench(*bench); });
 }
 #else

@@ -18,6 +18,7 @@
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 #ifdef MAGIST3R_HAVE_VGGT
+#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/salad/salad_runner.h"
 #endif
 
@@ -38,6 +39,7 @@ struct SaladBenchArgs {
   int height = 384;
   int width = 512;
   int repeat = 2;
+  BenchOutput output;
 };
 
 void AddRunnerOptions(CLI::App* cmd, SaladRunnerOptions& o) {
@@ -78,6 +80,7 @@ void RunSalad(const SaladArgs& args) {
 
 void RunSaladBench(const SaladBenchArgs& args) {
   CheckBenchSizes("--images", args.images, args.height, args.width, args.repeat);
+  args.output.Check();
   SaladRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
@@ -90,11 +93,20 @@ void RunSaladBench(const SaladBenchArgs& args) {
               runner->device().c_str(), args.images, args.width, args.height, runner->config().resolution,
               runner->aggregator_sizes().descriptor_dim());
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
+  ResetPeakDeviceMemory(o.device);
   const BenchRuns t = TimeRuns(
       args.repeat, [&] { runner->Run(images, args.images, args.height, args.width); },
-      [&](double s) { return StrCat(s, " s (", 1000 * s / args.images, " ms per image)"); });
-  std::printf("  best %.1f ms per image, mean %.1f ms; peak RSS %.0f MiB (model %.0f MiB)\n",
-              1000 * t.best / args.images, 1000 * t.mean / args.images, Mib(PeakRssBytes()), Mib(rss_model));
+      [&](double s) { return StrCat(s, " s (", 1000 * s / args.images, " ms per image)"); }, args.output.warmup,
+      [&] { SynchronizeDevice(o.device); });
+  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  std::printf("  best %.1f ms per image, mean %.1f ms; peak RSS %.0f MiB (model %.0f MiB)%s\n",
+              1000 * t.best / args.images, 1000 * t.mean / args.images, Mib(PeakRssBytes()), Mib(rss_model),
+              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
+  WriteBenchJson(args.output, "salad", o.device, "none", TorchBuildDescription(o.device), o.num_threads,
+                 runner->num_parameters(),
+                 StrCat("{\"images\": ", args.images, ", \"height\": ", args.height, ", \"width\": ", args.width,
+                        ", \"resolution\": ", runner->config().resolution, "}"),
+                 t, peak_gpu);
 }
 
 }  // namespace
@@ -123,6 +135,7 @@ void AddSaladCommand(CLI::App& app) {
   bcmd->add_option("--width", bench->width, "Input image width")->capture_default_str();
   bcmd->add_option("--repeat", bench->repeat, "Timed runs")->capture_default_str();
   AddRunnerOptions(bcmd, bench->runner);
+  AddBenchOutputOptions(bcmd, bench->output);
   bcmd->callback([bench] { RunSaladBench(*bench); });
 }
 #else

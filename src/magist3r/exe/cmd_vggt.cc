@@ -13,6 +13,7 @@
 #include "magist3r/exe/commands.h"
 #include "magist3r/exe/network_cli.h"
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/vggt/vggt_runner.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
@@ -34,6 +35,7 @@ struct BenchArgs {
   int height = 392;
   int width = 518;
   int repeat = 1;
+  BenchOutput output;
 };
 
 void AddRunnerOptions(CLI::App* cmd, VggtRunnerOptions& o) {
@@ -74,6 +76,7 @@ void RunVggt(const VggtArgs& args) {
 
 void RunBench(const BenchArgs& args) {
   CheckBenchSizes("--frames", args.frames, args.height, args.width, args.repeat);
+  args.output.Check();
   VggtRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
@@ -85,11 +88,20 @@ void RunBench(const BenchArgs& args) {
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.frames, args.width, args.height);
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
+  ResetPeakDeviceMemory(o.device);
   const BenchRuns t = TimeRuns(
       args.repeat, [&] { runner->RunRaw(images, args.frames, args.height, args.width); },
-      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); });
-  std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)\n", t.best,
-              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model));
+      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); }, args.output.warmup,
+      [&] { SynchronizeDevice(o.device); });
+  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)%s\n", t.best,
+              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model),
+              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
+  const bool cuda = o.device.rfind("cuda", 0) == 0;
+  WriteBenchJson(args.output, "vggt", o.device, cuda && o.cuda_bf16_autocast ? "bf16" : "none",
+                 TorchBuildDescription(o.device), o.num_threads, runner->num_parameters(),
+                 StrCat("{\"frames\": ", args.frames, ", \"height\": ", args.height, ", \"width\": ", args.width, "}"),
+                 t, peak_gpu);
 }
 
 }  // namespace
@@ -115,7 +127,12 @@ void AddVggtCommand(CLI::App& app) {
   bcmd->add_option("--height", bench->height, "Image height (multiple of 14)")->capture_default_str();
   bcmd->add_option("--width", bench->width, "Image width (multiple of 14)")->capture_default_str();
   bcmd->add_option("--repeat", bench->repeat, "Timed runs")->capture_default_str();
+  bcmd->add_option("--cuda-bf16", bench->runner.cuda_bf16_autocast,
+                   "On CUDA, the aggregator under bf16 autocast as the reference runs it (heads in float32); "
+                   "false = float32 throughout")
+      ->capture_default_str();
   AddRunnerOptions(bcmd, bench->runner);
+  AddBenchOutputOptions(bcmd, bench->output);
   bcmd->callback([bench] { RunBench(*bench); });
 }
 #else

@@ -17,11 +17,14 @@
 #include "magist3r/util/check.h"
 
 #ifdef MAGIST3R_HAVE_VGGT
+#ifndef MAGIST3R_NETWORKS_ONLY
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#endif
 
 #include "magist3r/exe/network_cli.h"
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_runner.h"
 #include "magist3r/util/timer.h"
 #endif
@@ -46,6 +49,7 @@ struct OmegaBenchArgs {
   int height = 368;  // a 4:3 frame in the pipeline's balanced 416 mode
   int width = 480;
   int repeat = 1;
+  BenchOutput output;
 };
 
 void AddRunnerOptions(CLI::App* cmd, VggtOmegaRunnerOptions& o) {
@@ -66,6 +70,10 @@ void AddRunnerOptions(CLI::App* cmd, VggtOmegaRunnerOptions& o) {
 // composited, where PIL's "P" mode would drop the transparency.
 Image<std::uint8_t> ReadImageWithAlpha(const std::string& path) {
   MAGIST3R_REQUIRE(std::filesystem::is_regular_file(path), "--preprocess: image file not found: ", path);
+#ifdef MAGIST3R_NETWORKS_ONLY
+  ThrowError("--preprocess: this networks-only build (MAGIST3R_NETWORKS_ONLY) has no image decoder; use the full "
+             "build for ", path);
+#else
   cv::Mat m = cv::imread(path, cv::IMREAD_UNCHANGED);
   MAGIST3R_REQUIRE(!m.empty(), "--preprocess: ", path, " is not an image OpenCV can decode");
   MAGIST3R_REQUIRE(m.depth() == CV_8U, "--preprocess: ", path, " has ", m.elemSize1() * 8,
@@ -89,6 +97,7 @@ Image<std::uint8_t> ReadImageWithAlpha(const std::string& path) {
   Image<std::uint8_t> out(rgb.cols, rgb.rows, ch);
   for (int y = 0; y < rgb.rows; ++y) std::copy_n(rgb.ptr<std::uint8_t>(y), rgb.cols * ch, out.row(y));
   return out;
+#endif
 }
 
 void RunPreprocess(const OmegaArgs& args) {
@@ -141,6 +150,7 @@ void RunOmega(const OmegaArgs& args) {
 
 void RunBench(const OmegaBenchArgs& args) {
   CheckBenchSizes("--frames", args.frames, args.height, args.width, args.repeat);
+  args.output.Check();
   VggtOmegaRunnerOptions o = args.runner;
   o.random_weights = o.weights.empty();
   Timer load_timer;
@@ -152,11 +162,20 @@ void RunBench(const OmegaBenchArgs& args) {
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.frames, args.width, args.height);
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
+  ResetPeakDeviceMemory(o.device);
   const BenchRuns t = TimeRuns(
       args.repeat, [&] { runner->RunRaw(images, args.frames, args.height, args.width); },
-      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); });
-  std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)\n", t.best,
-              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model));
+      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); }, args.output.warmup,
+      [&] { SynchronizeDevice(o.device); });
+  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)%s\n", t.best,
+              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model),
+              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
+  const bool cuda = o.device.rfind("cuda", 0) == 0;
+  WriteBenchJson(args.output, "vggt-omega", o.device, cuda && o.cuda_bf16_autocast ? "bf16" : "none", TorchBuildDescription(o.device), o.num_threads,
+                 runner->num_parameters(),
+                 StrCat("{\"frames\": ", args.frames, ", \"height\": ", args.height, ", \"width\": ", args.width, "}"),
+                 t, peak_gpu);
 }
 
 }  // namespace
@@ -187,7 +206,12 @@ void AddVggtOmegaCommand(CLI::App& app) {
   bcmd->add_option("--height", bench->height, "Image height (multiple of the patch size)")->capture_default_str();
   bcmd->add_option("--width", bench->width, "Image width (multiple of the patch size)")->capture_default_str();
   bcmd->add_option("--repeat", bench->repeat, "Timed runs")->capture_default_str();
+  bcmd->add_option("--cuda-bf16", bench->runner.cuda_bf16_autocast,
+                   "On CUDA, the aggregator under bf16 autocast as the reference runs it (heads in float32); "
+                   "false = float32 throughout")
+      ->capture_default_str();
   AddRunnerOptions(bcmd, bench->runner);
+  AddBenchOutputOptions(bcmd, bench->output);
   bcmd->callback([bench] { RunBench(*bench); });
 }
 #else

@@ -23,5 +23,7 @@ void AddServerCommand(CLI::App& app);
 void AddAgentCommand(CLI::App& app);
 void AddViewCommand(CLI::App& app);
 void AddStatusCommand(CLI::App& app);
+void AddParityCommand(CLI::App& app);
+void AddFrontendBenchCommand(CLI::App& app);
 
 }  // namespace magist3r::cli

@@ -35,11 +35,16 @@ int main(int argc, char** argv) {
   CLI::App app{"magist3r: multi-agent 3D reconstruction from monocular RGB videos"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "magist3r 0.1.0");
+#ifndef MAGIST3R_NETWORKS_ONLY
   magist3r::cli::AddInfoCommand(app);
+#endif
   magist3r::cli::AddVggtCommand(app);
   magist3r::cli::AddSaladCommand(app);
   magist3r::cli::AddVggtOmegaCommand(app);
   magist3r::cli::AddMagmaCommand(app);
+  magist3r::cli::AddParityCommand(app);
+  magist3r::cli::AddFrontendBenchCommand(app);
+#ifndef MAGIST3R_NETWORKS_ONLY
   magist3r::cli::AddTrainMagmaCommand(app);
   magist3r::cli::AddVocabularyCommand(app);
   magist3r::cli::AddEvalCommand(app);
@@ -50,6 +55,7 @@ int main(int argc, char** argv) {
   magist3r::cli::AddAgentCommand(app);
   magist3r::cli::AddViewCommand(app);
   magist3r::cli::AddStatusCommand(app);
+#endif
   // An unknown command is named (CLI11 would say "A subcommand is required",
   // or print the main help and exit 0 for `bogus --help`).
   if (argc > 1 && argv[1][0] != '-') {

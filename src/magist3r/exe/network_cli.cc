@@ -2,7 +2,11 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <fstream>
 #include <random>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
@@ -53,14 +57,25 @@ std::vector<float> RandomImages(int count, int height, int width) {
   return images;
 }
 
-BenchRuns TimeRuns(int repeat, const std::function<void()>& run, const std::function<std::string(double)>& line) {
+BenchRuns TimeRuns(int repeat, const std::function<void()>& run, const std::function<std::string(double)>& line,
+                   int warmup, const std::function<void()>& sync) {
   BenchRuns r;
   r.best = 1e30;
-  double total = 0;
-  for (int i = 0; i < repeat; ++i) {
+  r.warmup = warmup;
+  for (int i = 0; i < warmup; ++i) {
     Timer timer;
     run();
+    if (sync) sync();
+    std::printf("  warm-up %d: %.3f s (not counted)\n", i + 1, timer.Seconds());
+  }
+  double total = 0;
+  for (int i = 0; i < repeat; ++i) {
+    if (sync) sync();
+    Timer timer;
+    run();
+    if (sync) sync();
     const double s = timer.Seconds();
+    r.times.push_back(s);
     r.best = std::min(r.best, s);
     total += s;
     std::printf("  run %d: %s\n", i + 1, line(s).c_str());
@@ -70,5 +85,40 @@ BenchRuns TimeRuns(int repeat, const std::function<void()>& run, const std::func
 }
 
 double Mib(std::int64_t bytes) { return static_cast<double>(bytes) / (1 << 20); }
+
+void BenchOutput::Check() const {
+  MAGIST3R_REQUIRE(warmup >= 0 && warmup <= 100, "--warmup must be in [0, 100], got ", warmup);
+}
+
+void AddBenchOutputOptions(CLI::App* cmd, BenchOutput& o) {
+  cmd->add_option("--warmup", o.warmup, "Untimed runs before the timed ones (GPU start-up, autotuning)")
+      ->capture_default_str();
+  cmd->add_option("--json", o.json, "Also write the result as one JSON object to this file");
+}
+
+void WriteBenchJson(const BenchOutput& o, const std::string& network, const std::string& device,
+                    const std::string& autocast, const std::string& torch, int threads, std::int64_t parameters,
+                    const std::string& inputs_json, const BenchRuns& runs, std::int64_t peak_gpu_bytes) {
+  if (o.json.empty()) return;
+  nlohmann::json j;
+  j["impl"] = "magist3r";
+  j["network"] = network;
+  j["device"] = device;
+  j["autocast"] = autocast;
+  j["torch"] = torch;
+  j["threads"] = threads;
+  j["parameters"] = parameters;
+  j["inputs"] = nlohmann::json::parse(inputs_json);
+  j["warmup"] = runs.warmup;
+  j["times_s"] = runs.times;
+  j["best_s"] = runs.best;
+  j["mean_s"] = runs.mean;
+  j["peak_rss_mib"] = Mib(PeakRssBytes());
+  j["peak_gpu_mib"] = peak_gpu_bytes >= 0 ? nlohmann::json(Mib(peak_gpu_bytes)) : nlohmann::json(nullptr);
+  std::ofstream out(o.json);
+  MAGIST3R_REQUIRE(out.good(), "--json: cannot write ", o.json);
+  out << j.dump(2) << "\n";
+  MAGIST3R_REQUIRE(out.good(), "--json: cannot write ", o.json);
+}
 
 }  // namespace magist3r::cli

@@ -10,6 +10,10 @@
 
 #include "magist3r/io/safetensors.h"
 
+namespace CLI {
+class App;
+}
+
 namespace magist3r::cli {
 
 // The <case> names of every "in.<case><suffix>" tensor of `file`, in file
@@ -33,9 +37,34 @@ std::vector<float> RandomImages(int count, int height, int width);
 
 struct BenchRuns {
   double best = 0, mean = 0;  // seconds
+  std::vector<double> times;  // every timed run
+  int warmup = 0;
 };
-// Times `run` `repeat` times; prints "  run k: <line(seconds)>" for each.
-BenchRuns TimeRuns(int repeat, const std::function<void()>& run, const std::function<std::string(double)>& line);
+// Times `run` `repeat` times after `warmup` untimed runs; prints
+// "  run k: <line(seconds)>" for each timed run. `sync` (if set) runs before
+// the clock starts and before it stops: a device's queued work (CUDA) is
+// counted in the run it belongs to.
+BenchRuns TimeRuns(int repeat, const std::function<void()>& run, const std::function<std::string(double)>& line,
+                   int warmup = 0, const std::function<void()>& sync = {});
+
+// The options every `-bench` command shares: untimed warm-up runs and a JSON
+// record of the result (the reference scripts write the same record, so that
+// scripts/device_check.sh can set the two side by side).
+struct BenchOutput {
+  int warmup = 0;
+  std::string json;  // path; empty = none
+
+  void Check() const;
+};
+void AddBenchOutputOptions(CLI::App* cmd, BenchOutput& o);
+
+// Writes {"impl": "magist3r", "network", "device", "autocast", "torch",
+// "threads", "parameters", "inputs", "warmup", "times_s", "best_s", "mean_s",
+// "peak_rss_mib", "peak_gpu_mib" (null where there is no counter)} to o.json
+// when set. `inputs_json` is a JSON object ("{\"frames\": 10, ...}").
+void WriteBenchJson(const BenchOutput& o, const std::string& network, const std::string& device,
+                    const std::string& autocast, const std::string& torch, int threads, std::int64_t parameters,
+                    const std::string& inputs_json, const BenchRuns& runs, std::int64_t peak_gpu_bytes);
 
 double Mib(std::int64_t bytes);
 

@@ -1,3 +1,8 @@
+if(MAGIST3R_NETWORKS_ONLY)
+  # What the networks read: safetensors files (no OpenCV, no datasets).
+  magist3r_library(io SOURCES safetensors.cc file_utils.cc DEPS magist3r_geometry nlohmann_json::nlohmann_json)
+  return()
+endif()
 magist3r_library(io
   SOURCES
     camera_json.cc

@@ -14,6 +14,8 @@ find_package(Torch REQUIRED)
 magist3r_library(nn
   SOURCES
     torch_runtime.cc
+    device_stats.cc
+    parity.cc
     data_parallel.cc
     config_json.cc
     vggt/vggt_config.cc
@@ -41,6 +43,12 @@ magist3r_library(nn
     magma/magma_trainer.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})
+# A LibTorch built with CUDA (a Python wheel's, for example): the GPU memory
+# counters and device synchronisation of the benchmarks (nn/device_stats.cc).
+if(TORCH_CUDA_LIBRARIES)
+  message(STATUS "magist3r: LibTorch with CUDA")
+  set_property(SOURCE device_stats.cc APPEND PROPERTY COMPILE_DEFINITIONS MAGIST3R_TORCH_CUDA)
+endif()
 # Data-parallel training: c10d's ProcessGroupGloo (in Debian's libtorch)
 # includes the Gloo headers of libgloo-dev; without them it is compiled out.
 find_path(GLOO_INCLUDE_DIR gloo/context.h)
@@ -103,6 +111,16 @@ magist3r_test(vggt_cli_test
 if(TARGET vggt_cli_test)
   # cmd_vggt.cc holds the real commands only where the networks are built.
   target_compile_definitions(vggt_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
+endif()
+
+# The GPU check's commands on the CPU: `magist3r parity`, the benchmarks'
+# --json records, `magist3r frontend-bench` (exe/device_cli_test.cc).
+magist3r_test(device_cli_test
+  SOURCES ../exe/device_cli_test.cc ../exe/cmd_parity.cc ../exe/cmd_frontend_bench.cc ../exe/cmd_vggt.cc
+          ../exe/cmd_salad.cc ../exe/network_cli.cc
+  DEPS magist3r_nn CLI11::CLI11)
+if(TARGET device_cli_test)
+  target_compile_definitions(device_cli_test PRIVATE MAGIST3R_HAVE_VGGT)
 endif()
 
 # `magist3r salad` (exe/cmd_salad.cc) on the dev vectors.

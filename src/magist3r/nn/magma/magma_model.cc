@@ -237,7 +237,8 @@ MagmaOutput MagmaModelImpl::forward(const MagmaInputs& in, int64_t chunk_bytes) 
                     torch::arange(grid, torch::TensorOptions().dtype(torch::kInt64).device(dev)).remainder(c.l2w_grid)},
                    -1)
           .unsqueeze(0);  // [1, grid, 2] (row, column)
-  const RopeTables rope = vggt::MakeRopeTables(positions, c.dec_dim / c.dec_heads, kRopeBase, torch::kFloat32);
+  const RopeTables rope =
+      vggt::MakeRopeTables(positions, c.dec_dim / c.dec_heads, kRopeBase, torch::kFloat32, c.l2w_grid);
 
   torch::Tensor refs = x.narrow(0, 0, r), srcs = x.narrow(0, r, s);
   for (int i = 0; i < c.dec_depth; ++i) {

@@ -78,7 +78,7 @@ std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images
     // Tables in the attention dtype (float32 here; under autocast the
     // reference computes them in the dtype of q, which autocast keeps float32
     // after the LayerNorm).
-    frame_rope = MakeRopeTables(pos, embed_dim_ / num_heads_, rope_freq_, torch::kFloat32);
+    frame_rope = MakeRopeTables(pos, embed_dim_ / num_heads_, rope_freq_, torch::kFloat32, std::max(gh, gw) + 1);
     global_rope = frame_rope.Reshaped(1, s * p);
   }
 

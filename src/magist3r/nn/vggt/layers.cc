@@ -78,12 +78,12 @@ RopeTables RopeTables::Reshaped(int64_t batch, int64_t tokens) const {
 }
 
 RopeTables MakeRopeTables(const torch::Tensor& positions, int64_t head_dim, double frequency,
-                          torch::ScalarType dtype) {
+                          torch::ScalarType dtype, int64_t max_position) {
   // Reference: each spatial direction gets head_dim / 2 features; the
   // frequencies are base^(-2i / dim) for i < dim / 2, duplicated.
   const int64_t dim = head_dim / 2;
   const auto dev = positions.device();
-  const int64_t max_position = positions.max().item<int64_t>() + 1;
+  if (max_position < 0) max_position = positions.max().item<int64_t>() + 1;
   const auto f32 = torch::TensorOptions().dtype(torch::kFloat32).device(dev);
   torch::Tensor exponents = torch::arange(0, dim, 2, f32.dtype(torch::kInt64)).to(torch::kFloat32) / dim;
   torch::Tensor inv_freq = 1.0 / torch::pow(frequency, exponents);

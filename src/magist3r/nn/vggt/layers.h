@@ -85,9 +85,11 @@ struct RopeTables {
 
 // 2D rotary position embedding (reference: RotaryPositionEmbedding2D): the
 // first half of each head is rotated by the y position, the second by x.
-// positions: [B, N, 2] int64 (y, x).
+// positions: [B, N, 2] int64 (y, x). max_position: one more than the largest
+// position, when the caller knows it (-1: read from `positions`, which waits
+// for the device: a host sync inside the window on a GPU).
 RopeTables MakeRopeTables(const torch::Tensor& positions, int64_t head_dim, double frequency,
-                          torch::ScalarType dtype);
+                          torch::ScalarType dtype, int64_t max_position = -1);
 torch::Tensor ApplyRope2D(const torch::Tensor& tokens, const RopeTables& tables);
 
 // softmax(q k^T * scale) v for q, k, v [B, H, N, D] without building more than

@@ -50,6 +50,7 @@ VggtOutput VggtModelImpl::forward(const torch::Tensor& images, const ForwardOpti
   out.patch_start_idx = aggregator->patch_start_idx();
   {
     CudaAutocastScope autocast(options.cuda_bf16_autocast && images.is_cuda());
+    nn::Bf16Autocast cpu_autocast(options.cpu_bf16_autocast && !images.is_cuda(), /*cuda=*/false);
     out.layers = aggregator(images, keep, options.attention_chunk_bytes);
   }
   // Heads in float32.

@@ -25,6 +25,9 @@ struct ForwardOptions {
   int64_t attention_chunk_bytes = 256LL << 20;
   // On CUDA: run the aggregator under bf16 autocast (heads stay float32).
   bool cuda_bf16_autocast = true;
+  // The same on the CPU (off: the reference's float32), for checking the bf16
+  // path against the reference run under CPU autocast.
+  bool cpu_bf16_autocast = false;
   bool run_depth = true;
   bool run_points = true;
 };

@@ -4,6 +4,7 @@
 #include <set>
 #include <sstream>
 
+#include "magist3r/nn/torch_runtime.h"
 #include "magist3r/nn/vggt/dpt_head.h"
 #include "magist3r/nn/vggt/vggt_model.h"
 #include "magist3r/nn/vggt/weights.h"
@@ -434,7 +435,14 @@ Output VggtOmegaModelImpl::forward(const torch::Tensor& images, const ForwardOpt
                    "VGGT-Omega input height and width must be positive multiples of ", config_.patch_size, ", got ",
                    h, "x", w);
   Output out;
-  std::map<int, torch::Tensor> layers = aggregator(images.to(torch::kFloat32), options.attention_chunk_bytes);
+  std::map<int, torch::Tensor> layers;
+  {
+    nn::Bf16Autocast autocast(images.is_cuda() ? options.cuda_bf16_autocast : options.cpu_bf16_autocast,
+                              images.is_cuda());
+    layers = aggregator(images.to(torch::kFloat32), options.attention_chunk_bytes);
+  }
+  // The heads in float32 (the reference: autocast off, tokens .float()).
+  for (auto& [i, t] : layers) t = t.to(torch::kFloat32);
   const torch::Tensor& final_tokens = layers.at(config_.depth - 1);
   const int64_t start = config_.patch_token_start();
   out.camera_and_register_tokens = final_tokens.narrow(1, 0, start).contiguous();

@@ -210,6 +210,12 @@ struct ForwardOptions {
   bool keep_layers = false;
   int64_t frames_chunk_size = 8;  // the reference's DenseHead default
   int64_t attention_chunk_bytes = 256LL << 20;
+  // The aggregator under bf16 autocast, heads in float32, as the reference's
+  // VGGTOmega.forward runs on CUDA (bf16 where the GPU has it). On the CPU
+  // the reference runs in float32; cpu_bf16_autocast is for checking the bf16
+  // path against the reference run under CPU autocast.
+  bool cuda_bf16_autocast = true;
+  bool cpu_bf16_autocast = false;
 };
 
 struct Output {

@@ -102,6 +102,7 @@ std::vector<VggtTensor> VggtOmegaRunner::RunRaw(const std::vector<float>& images
   vggt_omega::ForwardOptions fo;
   fo.frames_chunk_size = impl_->options.frames_chunk_size;
   fo.attention_chunk_bytes = static_cast<std::int64_t>(impl_->options.attention_chunk_mib) << 20;
+  fo.cuda_bf16_autocast = impl_->options.cuda_bf16_autocast;
   vggt_omega::Output out = impl_->model->forward(t, fo);
   std::vector<VggtTensor> result;
   if (out.pose_enc.defined()) result.push_back(ToVggtTensor("pose_enc", out.pose_enc));

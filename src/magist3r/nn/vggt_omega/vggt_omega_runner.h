@@ -31,6 +31,9 @@ struct VggtOmegaRunnerOptions {
   int attention_chunk_mib = 256;
   int num_threads = 0;  // torch intra-op threads (0 = torch's default)
   bool random_weights = false;  // benchmarks only
+  // On CUDA, the aggregator under bf16 autocast and the heads in float32, as
+  // the reference runs (false: float32 throughout).
+  bool cuda_bf16_autocast = true;
 
   void Check() const;
 };
