@@ -6,12 +6,14 @@
 #   bash scripts/bench_suite.sh [--tier quick|full] [--split tuning|evaluation] [--work DIR]
 #                               [--preset vggt-like|mild|hard] [--types replica,aria,apartment4,office8]
 #                               [--configs points,joint,...] [--extra "RUN OPTIONS"] [--scenes DIR]
-#                               [--resume RESULTS.jsonl]
+#                               [--resume RESULTS.jsonl] [--only-scenes "101 102"] [--only-sources "11"]
 # --extra adds options to every `magist3r run` (threshold sweeps on the tuning
 # split: scripts/tune_linking.sh); --scenes shares generated scenes between
 # work folders. --resume takes the rows of an earlier results.jsonl (the
 # full tier takes longer than a working day here: its rows so far are kept in
-# docs/suite/) as done runs; each row names the binary's commit.
+# docs/suite/) as done runs; each row names the binary's commit. --only-scenes
+# and --only-sources run a subset of the split's seeds (a part of the full
+# tier now, the rest later with --resume).
 #
 # Scene seeds are split once and for all (docs/benchmarks.md, "Seeds"):
 #   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
@@ -39,7 +41,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
 TIER=quick SPLIT=evaluation W="" PRESET=vggt-like TYPE_LIST=replica,aria,apartment4,office8
-CONFIG_LIST="" EXTRA="" SCENES="" RESUME=""
+CONFIG_LIST="" EXTRA="" SCENES="" RESUME="" ONLY_SCENES="" ONLY_SOURCES=""
 while (($#)); do
   case "$1" in
     --tier) TIER=$2; shift 2 ;;
@@ -51,6 +53,8 @@ while (($#)); do
     --extra) EXTRA=$2; shift 2 ;;
     --scenes) SCENES=$2; shift 2 ;;
     --resume) RESUME=$2; shift 2 ;;
+    --only-scenes) ONLY_SCENES=$2; shift 2 ;;
+    --only-sources) ONLY_SOURCES=$2; shift 2 ;;
     *) echo "bench_suite.sh: unknown argument '$1' (see the header of $0)" >&2; exit 2 ;;
   esac
 done
@@ -69,6 +73,26 @@ if [ "$TIER" = quick ]; then
 else
   FRAMES=600; LIMIT=3600; RICP_POINTS=50000
   CONFIGS=(points joint ricp nopgo final_ricp single)
+fi
+# A subset of the split's seeds (each must belong to the split).
+subset() {  # option "wanted" allowed...
+  local opt=$1 wanted=$2 w a ok out=()
+  shift 2
+  for w in $wanted; do
+    ok=0
+    for a in "$@"; do [ "$w" = "$a" ] && ok=1; done
+    [ $ok = 1 ] || { echo "bench_suite.sh: $opt: seed $w is not in the $SPLIT split's ($*)" >&2; exit 2; }
+    out+=("$w")
+  done
+  echo "${out[@]}"
+}
+if [ -n "$ONLY_SCENES" ]; then
+  sel=$(subset --only-scenes "$ONLY_SCENES" "${SCENE_SEEDS[@]}") || exit 2
+  read -r -a SCENE_SEEDS <<<"$sel"
+fi
+if [ -n "$ONLY_SOURCES" ]; then
+  sel=$(subset --only-sources "$ONLY_SOURCES" "${SOURCE_SEEDS[@]}") || exit 2
+  read -r -a SOURCE_SEEDS <<<"$sel"
 fi
 if [ -n "$CONFIG_LIST" ]; then
   IFS=, read -r -a CONFIGS <<<"$CONFIG_LIST"

@@ -110,7 +110,10 @@ if [ "$BUILD" = 1 ]; then
   if [ "$MODE" = cuda ]; then
     cmake_args+=(-DCMAKE_PREFIX_PATH="$("$PY" -c 'import torch.utils; print(torch.utils.cmake_prefix_path)')")
   fi
-  step build 420 bash -c "cmake $(printf '%q ' "${cmake_args[@]}") && cmake --build $(printf '%q' "$B") -j $(nproc) --target magist3r"
+  # 16 cores build it in a few minutes; a 2-core box (--cpu) takes far longer.
+  limit=420
+  [ "$MODE" = cpu ] && limit=3600
+  step build $limit bash -c "cmake $(printf '%q ' "${cmake_args[@]}") && cmake --build $(printf '%q' "$B") -j $(nproc) --target magist3r"
 fi
 if [ ! -x "$BIN" ]; then
   echo "device_check.sh: no $BIN (the build failed: $DEST/logs/build.log)" >&2

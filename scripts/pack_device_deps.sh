@@ -41,8 +41,6 @@ for h in eigen3 nlohmann CLI; do
   rm -rf "${D:?}/headers/$h"
   cp -r "/usr/include/$h" "$D/headers/$h"
 done
-# Eigen's unsupported modules are not used.
-rm -rf "$D/headers/eigen3/unsupported"
 
 for name in "${!URL[@]}"; do
   dst="$D/refs/$name"

@@ -20,6 +20,11 @@ torch::Device OpenDevice(const std::string& device, int num_threads) {
   return d;
 }
 
+torch::Tensor ToDevice(const torch::Tensor& host, const torch::Device& device) {
+  if (!device.is_cuda()) return host.to(device);
+  return host.pin_memory().to(device, /*non_blocking=*/true);
+}
+
 std::int64_t NumParameters(const torch::nn::Module& model) {
   std::int64_t n = 0;
   for (const auto& p : model.parameters()) n += p.numel();

@@ -14,6 +14,12 @@ namespace magist3r::nn {
 // sets torch's intra-op threads when num_threads > 0 (--threads).
 torch::Device OpenDevice(const std::string& device, int num_threads);
 
+// A host tensor on `device`: on CUDA through pinned memory with an
+// asynchronous copy (the window's work is queued behind it, no host wait); on
+// the CPU the tensor itself. `host` may wrap memory the caller owns
+// (from_blob): the pinned copy is made before this returns.
+torch::Tensor ToDevice(const torch::Tensor& host, const torch::Device& device);
+
 // The number of parameter values of a model.
 std::int64_t NumParameters(const torch::nn::Module& model);
 

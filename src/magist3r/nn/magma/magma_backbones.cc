@@ -103,7 +103,7 @@ BackboneFeatures MagmaBackbones::Run(const std::vector<float>& images, int v, in
   torch::NoGradGuard no_grad;
   Timer timer;
   const torch::Tensor x =
-      torch::from_blob(const_cast<float*>(images.data()), {v, 3, h, w}, torch::kFloat32).to(impl.device);
+      nn::ToDevice(torch::from_blob(const_cast<float*>(images.data()), {v, 3, h, w}, torch::kFloat32), impl.device);
   vggt_omega::ForwardOptions fo;
   fo.frames_chunk_size = impl.options.frames_chunk_size;
   fo.attention_chunk_bytes = static_cast<int64_t>(impl.options.attention_chunk_mib) << 20;

@@ -71,7 +71,7 @@ MagmaResult MagmaRunner::Run(const MagmaInput& input) {
     for (int64_t d : shape) numel *= d;
     MAGIST3R_REQUIRE(static_cast<int64_t>(data.size()) == numel, "MAGMA input ", name, ": ", data.size(),
                      " values, expected ", numel);
-    return torch::from_blob(const_cast<float*>(data.data()), shape, torch::kFloat32).to(impl_->device);
+    return nn::ToDevice(torch::from_blob(const_cast<float*>(data.data()), shape, torch::kFloat32), impl_->device);
   };
   magma::MagmaInputs in;
   in.ref_pts = tensor(input.ref_pts, "ref_pts", {r, res, res, 3});

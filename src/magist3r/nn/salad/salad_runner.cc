@@ -94,7 +94,7 @@ SaladResult SaladRunner::Run(const std::vector<float>& images, int num_images, i
   int64_t gh = 0, gw = 0;
   for (int start = 0; start < num_images; start += batch) {
     const int count = std::min(batch, num_images - start);
-    salad::SaladOutput out = impl_->model->forward(all.narrow(0, start, count).to(impl_->device));
+    salad::SaladOutput out = impl_->model->forward(nn::ToDevice(all.narrow(0, start, count), impl_->device));
     descriptors.push_back(out.descriptor.to(torch::kCPU).contiguous());
     tokens.push_back(out.patch_tokens.to(torch::kCPU, torch::kFloat32).contiguous());
     gh = out.grid_h;

@@ -42,7 +42,7 @@ struct VggtRunner::Impl {
     fo.frames_chunk_size = options.frames_chunk_size;
     fo.attention_chunk_bytes = static_cast<int64_t>(options.attention_chunk_mib) << 20;
     fo.cuda_bf16_autocast = options.cuda_bf16_autocast;
-    return model->forward(images.to(device), fo);
+    return model->forward(nn::ToDevice(images, device), fo);
   }
 };
 

@@ -96,9 +96,9 @@ std::vector<VggtTensor> VggtOmegaRunner::RunRaw(const std::vector<float>& images
                ", pixel (", i % plane % w, ", ", i % plane / w, ") is ",
                std::isfinite(v) ? "outside [0, 1]" : "NaN or infinite", "; images must be scaled to [0, 1]");
   }
-  torch::Tensor t = torch::from_blob(const_cast<float*>(images.data()), {s, 3, h, w}, torch::kFloat32)
-                        .clone()
-                        .to(impl_->device);
+  torch::Tensor t =
+      nn::ToDevice(torch::from_blob(const_cast<float*>(images.data()), {s, 3, h, w}, torch::kFloat32).clone(),
+                   impl_->device);
   vggt_omega::ForwardOptions fo;
   fo.frames_chunk_size = impl_->options.frames_chunk_size;
   fo.attention_chunk_bytes = static_cast<std::int64_t>(impl_->options.attention_chunk_mib) << 20;
