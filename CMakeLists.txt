@@ -134,6 +134,17 @@ if(MAGIST3R_BUILD_TESTS AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tests/e2e/CMakeL
   add_subdirectory(tests/e2e)
 endif()
 
+# The networks-only mode (scripts/device_check.sh on a GPU machine) configures
+# on its own and its non-torch libraries build without OpenCV and the rest
+# (the networks themselves are the main build's; the full mode is checked by
+# `scripts/device_check.sh --cpu`, docs/benchmarks.md).
+if(MAGIST3R_BUILD_TESTS)
+  add_test(NAME networks_only_configure
+    COMMAND sh -c "rm -rf networks_only && cmake -S ${CMAKE_CURRENT_SOURCE_DIR} -B networks_only -DMAGIST3R_NETWORKS_ONLY=ON -DCMAKE_BUILD_TYPE=Release >networks_only.log 2>&1 && cmake --build networks_only --target magist3r_io >>networks_only.log 2>&1 && ! grep -qi opencv networks_only/CMakeCache.txt || { cat networks_only.log; exit 1; }"
+    WORKING_DIRECTORY "${CMAKE_BINARY_DIR}")
+  set_tests_properties(networks_only_configure PROPERTIES TIMEOUT 600)
+endif()
+
 # The project stands alone: no file refers to folders beside the checkout (scripts/check_standalone.sh).
 if(MAGIST3R_BUILD_TESTS)
   add_test(NAME standalone_check COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_standalone.sh")
