@@ -2,16 +2,16 @@
 # False links on look-alike scenes: two rooms with the same size, furniture and
 # textures, one agent in each, walks that share no route (as the e2e test
 # MultiAgent.LookAlikeRoomsDoNotProduceAFalseMerge). For each variant (a
-# quoted list of `magist3r run` options) runs scene seeds 11, 1, 2, 3 under the
+# quoted list of `magist3r run` options) runs scene seeds 11, 1, 2, 3, 8 under the
 # mild and vggt-like sources and prints per run whether agent_1 was linked and
 # at which joint ATE (a link above 15 cm is a false one), the verified
 # inter-agent loops and the links the free-space check refused.
 #
-#   bash scripts/look_alike_check.sh [--work DIR] [--seeds "11 1 2 3"] [VARIANT ...]
+#   bash scripts/look_alike_check.sh [--work DIR] [--seeds "11 1 2 3 8"] [VARIANT ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${MAGIST3R_BIN:-$PWD/build/magist3r}
-W=/tmp/magist3r_look_alike SEEDS="11 1 2 3"
+W=/tmp/magist3r_look_alike SEEDS="11 1 2 3 8"
 while (($#)); do
   case "$1" in
     --work) W=$2; shift 2 ;;
