@@ -200,33 +200,6 @@ PY
 if [ -f "$(dirname "$BIN")/COMMIT" ]; then SUITE_COMMIT=$(cat "$(dirname "$BIN")/COMMIT")
 else SUITE_COMMIT=$(git rev-parse --short HEAD 2>/dev/null || echo unknown); fi
 export SUITE_COMMIT SUITE_TIER=$TIER SUITE_PRESET=$PRESET SUITE_EXTRA=$EXTRA
-if [ -n "$RESUME" ]; then
-  [ -f "$RESUME" ] || { echo "bench_suite.sh: --resume: no such file: $RESUME" >&2; exit 2; }
-  mkdir -p "$W/runs"
-  python3 - "$RESUME" "$W/runs" "$TIER" "$PRESET" "$EXTRA" <<'PY'
-import json, os, sys
-path, runs, tier, preset, extra = sys.argv[1:]
-n = 0
-for i, line in enumerate(open(path), 1):
-    if not line.strip():
-        continue
-    try:
-        row = json.loads(line)
-        key = f"{row['type']}_{row['scene_seed']}_{row['source_seed']}_{row['config']}"
-    except (ValueError, KeyError) as e:
-        sys.exit(f"bench_suite.sh: --resume {path}, line {i}: not a suite row ({e})")
-    # Rows of another tier, preset or --extra are not this suite's runs.
-    if row.get("tier", tier) != tier or row.get("preset", preset) != preset or row.get("extra", "") != extra:
-        continue
-    d = os.path.join(runs, key)
-    if os.path.exists(os.path.join(d, "done.json")):
-        continue
-    os.makedirs(d, exist_ok=True)
-    json.dump(row, open(os.path.join(d, "done.json"), "w"))
-    n += 1
-print(f"bench_suite: {n} runs taken from {path}", file=sys.stderr)
-PY
-fi
 echo "bench_suite: tier $TIER, split $SPLIT, preset $PRESET, work $W${EXTRA:+, extra: $EXTRA}" >&2
 mkdir -p "$SCENES"
 for t in "${TYPES[@]}"; do
@@ -241,6 +214,37 @@ for t in "${TYPES[@]}"; do
     done
   done
 done
+if [ -n "$RESUME" ]; then
+  [ -f "$RESUME" ] || { echo "bench_suite.sh: --resume: no such file: $RESUME" >&2; exit 2; }
+  mkdir -p "$W/runs"
+  python3 - "$RESUME" "$W/runs" "$TIER" "$PRESET" "$EXTRA" "$jobs_file" <<'PY'
+import json, os, sys
+path, runs, tier, preset, extra, jobs = sys.argv[1:]
+# Only this invocation's runs (its types, seeds and configurations).
+wanted = {"_".join(line.split()) for line in open(jobs) if line.strip()}
+n = 0
+for i, line in enumerate(open(path), 1):
+    if not line.strip():
+        continue
+    try:
+        row = json.loads(line)
+        key = f"{row['type']}_{row['scene_seed']}_{row['source_seed']}_{row['config']}"
+    except (ValueError, KeyError) as e:
+        sys.exit(f"bench_suite.sh: --resume {path}, line {i}: not a suite row ({e})")
+    # Rows of another tier, preset or --extra are not this suite's runs.
+    if row.get("tier", tier) != tier or row.get("preset", preset) != preset or row.get("extra", "") != extra:
+        continue
+    if key not in wanted:
+        continue
+    d = os.path.join(runs, key)
+    if os.path.exists(os.path.join(d, "done.json")):
+        continue
+    os.makedirs(d, exist_ok=True)
+    json.dump(row, open(os.path.join(d, "done.json"), "w"))
+    n += 1
+print(f"bench_suite: {n} runs taken from {path}", file=sys.stderr)
+PY
+fi
 total=$(wc -l <"$jobs_file")
 n=0
 t0=$(date +%s)
