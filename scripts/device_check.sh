@@ -200,6 +200,11 @@ for agents in 2 8; do
   step "frontend_$agents" 240 "$BIN" frontend-bench "${ocfg[@]}" --agents $agents --window $FRAMES \
     --stride $((FRAMES / 2)) --height $OH --width $OW --device $DEV "${th[@]}" --rounds $rounds \
     --json "$PARTS/frontend_$agents.json"
+  # The same with every agent's window in one forward pass (faster where the
+  # GPU is not full with one window; this is the measurement).
+  step "frontend_${agents}_batched" 240 "$BIN" frontend-bench "${ocfg[@]}" --agents $agents --window $FRAMES \
+    --stride $((FRAMES / 2)) --height $OH --width $OW --device $DEV "${th[@]}" --rounds $rounds --batch-agents \
+    --json "$PARTS/frontend_${agents}_batched.json"
 done
 
 "$PY" scripts/device_check_report.py "$PARTS" "$DEST/device_check.json" --mode "$MODE"

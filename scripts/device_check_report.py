@@ -74,7 +74,8 @@ def main():
     for f in doc["frontend"]:
         inputs = f.get("inputs", {})
         if "agents" in inputs:
-            goals[f"frontend_{inputs['agents']}_agents_input_fps"] = inputs.get("input_frames_per_s")
+            batched = "_batched" if inputs.get("batch_agents") else ""
+            goals[f"frontend_{inputs['agents']}_agents{batched}_input_fps"] = inputs.get("input_frames_per_s")
     doc["goals"] = goals
     doc["passed"] = bool(doc["parity"]) and all(p.get("pass") for p in doc["parity"]) and all(
         s.get("rc") == 0 for s in doc["steps"])
@@ -94,7 +95,8 @@ def main():
               f" speed-up {r.get('speedup', float('nan')):.2f}x, memory ratio {r.get('memory_ratio', float('nan')):.2f}")
     for f in doc["frontend"]:
         i = f.get("inputs", {})
-        print(f"  front end {i.get('agents')} agents: {i.get('input_frames_per_s', float('nan')):.1f} input frames/s")
+        print(f"  front end {i.get('agents')} agents{' (batched)' if i.get('batch_agents') else ''}: "
+              f"{i.get('input_frames_per_s', float('nan')):.1f} input frames/s")
     return 0 if doc["passed"] else 1
 
 

@@ -39,6 +39,7 @@ struct FrontendArgs {
   int window = 10;
   int stride = 5;
   int rounds = 3;  // timed windows per agent
+  bool batch_agents = false;  // VGGT-Omega: every agent's window in one forward pass
   int height = 0;  // 0: the model's usual size (VGGT-Omega 368x480, VGGT 392x518)
   int width = 0;
   BenchOutput output;
@@ -56,6 +57,8 @@ void RunFrontendBench(FrontendArgs args) {
   if (args.width == 0) args.width = args.model == "vggt" ? 518 : 480;
   CheckBenchSizes("--window", args.window, args.height, args.width, args.rounds);
   args.output.Check();
+  MAGIST3R_REQUIRE(!args.batch_agents || args.model == "vggt-omega",
+                   "--batch-agents: only for --model vggt-omega");
 
   Timer load_timer;
   std::unique_ptr<VggtRunner> vggt;
@@ -97,8 +100,21 @@ void RunFrontendBench(FrontendArgs args) {
   const std::vector<float> frames = RandomImages(args.window, args.height, args.width);
   const std::size_t frame_values = static_cast<std::size_t>(3) * args.height * args.width;
   const std::vector<float> keyframe(frames.begin(), frames.begin() + static_cast<std::ptrdiff_t>(frame_values));
-  // One round: every agent's newest window through the shared network, in turn.
+  // One round: every agent's newest window through the shared network, in
+  // turn, or (--batch-agents) all of them in one forward pass.
+  std::vector<float> batched, keyframes;
+  if (args.batch_agents) {
+    for (int a = 0; a < args.agents; ++a) {
+      batched.insert(batched.end(), frames.begin(), frames.end());
+      keyframes.insert(keyframes.end(), keyframe.begin(), keyframe.end());
+    }
+  }
   auto round = [&] {
+    if (args.batch_agents) {
+      omega->RunRaw(batched, args.agents * args.window, args.height, args.width, args.agents);
+      if (salad) salad->Run(keyframes, args.agents, args.height, args.width);
+      return;
+    }
     for (int a = 0; a < args.agents; ++a) {
       if (vggt) vggt->RunRaw(frames, args.window, args.height, args.width);
       else omega->RunRaw(frames, args.window, args.height, args.width);
@@ -122,7 +138,8 @@ void RunFrontendBench(FrontendArgs args) {
                  TorchBuildDescription(args.device), args.threads, parameters,
                  StrCat("{\"agents\": ", args.agents, ", \"window\": ", args.window, ", \"stride\": ", args.stride,
                         ", \"height\": ", args.height, ", \"width\": ", args.width, ", \"salad\": ",
-                        args.salad ? "true" : "false", ", \"input_frames_per_s\": ", fps, "}"),
+                        args.salad ? "true" : "false", ", \"batch_agents\": ", args.batch_agents ? "true" : "false",
+                        ", \"input_frames_per_s\": ", fps, "}"),
                  t, peak_gpu);
 }
 
@@ -145,6 +162,9 @@ void AddFrontendBenchCommand(CLI::App& app) {
   cmd->add_option("--stride", args->stride, "New frames per window (a window every N-th frame)")
       ->capture_default_str();
   cmd->add_option("--rounds", args->rounds, "Timed rounds (one window per agent each)")->capture_default_str();
+  cmd->add_flag("--batch-agents", args->batch_agents,
+                "VGGT-Omega: every agent's window in one forward pass (a batch of windows; each attends only to "
+                "its own frames), SALAD on all keyframes at once");
   cmd->add_option("--height", args->height, "Frame height (0: 368 for VGGT-Omega, 392 for VGGT)");
   cmd->add_option("--width", args->width, "Frame width (0: 480 for VGGT-Omega, 518 for VGGT)");
   AddBenchOutputOptions(cmd, args->output);

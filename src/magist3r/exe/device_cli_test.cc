@@ -171,7 +171,18 @@ TEST(FrontendBench, CountsTheInputFramesOfEveryAgent) {
   double total = 0;
   for (double s : j["times_s"]) total += s;
   // 3 agents x 2 new frames per round, 2 rounds.
-  EXPECT_NEAR(j["inputs"]["input_frames_per_s"].get<double>(), 12.0 / total, 1e-6 * 12.0 / total);
+  // (the JSON holds the figure to 6 significant digits)
+  EXPECT_NEAR(j["inputs"]["input_frames_per_s"].get<double>(), 12.0 / total, 1e-4 * 12.0 / total);
+  // Every agent's window in one forward pass: the same count of frames.
+  RunCli({"frontend-bench", "--config", kData + "vggt_omega/parity/dev.json", "--salad-config",
+          kData + "salad/parity/dev.json", "--agents", "3", "--window", "4", "--stride", "2", "--height", "32",
+          "--width", "48", "--rounds", "1", "--batch-agents", "--json", json});
+  const nlohmann::json b = ReadJson(json);
+  EXPECT_TRUE(b["inputs"]["batch_agents"].get<bool>());
+  const double batched_fps = 6.0 / b["times_s"][0].get<double>();
+  EXPECT_NEAR(b["inputs"]["input_frames_per_s"].get<double>(), batched_fps, 1e-4 * batched_fps);
+  EXPECT_THAT(ErrorOf({"frontend-bench", "--model", "vggt", "--batch-agents"}),
+              HasSubstr("--batch-agents: only for --model vggt-omega"));
   EXPECT_THAT(ErrorOf({"frontend-bench", "--stride", "11"}), HasSubstr("--stride must be in [1, --window = 10]"));
   EXPECT_THAT(ErrorOf({"frontend-bench", "--model", "dust3r"}), HasSubstr("--model must be vggt-omega or vggt"));
 }

@@ -242,17 +242,21 @@ AggregatorImpl::AggregatorImpl(const VggtOmegaConfig& c, const torch::TensorOpti
   for (int i : c.register_attention_block_indices) register_only_[i] = true;
 }
 
-std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images_in, int64_t chunk_bytes) {
-  const int64_t s = images_in.size(0), h = images_in.size(2), w = images_in.size(3);
+std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images_in, int64_t chunk_bytes,
+                                                     int64_t windows) {
+  const int64_t total = images_in.size(0), h = images_in.size(2), w = images_in.size(3);
+  MAGIST3R_REQUIRE(windows >= 1 && total % windows == 0, "VGGT-Omega: ", total, " frames are not ", windows,
+                   " windows of equal length");
+  const int64_t s = total / windows;  // frames per window
   const auto fopts = images_in.options().dtype(torch::kFloat32);
   const torch::Tensor mean = torch::tensor({0.485f, 0.456f, 0.406f}, fopts).view({1, 3, 1, 1});
   const torch::Tensor stdev = torch::tensor({0.229f, 0.224f, 0.225f}, fopts).view({1, 3, 1, 1});
   const torch::Tensor images = (images_in - mean) / stdev;
 
-  auto per_frame = [&](const torch::Tensor& t) {  // [1, 2, n, C] -> [S, n, C]
+  auto per_frame = [&](const torch::Tensor& t) {  // [1, 2, n, C] -> [windows * S, n, C]
     torch::Tensor first = t.select(1, 0);
-    if (s == 1) return first;
-    return torch::cat({first, t.select(1, 1).expand({s - 1, t.size(2), t.size(3)})}, 0);
+    torch::Tensor one = s == 1 ? first : torch::cat({first, t.select(1, 1).expand({s - 1, t.size(2), t.size(3)})}, 0);
+    return windows == 1 ? one : one.repeat({windows, 1, 1});
   };
   torch::Tensor patches = patch_embed(images, chunk_bytes);
   torch::Tensor tokens = torch::cat({per_frame(camera_token), per_frame(register_token), patches}, 1);
@@ -265,10 +269,10 @@ std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images
     tokens = frame_list[i](tokens, rope, chunk_bytes);
     const torch::Tensor frame_tokens = tokens;
     if (!register_only_[i]) {
-      tokens = inter_list[i](tokens.reshape({1, s * p, c}), Rope{}, chunk_bytes).reshape({s, p, c});
+      tokens = inter_list[i](tokens.reshape({windows, s * p, c}), Rope{}, chunk_bytes).reshape({total, p, c});
     } else {
-      torch::Tensor cr = tokens.narrow(1, 0, start).reshape({1, s * start, c});
-      cr = inter_list[i](cr, Rope{}, chunk_bytes).reshape({s, start, c});
+      torch::Tensor cr = tokens.narrow(1, 0, start).reshape({windows, s * start, c});
+      cr = inter_list[i](cr, Rope{}, chunk_bytes).reshape({total, start, c});
       tokens = torch::cat({cr, tokens.narrow(1, start, p - start)}, 1);
     }
     if (cached.count(i)) out[i] = torch::cat({frame_tokens, tokens}, -1);
@@ -299,12 +303,15 @@ CameraHeadImpl::CameraHeadImpl(int64_t dim_in, const torch::TensorOptions& opts)
   camera_branch->push_back(branch2);
 }
 
-torch::Tensor CameraHeadImpl::forward(const torch::Tensor& final_tokens, int64_t start, int64_t chunk_bytes) {
-  const int64_t s = final_tokens.size(0), c = final_tokens.size(2);
+torch::Tensor CameraHeadImpl::forward(const torch::Tensor& final_tokens, int64_t start, int64_t chunk_bytes,
+                                      int64_t windows) {
+  const int64_t total = final_tokens.size(0), c = final_tokens.size(2);
+  MAGIST3R_REQUIRE(windows >= 1 && total % windows == 0, "camera head: ", total, " frames are not ", windows,
+                   " windows of equal length");
   torch::Tensor t = token_norm(final_tokens.narrow(1, 0, start).to(torch::kFloat32));
-  t = t.reshape({1, s * start, c});
+  t = t.reshape({windows, total / windows * start, c});
   for (auto& blk : trunk_list) t = blk(t, Rope{}, chunk_bytes);
-  t = t.reshape({s, start, c}).select(1, 0);
+  t = t.reshape({total, start, c}).select(1, 0);
   torch::Tensor raw = branch2(torch::gelu(branch0(trunk_norm(t))));
   return torch::cat({raw.narrow(-1, 0, 7), torch::relu(raw.narrow(-1, 7, 2)) + 0.01}, -1);
 }
@@ -439,7 +446,7 @@ Output VggtOmegaModelImpl::forward(const torch::Tensor& images, const ForwardOpt
   {
     nn::Bf16Autocast autocast(images.is_cuda() ? options.cuda_bf16_autocast : options.cpu_bf16_autocast,
                               images.is_cuda());
-    layers = aggregator(images.to(torch::kFloat32), options.attention_chunk_bytes);
+    layers = aggregator(images.to(torch::kFloat32), options.attention_chunk_bytes, options.windows);
   }
   // The heads in float32 (the reference: autocast off, tokens .float()).
   for (auto& [i, t] : layers) t = t.to(torch::kFloat32);
@@ -448,7 +455,7 @@ Output VggtOmegaModelImpl::forward(const torch::Tensor& images, const ForwardOpt
   out.camera_and_register_tokens = final_tokens.narrow(1, 0, start).contiguous();
   out.patch_tokens = final_tokens.narrow(1, start, final_tokens.size(1) - start).contiguous();
   if (!camera_head.is_empty()) {
-    out.pose_enc = camera_head(final_tokens, start, options.attention_chunk_bytes);
+    out.pose_enc = camera_head(final_tokens, start, options.attention_chunk_bytes, options.windows);
     std::tie(out.extrinsic, out.intrinsic) = vggt::PoseEncodingToExtrinsicIntrinsic(out.pose_enc, h, w);
   }
   if (!dense_head.is_empty()) {

@@ -135,8 +135,10 @@ class AggregatorImpl : public torch::nn::Module {
  public:
   AggregatorImpl(const VggtOmegaConfig& c, const torch::TensorOptions& opts);
   // images [S, 3, H, W] in [0, 1]. Returns, for every cached block index,
-  // cat(frame tokens, inter-frame tokens) [S, P, 2C].
-  std::map<int, torch::Tensor> forward(const torch::Tensor& images, int64_t chunk_bytes);
+  // cat(frame tokens, inter-frame tokens) [S, P, 2C]. `windows` > 1: the
+  // frames are that many windows of S / windows frames one after the other,
+  // each attending only to its own (the reference's batch axis B).
+  std::map<int, torch::Tensor> forward(const torch::Tensor& images, int64_t chunk_bytes, int64_t windows = 1);
 
   PatchEmbed patch_embed{nullptr};
   RopeEmbed rope_embed{nullptr};
@@ -153,8 +155,10 @@ TORCH_MODULE(Aggregator);
 class CameraHeadImpl : public torch::nn::Module {
  public:
   CameraHeadImpl(int64_t dim_in, const torch::TensorOptions& opts);
-  // final [S, P, 2C] -> pose encoding [S, 9] (T, quaternion xyzw, fov_h, fov_w).
-  torch::Tensor forward(const torch::Tensor& final_tokens, int64_t patch_token_start, int64_t chunk_bytes);
+  // final [S, P, 2C] -> pose encoding [S, 9] (T, quaternion xyzw, fov_h, fov_w);
+  // `windows` as in Aggregator::forward.
+  torch::Tensor forward(const torch::Tensor& final_tokens, int64_t patch_token_start, int64_t chunk_bytes,
+                        int64_t windows = 1);
   LayerNorm token_norm{nullptr}, trunk_norm{nullptr};
   torch::nn::ModuleList trunk{nullptr}, camera_branch{nullptr};
   std::vector<Block> trunk_list;
@@ -216,6 +220,10 @@ struct ForwardOptions {
   // path against the reference run under CPU autocast.
   bool cuda_bf16_autocast = true;
   bool cpu_bf16_autocast = false;
+  // The input holds this many windows of equal length, one after the other
+  // (the reference's batch axis B): one forward pass for several agents'
+  // windows, each window attending only to its own frames.
+  int64_t windows = 1;
 };
 
 struct Output {

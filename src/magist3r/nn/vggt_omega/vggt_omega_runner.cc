@@ -82,9 +82,11 @@ VggtTensor ToVggtTensor(const std::string& name, const torch::Tensor& t) {
 
 }  // namespace
 
-std::vector<VggtTensor> VggtOmegaRunner::RunRaw(const std::vector<float>& images, int s, int h, int w) {
+std::vector<VggtTensor> VggtOmegaRunner::RunRaw(const std::vector<float>& images, int s, int h, int w, int windows) {
   MAGIST3R_REQUIRE(s > 0 && h > 0 && w > 0 && images.size() == static_cast<std::size_t>(s) * 3 * h * w,
                    "VGGT-Omega input: ", images.size(), " values for ", s, " frames of 3x", h, "x", w);
+  MAGIST3R_REQUIRE(windows >= 1 && s % windows == 0, "VGGT-Omega input: ", s, " frames are not ", windows,
+                   " windows of equal length");
   const int patch = impl_->config.patch_size;
   MAGIST3R_REQUIRE(h % patch == 0 && w % patch == 0, "VGGT-Omega input: height and width must be multiples of the "
                    "patch size ", patch, ", got ", h, "x", w, " (use --preprocess to bring images to the network's size)");
@@ -103,6 +105,7 @@ std::vector<VggtTensor> VggtOmegaRunner::RunRaw(const std::vector<float>& images
   fo.frames_chunk_size = impl_->options.frames_chunk_size;
   fo.attention_chunk_bytes = static_cast<std::int64_t>(impl_->options.attention_chunk_mib) << 20;
   fo.cuda_bf16_autocast = impl_->options.cuda_bf16_autocast;
+  fo.windows = windows;
   vggt_omega::Output out = impl_->model->forward(t, fo);
   std::vector<VggtTensor> result;
   if (out.pose_enc.defined()) result.push_back(ToVggtTensor("pose_enc", out.pose_enc));

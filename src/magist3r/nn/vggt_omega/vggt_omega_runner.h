@@ -51,7 +51,11 @@ class VggtOmegaRunner {
   // patch_tokens [S, h*w, 2C] (final layer), extrinsic [S, 3, 4] (camera from
   // world), intrinsic [S, 3, 3]. Without a camera / dense head (config), its
   // outputs are left out.
-  std::vector<VggtTensor> RunRaw(const std::vector<float>& images, int frames, int height, int width);
+  // `windows` > 1: the frames are that many windows of frames / windows
+  // frames each (several agents' windows in one forward pass), each window
+  // attending only to its own frames; the outputs in the same order.
+  std::vector<VggtTensor> RunRaw(const std::vector<float>& images, int frames, int height, int width,
+                                 int windows = 1);
 
   const VggtOmegaConfig& config() const;
   std::string device() const;

@@ -140,6 +140,38 @@ TEST_F(VggtOmegaParity, ChunkedDenseHeadAndAttentionAgree) {
   CheckCase("case0", o);
 }
 
+// Several agents' windows in one forward pass (ForwardOptions::windows, the
+// reference's batch axis): each window's outputs are those of the window run
+// alone; a window never sees another's frames.
+TEST_F(VggtOmegaParity, BatchedWindowsEqualWindowsRunAlone) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor a = ToTensor(file_->Get("in.case0.images"));  // [3, 3, 48, 80]
+  const torch::Tensor b = (a.flip(0) * 0.7 + 0.1).contiguous();     // another window, same size
+  ForwardOptions one;
+  const Output oa = (*model_)->forward(a, one), ob = (*model_)->forward(b, one);
+  ForwardOptions two;
+  two.windows = 2;
+  const Output ab = (*model_)->forward(torch::cat({a, b}, 0), two);
+  auto expect = [&](const char* name, const torch::Tensor& batched, const torch::Tensor& x, const torch::Tensor& y) {
+    const torch::Tensor want = torch::cat({x, y}, 0);
+    ASSERT_EQ(batched.sizes(), want.sizes()) << name;
+    EXPECT_LT(RelativeError(batched, want), 1e-5) << name;
+  };
+  expect("pose_enc", ab.pose_enc, oa.pose_enc, ob.pose_enc);
+  expect("depth", ab.depth, oa.depth, ob.depth);
+  expect("depth_conf", ab.depth_conf, oa.depth_conf, ob.depth_conf);
+  expect("patch_tokens", ab.patch_tokens, oa.patch_tokens, ob.patch_tokens);
+  expect("camera_and_register_tokens", ab.camera_and_register_tokens, oa.camera_and_register_tokens,
+         ob.camera_and_register_tokens);
+  // The windows do differ (else the test would prove nothing), and one long
+  // window of both is not what the batch computes.
+  EXPECT_GT(RelativeError(ob.depth, oa.depth), 1e-2);
+  const Output joined = (*model_)->forward(torch::cat({a, b}, 0), one);
+  EXPECT_GT(RelativeError(joined.pose_enc, ab.pose_enc), 1e-3);
+  two.windows = 4;
+  EXPECT_THROW((*model_)->forward(torch::cat({a, b}, 0), two), Error);  // 6 frames are not 4 windows
+}
+
 TEST(VggtOmegaLayers, RmsNormMatchesTheReference) {
   auto file = SafetensorsFile::Open(kParity + "dev.safetensors");
   const torch::Tensor x = ToTensor(file->Get("rmsnorm.x"));
