@@ -52,11 +52,15 @@ trap 'rm -rf "$SCRATCH"' EXIT
 mkdir -p "$PARTS" "$DEST/logs"
 : >"$PARTS/steps.jsonl"
 T0=$(date +%s)
+# The step limits are sized for the GPU machine's 16 cores; a --cpu check on a
+# small shared box gets four times as long.
+LIMIT_SCALE=1
+[ "$MODE" = cpu ] && LIMIT_SCALE=4
 
 # step NAME LIMIT_S COMMAND...: runs the command with a time limit, its output
 # in logs/NAME.log, one line in steps.jsonl.
 step() {
-  local name=$1 limit=$2 rc=0 s ms
+  local name=$1 limit=$(($2 * LIMIT_SCALE)) rc=0 s ms
   shift 2
   s=$(date +%s%N)
   timeout "$limit" "$@" >"$DEST/logs/$name.log" 2>&1 || rc=$?
@@ -112,7 +116,7 @@ if [ "$BUILD" = 1 ]; then
   fi
   # 16 cores build it in a few minutes; a 2-core box (--cpu) takes far longer.
   limit=420
-  [ "$MODE" = cpu ] && limit=3600
+  [ "$MODE" = cpu ] && limit=900
   step build $limit bash -c "cmake $(printf '%q ' "${cmake_args[@]}") && cmake --build $(printf '%q' "$B") -j $(nproc) --target magist3r"
 fi
 if [ ! -x "$BIN" ]; then
