@@ -154,7 +154,8 @@ for autocast in none bf16; do
   parity vggt-omega $autocast $tol scripts/make_vggt_omega_vectors.py --reference "$REFS/vggt_omega"
   [ "$autocast" = bf16 ] && continue
   parity salad $autocast $tol scripts/make_salad_vectors.py --salad "$REFS/salad" --dinov2 "$REFS/dinov2"
-  parity magma $autocast $tol scripts/make_magma_vectors.py --magist3r "$REFS/magist3r" --vggt-omega "$REFS/vggt_omega"
+  parity magma $autocast $tol scripts/make_magma_vectors.py --magist3r "$REFS/magist3r" --vggt-omega "$REFS/vggt_omega" \
+    --dev-only
 done
 
 # 3. Speed and memory, ours and the reference's, same device, same run. On a

@@ -390,6 +390,9 @@ def main():
     parser.add_argument("--salad", help="checkout of serizba/salad (--backbones)")
     parser.add_argument("--dinov2", help="checkout of facebookresearch/dinov2 (--backbones)")
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--dev-only", action="store_true",
+                        help="write the dev vectors only, not parity/real.safetensors (the release widths with "
+                             "formula weights: about a minute on a CPU; scripts/device_check.sh)")
     parser.add_argument("--warmup", type=int, default=0, help="--bench: untimed merges before the timed ones")
     parser.add_argument("--json", metavar="FILE", help="--bench: also write the timings as one JSON object to FILE")
     parser.add_argument("--device", default="cpu",
@@ -457,7 +460,8 @@ def main():
     path = os.path.join(args.out, "parity", "dev.safetensors")
     write_safetensors(path, tensors, {"json": json.dumps(doc)})
     print(f"wrote {path}: {len(tensors)} tensors, {os.path.getsize(path) / 1e6:.2f} MB")
-    real_vectors(os.path.join(args.out, "parity", "real.safetensors"), device, args.autocast)
+    if not args.dev_only:
+        real_vectors(os.path.join(args.out, "parity", "real.safetensors"), device, args.autocast)
 
 
 if __name__ == "__main__":
