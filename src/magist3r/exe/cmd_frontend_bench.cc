@@ -17,7 +17,6 @@
 #include "magist3r/util/timer.h"
 
 #ifdef MAGIST3R_HAVE_VGGT
-#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/salad/salad_runner.h"
 #include "magist3r/nn/vggt/vggt_runner.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_runner.h"
@@ -122,25 +121,21 @@ void RunFrontendBench(FrontendArgs args) {
     }
   };
   const double frames_per_round = static_cast<double>(args.agents) * args.stride;
-  ResetPeakDeviceMemory(args.device);
-  const BenchRuns t = TimeRuns(
-      args.rounds, round,
-      [&](double s) { return StrCat(s, " s per round (", frames_per_round / s, " input frames/s)"); },
-      std::max(args.output.warmup, 1), [&] { SynchronizeDevice(args.device); });
-  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(args.device);
+  const BenchRuns t = TimeOnDevice(
+      args.device, args.rounds, std::max(args.output.warmup, 1), round,
+      [&](double s) { return StrCat(s, " s per round (", frames_per_round / s, " input frames/s)"); });
   double total = 0;
   for (double s : t.times) total += s;
   const double fps = frames_per_round * static_cast<double>(t.times.size()) / total;
   std::printf("  %.2f input frames/s for %d agents (%.2f per agent), best round %.3f s; peak RSS %.0f MiB%s\n", fps,
-              args.agents, fps / args.agents, t.best, Mib(PeakRssBytes()),
-              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
-  WriteBenchJson(args.output, "frontend-" + args.model, args.device, args.device.rfind("cuda", 0) == 0 ? "bf16" : "none",
-                 TorchBuildDescription(args.device), args.threads, parameters,
+              args.agents, fps / args.agents, t.best, Mib(PeakRssBytes()), PeakGpuNote(t).c_str());
+  WriteBenchJson(args.output, "frontend-" + args.model, args.device, IsCudaDevice(args.device) ? "bf16" : "none",
+                 args.threads, parameters,
                  StrCat("{\"agents\": ", args.agents, ", \"window\": ", args.window, ", \"stride\": ", args.stride,
                         ", \"height\": ", args.height, ", \"width\": ", args.width, ", \"salad\": ",
                         args.salad ? "true" : "false", ", \"batch_agents\": ", args.batch_agents ? "true" : "false",
                         ", \"input_frames_per_s\": ", fps, "}"),
-                 t, peak_gpu);
+                 t);
 }
 
 }  // namespace

@@ -20,7 +20,6 @@
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 #ifdef MAGIST3R_HAVE_VGGT
-#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/magma/magma_runner.h"
 #include "magist3r/nn/magma/magma_trainer.h"
 #endif
@@ -204,18 +203,14 @@ void RunMagmaBench(const MagmaBenchArgs& args) {
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.refs, args.views);
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
-  ResetPeakDeviceMemory(o.device);
-  const BenchRuns t = TimeRuns(
-      args.repeat, [&] { runner->Run(in); }, [&](double s) { return StrCat(s, " s per merge"); },
-      args.output.warmup, [&] { SynchronizeDevice(o.device); });
-  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  const BenchRuns t = TimeOnDevice(
+      o.device, args.repeat, args.output.warmup, [&] { runner->Run(in); },
+      [&](double s) { return StrCat(s, " s per merge"); });
   std::printf("  best %.2f s per merge, mean %.2f s; peak RSS %.0f MiB (model %.0f MiB)%s\n", t.best, t.mean,
-              Mib(PeakRssBytes()), Mib(rss_model),
-              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
-  WriteBenchJson(args.output, "magma", o.device, "none", TorchBuildDescription(o.device), o.num_threads,
-                 runner->num_parameters(),
+              Mib(PeakRssBytes()), Mib(rss_model), PeakGpuNote(t).c_str());
+  WriteBenchJson(args.output, "magma", o.device, "none", o.num_threads, runner->num_parameters(),
                  StrCat("{\"refs\": ", args.refs, ", \"views\": ", args.views, ", \"resolution\": ", c.l2w_res, "}"),
-                 t, peak_gpu);
+                 t);
 }
 
 }  // namespace

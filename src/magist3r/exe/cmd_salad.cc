@@ -18,7 +18,6 @@
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 #ifdef MAGIST3R_HAVE_VGGT
-#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/salad/salad_runner.h"
 #endif
 
@@ -93,20 +92,16 @@ void RunSaladBench(const SaladBenchArgs& args) {
               runner->device().c_str(), args.images, args.width, args.height, runner->config().resolution,
               runner->aggregator_sizes().descriptor_dim());
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
-  ResetPeakDeviceMemory(o.device);
-  const BenchRuns t = TimeRuns(
-      args.repeat, [&] { runner->Run(images, args.images, args.height, args.width); },
-      [&](double s) { return StrCat(s, " s (", 1000 * s / args.images, " ms per image)"); }, args.output.warmup,
-      [&] { SynchronizeDevice(o.device); });
-  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  const BenchRuns t = TimeOnDevice(
+      o.device, args.repeat, args.output.warmup, [&] { runner->Run(images, args.images, args.height, args.width); },
+      [&](double s) { return StrCat(s, " s (", 1000 * s / args.images, " ms per image)"); });
   std::printf("  best %.1f ms per image, mean %.1f ms; peak RSS %.0f MiB (model %.0f MiB)%s\n",
               1000 * t.best / args.images, 1000 * t.mean / args.images, Mib(PeakRssBytes()), Mib(rss_model),
-              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
-  WriteBenchJson(args.output, "salad", o.device, "none", TorchBuildDescription(o.device), o.num_threads,
-                 runner->num_parameters(),
+              PeakGpuNote(t).c_str());
+  WriteBenchJson(args.output, "salad", o.device, "none", o.num_threads, runner->num_parameters(),
                  StrCat("{\"images\": ", args.images, ", \"height\": ", args.height, ", \"width\": ", args.width,
                         ", \"resolution\": ", runner->config().resolution, "}"),
-                 t, peak_gpu);
+                 t);
 }
 
 }  // namespace

@@ -24,7 +24,6 @@
 
 #include "magist3r/exe/network_cli.h"
 #include "magist3r/io/safetensors.h"
-#include "magist3r/nn/device_stats.h"
 #include "magist3r/nn/vggt_omega/vggt_omega_runner.h"
 #include "magist3r/util/timer.h"
 #endif
@@ -162,20 +161,16 @@ void RunBench(const OmegaBenchArgs& args) {
               o.random_weights ? "random" : "loaded", static_cast<long long>(runner->num_parameters()),
               runner->device().c_str(), args.frames, args.width, args.height);
   std::printf("  model ready in %.2f s, RSS %.0f MiB\n", load_s, Mib(rss_model));
-  ResetPeakDeviceMemory(o.device);
-  const BenchRuns t = TimeRuns(
-      args.repeat, [&] { runner->RunRaw(images, args.frames, args.height, args.width); },
-      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); }, args.output.warmup,
-      [&] { SynchronizeDevice(o.device); });
-  const std::int64_t peak_gpu = PeakDeviceMemoryBytes(o.device);
+  const BenchRuns t = TimeOnDevice(
+      o.device, args.repeat, args.output.warmup, [&] { runner->RunRaw(images, args.frames, args.height, args.width); },
+      [&](double s) { return StrCat(s, " s (", args.frames / s, " frames/s)"); });
   std::printf("  window: best %.2f s, mean %.2f s, %.3f frames/s; peak RSS %.0f MiB (model %.0f MiB)%s\n", t.best,
-              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model),
-              peak_gpu >= 0 ? StrCat("; peak GPU ", Mib(peak_gpu), " MiB").c_str() : "");
-  const bool cuda = o.device.rfind("cuda", 0) == 0;
-  WriteBenchJson(args.output, "vggt-omega", o.device, cuda && o.cuda_bf16_autocast ? "bf16" : "none", TorchBuildDescription(o.device), o.num_threads,
+              t.mean, args.frames / t.best, Mib(PeakRssBytes()), Mib(rss_model), PeakGpuNote(t).c_str());
+  WriteBenchJson(args.output, "vggt-omega", o.device,
+                 IsCudaDevice(o.device) && o.cuda_bf16_autocast ? "bf16" : "none", o.num_threads,
                  runner->num_parameters(),
                  StrCat("{\"frames\": ", args.frames, ", \"height\": ", args.height, ", \"width\": ", args.width, "}"),
-                 t, peak_gpu);
+                 t);
 }
 
 }  // namespace

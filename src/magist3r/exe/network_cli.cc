@@ -8,6 +8,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#ifdef MAGIST3R_HAVE_VGGT
+#include "magist3r/nn/device_stats.h"
+#endif
 #include "magist3r/util/check.h"
 #include "magist3r/util/timer.h"
 
@@ -96,16 +99,31 @@ void AddBenchOutputOptions(CLI::App* cmd, BenchOutput& o) {
   cmd->add_option("--json", o.json, "Also write the result as one JSON object to this file");
 }
 
+std::string PeakGpuNote(const BenchRuns& runs) {
+  return runs.peak_gpu_bytes >= 0 ? StrCat("; peak GPU ", Mib(runs.peak_gpu_bytes), " MiB") : std::string();
+}
+
+bool IsCudaDevice(const std::string& device) { return device.rfind("cuda", 0) == 0; }
+
+#ifdef MAGIST3R_HAVE_VGGT
+BenchRuns TimeOnDevice(const std::string& device, int repeat, int warmup, const std::function<void()>& run,
+                       const std::function<std::string(double)>& line) {
+  ResetPeakDeviceMemory(device);
+  BenchRuns r = TimeRuns(repeat, run, line, warmup, [&] { SynchronizeDevice(device); });
+  r.peak_gpu_bytes = PeakDeviceMemoryBytes(device);
+  return r;
+}
+
 void WriteBenchJson(const BenchOutput& o, const std::string& network, const std::string& device,
-                    const std::string& autocast, const std::string& torch, int threads, std::int64_t parameters,
-                    const std::string& inputs_json, const BenchRuns& runs, std::int64_t peak_gpu_bytes) {
+                    const std::string& autocast, int threads, std::int64_t parameters, const std::string& inputs_json,
+                    const BenchRuns& runs) {
   if (o.json.empty()) return;
   nlohmann::json j;
   j["impl"] = "magist3r";
   j["network"] = network;
   j["device"] = device;
   j["autocast"] = autocast;
-  j["torch"] = torch;
+  j["torch"] = TorchBuildDescription(device);
   j["threads"] = threads;
   j["parameters"] = parameters;
   j["inputs"] = nlohmann::json::parse(inputs_json);
@@ -114,11 +132,12 @@ void WriteBenchJson(const BenchOutput& o, const std::string& network, const std:
   j["best_s"] = runs.best;
   j["mean_s"] = runs.mean;
   j["peak_rss_mib"] = Mib(PeakRssBytes());
-  j["peak_gpu_mib"] = peak_gpu_bytes >= 0 ? nlohmann::json(Mib(peak_gpu_bytes)) : nlohmann::json(nullptr);
+  j["peak_gpu_mib"] = runs.peak_gpu_bytes >= 0 ? nlohmann::json(Mib(runs.peak_gpu_bytes)) : nlohmann::json(nullptr);
   std::ofstream out(o.json);
   MAGIST3R_REQUIRE(out.good(), "--json: cannot write ", o.json);
   out << j.dump(2) << "\n";
   MAGIST3R_REQUIRE(out.good(), "--json: cannot write ", o.json);
 }
+#endif
 
 }  // namespace magist3r::cli

@@ -39,6 +39,7 @@ struct BenchRuns {
   double best = 0, mean = 0;  // seconds
   std::vector<double> times;  // every timed run
   int warmup = 0;
+  std::int64_t peak_gpu_bytes = -1;  // TimeOnDevice: the device's peak (-1: no counter)
 };
 // Times `run` `repeat` times after `warmup` untimed runs; prints
 // "  run k: <line(seconds)>" for each timed run. `sync` (if set) runs before
@@ -58,13 +59,27 @@ struct BenchOutput {
 };
 void AddBenchOutputOptions(CLI::App* cmd, BenchOutput& o);
 
+// "; peak GPU N MiB" when the runs have a GPU peak, else "".
+std::string PeakGpuNote(const BenchRuns& runs);
+
+// Whether a torch device name is a CUDA one ("cuda", "cuda:1").
+bool IsCudaDevice(const std::string& device);
+
+#ifdef MAGIST3R_HAVE_VGGT
+// TimeRuns on a torch device (nn/device_stats.h): the peak memory counter
+// reset first, the device synchronised around every run, its peak read at
+// the end into peak_gpu_bytes.
+BenchRuns TimeOnDevice(const std::string& device, int repeat, int warmup, const std::function<void()>& run,
+                       const std::function<std::string(double)>& line);
+
 // Writes {"impl": "magist3r", "network", "device", "autocast", "torch",
 // "threads", "parameters", "inputs", "warmup", "times_s", "best_s", "mean_s",
 // "peak_rss_mib", "peak_gpu_mib" (null where there is no counter)} to o.json
 // when set. `inputs_json` is a JSON object ("{\"frames\": 10, ...}").
 void WriteBenchJson(const BenchOutput& o, const std::string& network, const std::string& device,
-                    const std::string& autocast, const std::string& torch, int threads, std::int64_t parameters,
-                    const std::string& inputs_json, const BenchRuns& runs, std::int64_t peak_gpu_bytes);
+                    const std::string& autocast, int threads, std::int64_t parameters, const std::string& inputs_json,
+                    const BenchRuns& runs);
+#endif
 
 double Mib(std::int64_t bytes);
 

@@ -25,12 +25,6 @@ using Outputs = std::map<std::string, torch::Tensor>;
 // One case: its inputs (name -> CPU float32 tensor) to every output it computes.
 using CaseRunner = std::function<Outputs(const std::map<std::string, torch::Tensor>&)>;
 
-torch::Tensor ToTensor(const TensorView& view) {
-  torch::Tensor t = torch::empty(view.shape, torch::kFloat32);
-  view.CopyToFloat(t.data_ptr<float>());
-  return t;
-}
-
 const torch::Tensor& Input(const std::map<std::string, torch::Tensor>& in, const std::string& name,
                            const std::string& path) {
   auto it = in.find(name);
@@ -166,7 +160,7 @@ std::vector<ParityRow> RunParityCheck(const ParityCheckOptions& options) {
     const std::size_t a = name.find('.'), b = name.find('.', a + 1);
     if (b == std::string::npos) continue;
     const std::string c = name.substr(a + 1, b - a - 1), key = name.substr(b + 1);
-    if (in) inputs[c][key] = ToTensor(file->Get(name));
+    if (in) inputs[c][key] = nn::ToFloatTensor(file->Get(name));
     else outputs[c].push_back(key);
   }
   MAGIST3R_REQUIRE(!inputs.empty(), options.vectors, ": no parity case (no tensor named in.<case>.<input>)");
@@ -186,8 +180,8 @@ std::vector<ParityRow> RunParityCheck(const ParityCheckOptions& options) {
       auto it = got.find(key);
       MAGIST3R_REQUIRE(it != got.end() && it->second.defined(), options.vectors, ": out.", c, ".", key,
                        " is not an output of ", options.network);
-      const torch::Tensor want = ToTensor(file->Get("out." + c + "." + key));
-      const torch::Tensor ours = it->second.to(torch::kCPU).to(torch::kFloat64);
+      const torch::Tensor want = nn::ToFloatTensor(file->Get("out." + c + "." + key));
+      const torch::Tensor& ours = it->second;
       MAGIST3R_REQUIRE(ours.sizes() == want.sizes(), options.vectors, ": out.", c, ".", key, " has shape ",
                        ShapeToString(want.sizes().vec()), ", ", options.network, " computes ",
                        ShapeToString(ours.sizes().vec()));
@@ -195,8 +189,7 @@ std::vector<ParityRow> RunParityCheck(const ParityCheckOptions& options) {
       row.case_name = c;
       row.output = key;
       row.shape = want.sizes().vec();
-      const double denom = std::max(want.abs().max().item<double>(), 1e-30);
-      row.max_rel_error = (ours - want.to(torch::kFloat64)).abs().max().item<double>() / denom;
+      row.max_rel_error = nn::MaxRelativeError(ours, want);
       rows.push_back(row);
     }
   }

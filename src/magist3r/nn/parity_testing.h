@@ -16,20 +16,16 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/torch_runtime.h"
 
 namespace magist3r::nn_testing {
 
 // A safetensors tensor as a float32 CPU tensor.
-inline torch::Tensor ToTensor(const TensorView& view) {
-  torch::Tensor t = torch::empty(view.shape, torch::kFloat32);
-  view.CopyToFloat(t.data_ptr<float>());
-  return t;
-}
+inline torch::Tensor ToTensor(const TensorView& view) { return nn::ToFloatTensor(view); }
 
 // max |got - want| / max |want|: the error measure of every parity bound.
 inline double RelativeError(const torch::Tensor& got, const torch::Tensor& want) {
-  const double denom = want.abs().max().item<double>();
-  return (got.to(torch::kFloat64) - want.to(torch::kFloat64)).abs().max().item<double>() / std::max(denom, 1e-30);
+  return nn::MaxRelativeError(got, want);
 }
 
 // `got` against the reference tensor `key` of `file`: same shape, relative

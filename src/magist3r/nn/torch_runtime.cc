@@ -1,5 +1,7 @@
 #include "magist3r/nn/torch_runtime.h"
 
+#include <algorithm>
+
 #include <ATen/autocast_mode.h>
 #include <torch/version.h>
 
@@ -23,6 +25,18 @@ torch::Device OpenDevice(const std::string& device, int num_threads) {
 torch::Tensor ToDevice(const torch::Tensor& host, const torch::Device& device) {
   if (!device.is_cuda()) return host.to(device);
   return host.pin_memory().to(device, /*non_blocking=*/true);
+}
+
+torch::Tensor ToFloatTensor(const TensorView& view) {
+  torch::Tensor t = torch::empty(view.shape, torch::kFloat32);
+  view.CopyToFloat(t.data_ptr<float>());
+  return t;
+}
+
+double MaxRelativeError(const torch::Tensor& got, const torch::Tensor& want) {
+  const torch::Tensor w = want.to(torch::kCPU, torch::kFloat64);
+  const double denom = std::max(w.abs().max().item<double>(), 1e-30);
+  return (got.to(torch::kCPU, torch::kFloat64) - w).abs().max().item<double>() / denom;
 }
 
 std::int64_t NumParameters(const torch::nn::Module& model) {

@@ -7,7 +7,16 @@
 
 #include <torch/torch.h>
 
+#include "magist3r/io/safetensors.h"
+
 namespace magist3r::nn {
+
+// A safetensors tensor as a float32 CPU tensor (any floating or integer dtype).
+torch::Tensor ToFloatTensor(const TensorView& view);
+
+// max |got - want| / max |want| in float64: the error measure of every parity
+// bound (the tests and `magist3r parity`).
+double MaxRelativeError(const torch::Tensor& got, const torch::Tensor& want);
 
 // The torch device named by --device ("cpu", "cuda", "cuda:N"), refused with an
 // error naming the option when unknown or when CUDA is asked for and absent;
