@@ -9,6 +9,8 @@
 //                           --magma-weights / magist3r magma --weights)
 //   train.json              options, the loss of every step, validations
 //   report.html             loss curves
+//   vggt_omega.safetensors,  the backbones with their last blocks trained
+//   salad.safetensors        (--train-vggt-omega-blocks, --train-salad-blocks)
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -187,7 +189,14 @@ void RunTrain(TrainArgs a) {
                    "--scene-frames must be >= 2 (refs + views) and --scene-size >= half the backbone resolution");
   MAGIST3R_REQUIRE(a.resolution % 16 == 0 && a.resolution >= 32, "--backbone-resolution must be a multiple of 16 "
                    "(VGGT-Omega's patch) and >= 32, got ", a.resolution);
+  a.train.vggt_omega_weights = a.backbones.vggt_omega_weights;
+  a.train.vggt_omega_config = a.backbones.vggt_omega_config;
+  a.train.salad_weights = a.backbones.salad_weights;
+  a.train.salad_config = a.backbones.salad_config;
   a.train.Check();
+  // The samples keep the tokens that enter the blocks trained.
+  a.backbones.tail_vggt_omega_blocks = a.train.train_vggt_omega_blocks;
+  a.backbones.tail_salad_blocks = a.train.train_salad_blocks;
   const MagmaConfig config = a.train.config.empty() ? MagmaConfig{} : MagmaConfig::FromFile(a.train.config);
   a.backbones.l2w_res = config.l2w_res;
   a.backbones.l2w_grid = config.l2w_grid;
@@ -203,13 +212,14 @@ void RunTrain(TrainArgs a) {
   fs::create_directories(a.out);
 
   Timer total;
+  // The backbones first: a bad weights file or block count is named before any scene is generated.
+  auto backbones = MagmaBackbones::Create(a.backbones);
   for (int i = 0; i < a.generate; ++i)
     a.data.push_back(GenerateScene(a.out + "/scenes/scene_" + std::to_string(a.scene_seed + i), a.scene_seed + i,
                                    a.scene_frames, a.scene_size, a.quiet));
   for (int i = 0; i < a.val_generate; ++i)
     a.val_data.push_back(GenerateScene(a.out + "/scenes/scene_" + std::to_string(a.val_scene_seed + i),
                                        a.val_scene_seed + i, a.scene_frames, a.scene_size, a.quiet));
-  auto backbones = MagmaBackbones::Create(a.backbones);
   Pool train, val;
   AddSamples(a.data, a, *backbones, a.samples_per_agent, a.train.seed, "training merges", &train);
   if (!a.val_data.empty() && a.val_samples_per_agent > 0)
@@ -251,10 +261,16 @@ void RunTrain(TrainArgs a) {
                     {"vggt_omega_weights", a.backbones.vggt_omega_weights},
                     {"salad_weights", a.backbones.salad_weights},
                     {"world_size", a.train.data_parallel.world_size},
-                    {"mixed_precision", a.train.mixed_precision}};
+                    {"mixed_precision", a.train.mixed_precision},
+                    {"train_vggt_omega_blocks", a.train.train_vggt_omega_blocks},
+                    {"train_salad_blocks", a.train.train_salad_blocks}};
   std::printf("train-magma: %lld parameters, %zu training and %zu validation merges (%.0f s to prepare), steps %d..%d\n",
-              static_cast<long long>(trainer->num_parameters()), train.samples.size(), val.samples.size(), prep_s,
-              trainer->step(), a.train.total_steps);
+              static_cast<long long>(trainer->num_parameters() + trainer->num_trained_backbone_parameters()),
+              train.samples.size(), val.samples.size(), prep_s, trainer->step(), a.train.total_steps);
+  if (trainer->TrainsBackbones())
+    std::printf("train-magma: of them %lld in the backbones' last blocks (VGGT-Omega %d, SALAD %d)\n",
+                static_cast<long long>(trainer->num_trained_backbone_parameters()), a.train.train_vggt_omega_blocks,
+                a.train.train_salad_blocks);
   if (a.train.data_parallel.world_size > 1)
     std::printf("train-magma: rank %d of %d (c10d Gloo, master %s): %d of every %d merges of a batch here\n",
                 a.train.data_parallel.rank, a.train.data_parallel.world_size, a.train.data_parallel.master.c_str(),
@@ -271,6 +287,8 @@ void RunTrain(TrainArgs a) {
   auto save = [&] {
     trainer->SaveCheckpoint(ckpt);
     trainer->SaveWeights(a.out + "/magma.safetensors");
+    if (trainer->TrainsBackbones())
+      trainer->SaveBackbones(a.out + "/vggt_omega.safetensors", a.out + "/salad.safetensors");
     std::ofstream f(log_path);
     f << log.dump(1) << "\n";
     WriteReport(a.out + "/report.html", log);
@@ -306,6 +324,12 @@ void RunTrain(TrainArgs a) {
                 v0["step"].get<int>(), v1["total"].get<double>(), v1["step"].get<int>());
   }
   std::printf("  wrote %s/{magma.safetensors, checkpoint.safetensors, train.json, report.html}\n", a.out.c_str());
+  if (a.train.train_vggt_omega_blocks > 0)
+    std::printf("  and %s/vggt_omega.safetensors (its last %d aggregator blocks trained)\n", a.out.c_str(),
+                a.train.train_vggt_omega_blocks);
+  if (a.train.train_salad_blocks > 0)
+    std::printf("  and %s/salad.safetensors (its last %d DINOv2 blocks trained)\n", a.out.c_str(),
+                a.train.train_salad_blocks);
 }
 
 double MedianOf(std::vector<double> v) {
@@ -488,6 +512,14 @@ void AddTrainMagmaCommand(CLI::App& app) {
   cmd->add_option("--threads", a->train.num_threads, "Torch intra-op threads (0 = default)")->capture_default_str();
   cmd->add_option("--mixed-precision", a->train.mixed_precision,
                   "off (float32) or bf16 (MAGMA's forward under bfloat16 autocast; losses and AdamW in float32)")
+      ->capture_default_str();
+  cmd->add_option("--train-vggt-omega-blocks", a->train.train_vggt_omega_blocks,
+                  "Train the last K blocks of VGGT-Omega's aggregator with MAGMA (0: frozen); writes "
+                  "OUT/vggt_omega.safetensors")
+      ->capture_default_str();
+  cmd->add_option("--train-salad-blocks", a->train.train_salad_blocks,
+                  "Train the last K blocks of SALAD's DINOv2 and its final norm with MAGMA (0: frozen); writes "
+                  "OUT/salad.safetensors")
       ->capture_default_str();
   cmd->add_option("--world-size", a->train.data_parallel.world_size,
                   "Data-parallel training (c10d Gloo): processes in all, each started with the same options and "

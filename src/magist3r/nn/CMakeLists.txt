@@ -40,6 +40,7 @@ magist3r_library(nn
     magma/magma_model.cc
     magma/magma_runner.cc
     magma/magma_backbones.cc
+    magma/backbone_tails.cc
     magma/magma_trainer.cc
   DEPS magist3r_util magist3r_geometry magist3r_io nlohmann_json::nlohmann_json Eigen3::Eigen)
 target_link_libraries(magist3r_nn PRIVATE ${TORCH_LIBRARIES})

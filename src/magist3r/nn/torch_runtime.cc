@@ -1,5 +1,7 @@
 #include "magist3r/nn/torch_runtime.h"
 
+#include <filesystem>
+
 #include <algorithm>
 
 #include <ATen/autocast_mode.h>
@@ -43,6 +45,22 @@ std::int64_t NumParameters(const torch::nn::Module& model) {
   std::int64_t n = 0;
   for (const auto& p : model.parameters()) n += p.numel();
   return n;
+}
+
+void AddTensor(SafetensorsWriter& writer, const std::string& name, const torch::Tensor& t) {
+  const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
+  writer.AddF32(name, c.sizes().vec(), c.data_ptr<float>());
+}
+
+void AddModule(SafetensorsWriter& writer, const torch::nn::Module& model, const std::string& prefix) {
+  for (const auto& item : model.named_parameters(true)) AddTensor(writer, prefix + item.key(), item.value());
+  for (const auto& item : model.named_buffers(true)) AddTensor(writer, prefix + item.key(), item.value());
+}
+
+void WriteAtomically(const SafetensorsWriter& writer, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  writer.Write(tmp);
+  std::filesystem::rename(tmp, path);
 }
 
 Bf16Autocast::Bf16Autocast(bool enable, bool cuda) : active_(enable), cuda_(cuda) {

@@ -32,6 +32,13 @@ torch::Tensor ToDevice(const torch::Tensor& host, const torch::Device& device);
 // The number of parameter values of a model.
 std::int64_t NumParameters(const torch::nn::Module& model);
 
+// `t` as float32 under `name` (copied to the host).
+void AddTensor(SafetensorsWriter& writer, const std::string& name, const torch::Tensor& t);
+// Every parameter and buffer of `model` under prefix + its state_dict name.
+void AddModule(SafetensorsWriter& writer, const torch::nn::Module& model, const std::string& prefix = "");
+// Written next to `path` and renamed: a crash leaves an older file whole.
+void WriteAtomically(const SafetensorsWriter& writer, const std::string& path);
+
 // LibTorch's autocast in bfloat16 for the scope, on the CPU or on CUDA (the
 // previous state restored at the end); nothing when `enable` is false. Uses
 // the API of the LibTorch it is built against (1.13: per-device functions;

@@ -81,6 +81,12 @@ class BackbonesFeatureSource : public FeatureSource {
       f.pose_tokens = slice(b.pose_tokens, static_cast<std::size_t>(b.num_pose_tokens) * b.vggt_dim);
       f.salad_tokens = slice(b.salad_tokens, g2 * b.salad_dim);
       f.descriptor = slice(b.descriptor, static_cast<std::size_t>(b.descriptor_dim));
+      if (!b.vggt_pre_tail.empty()) f.vggt_pre_tail = slice(b.vggt_pre_tail, b.vggt_pre_tail.size() / v);
+      if (!b.salad_pre_tail.empty()) f.salad_pre_tail = slice(b.salad_pre_tail, b.salad_pre_tail.size() / v);
+      f.patch_h = b.patch_h;
+      f.patch_w = b.patch_w;
+      f.salad_grid_h = b.salad_grid_h;
+      f.salad_grid_w = b.salad_grid_w;
       f.rgb = std::move(colours[k]);
     }
     seconds += b.seconds;
@@ -102,6 +108,12 @@ inline void TakeTokens(std::vector<FrameFeatures> from, std::vector<FrameFeature
     (*to)[k].pose_tokens = std::move(from[k].pose_tokens);
     (*to)[k].salad_tokens = std::move(from[k].salad_tokens);
     (*to)[k].descriptor = std::move(from[k].descriptor);
+    (*to)[k].vggt_pre_tail = std::move(from[k].vggt_pre_tail);
+    (*to)[k].salad_pre_tail = std::move(from[k].salad_pre_tail);
+    (*to)[k].patch_h = from[k].patch_h;
+    (*to)[k].patch_w = from[k].patch_w;
+    (*to)[k].salad_grid_h = from[k].salad_grid_h;
+    (*to)[k].salad_grid_w = from[k].salad_grid_w;
   }
 }
 

@@ -46,6 +46,10 @@ struct FrameFeatures {
   std::vector<float> salad_tokens;  // [grid^2, salad_dim]
   std::vector<float> descriptor;    // SALAD global descriptor, unit norm
   std::vector<std::uint8_t> rgb;    // [res, res, 3] colours of the cloud
+  // Only when the backbones' last blocks are trained (MAGMA training): the
+  // tokens that enter them, and the patch grids (MagmaBackbones' *_pre_tail).
+  std::vector<float> vggt_pre_tail, salad_pre_tail;
+  int patch_h = 0, patch_w = 0, salad_grid_h = 0, salad_grid_w = 0;
 };
 
 class FeatureSource {

@@ -172,6 +172,16 @@ std::vector<MagmaTrainSample> MakeMagmaSamples(const AgentSequence& seq, const S
     s.vggt_tokens = std::move(in.vggt_tokens);
     s.pose_tokens = std::move(in.pose_tokens);
     s.salad_tokens = std::move(in.salad_tokens);
+    // The backbones' pre-tail tokens (when kept): references, then new views.
+    for (const std::vector<official::FrameFeatures>* group : {&rf, &nf})
+      for (const official::FrameFeatures& f : *group) {
+        s.vggt_pre_tail.insert(s.vggt_pre_tail.end(), f.vggt_pre_tail.begin(), f.vggt_pre_tail.end());
+        s.salad_pre_tail.insert(s.salad_pre_tail.end(), f.salad_pre_tail.begin(), f.salad_pre_tail.end());
+      }
+    s.patch_h = rf[0].patch_h;
+    s.patch_w = rf[0].patch_w;
+    s.salad_grid_h = rf[0].salad_grid_h;
+    s.salad_grid_w = rf[0].salad_grid_w;
     // Ground truth in the primary reference's camera frame.
     std::vector<int> views = refs;
     views.insert(views.end(), window.begin(), window.end());

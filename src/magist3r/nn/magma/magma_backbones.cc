@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/magma/backbone_tails.h"
 #include "magist3r/nn/salad/salad_model.h"
 #include "magist3r/nn/salad/salad_runner.h"
 #include "magist3r/nn/salad/salad_weights.h"
@@ -17,12 +18,8 @@
 #include "magist3r/util/timer.h"
 
 namespace magist3r {
-namespace {
 
-namespace F = torch::nn::functional;
-
-// backbones.tokens_to_grid: [N, h*w, C] -> [N, out*out, C].
-torch::Tensor TokensToGrid(const torch::Tensor& tokens, int64_t h, int64_t w, int64_t out) {
+torch::Tensor magma::TokensToGrid(const torch::Tensor& tokens, int64_t h, int64_t w, int64_t out) {
   const int64_t n = tokens.size(0), c = tokens.size(2);
   torch::Tensor grid = tokens.transpose(1, 2).reshape({n, c, h, w});
   if (h != out || w != out) {
@@ -31,6 +28,12 @@ torch::Tensor TokensToGrid(const torch::Tensor& tokens, int64_t h, int64_t w, in
   }
   return grid.flatten(2).transpose(1, 2).contiguous();
 }
+
+namespace {
+
+using magma::TokensToGrid;
+
+namespace F = torch::nn::functional;
 
 // backbones.resize_maps: [N, H, W] or [N, H, W, 3] to size x size.
 torch::Tensor ResizeMaps(const torch::Tensor& x, int64_t size, bool nearest) {
@@ -57,6 +60,9 @@ void MagmaBackbonesOptions::Check() const {
                    SaladWeightsHelp());
   MAGIST3R_REQUIRE(l2w_res >= 1 && l2w_grid >= 1, "MAGMA sizes must be positive");
   MAGIST3R_REQUIRE(num_threads >= 0 && num_threads <= 1024, "--threads must be in [0, 1024], got ", num_threads);
+  MAGIST3R_REQUIRE(tail_vggt_omega_blocks >= 0 && tail_salad_blocks >= 0,
+                   "the number of backbone blocks to train must be >= 0, got ", tail_vggt_omega_blocks, " and ",
+                   tail_salad_blocks);
 }
 
 struct MagmaBackbones::Impl {
@@ -86,12 +92,16 @@ std::unique_ptr<MagmaBackbones> MagmaBackbones::Create(const MagmaBackbonesOptio
   impl.omega = vggt_omega::VggtOmegaModel(oc, opts);
   impl.omega->eval();
   vggt_omega::LoadWeights(*impl.omega, *omega_file, vggt_omega::DetectWeightPrefix(*omega_file));
+  MAGIST3R_REQUIRE(o.tail_vggt_omega_blocks <= oc.depth, "--train-vggt-omega-blocks ", o.tail_vggt_omega_blocks,
+                   ": VGGT-Omega's aggregator has ", oc.depth, " blocks");
   auto salad_file = SafetensorsFile::Open(o.salad_weights);
   const SaladConfig sc = o.salad_config.empty() ? SaladConfig{} : SaladConfig::FromFile(o.salad_config);
   const std::string prefix = salad::DetectSaladPrefix(*salad_file);
   impl.salad = salad::SaladModel(sc, salad::ReadAggregatorSizes(*salad_file, prefix), opts);
   impl.salad->eval();
   vggt::LoadWeights(*impl.salad, *salad_file, prefix, "SALAD", SaladWeightsHelp());
+  MAGIST3R_REQUIRE(o.tail_salad_blocks <= sc.depth, "--train-salad-blocks ", o.tail_salad_blocks,
+                   ": SALAD's DINOv2 has ", sc.depth, " blocks");
   return b;
 }
 
@@ -107,6 +117,8 @@ BackboneFeatures MagmaBackbones::Run(const std::vector<float>& images, int v, in
   vggt_omega::ForwardOptions fo;
   fo.frames_chunk_size = impl.options.frames_chunk_size;
   fo.attention_chunk_bytes = static_cast<int64_t>(impl.options.attention_chunk_mib) << 20;
+  const int vggt_tail = impl.options.tail_vggt_omega_blocks, salad_tail = impl.options.tail_salad_blocks;
+  if (vggt_tail > 0) fo.capture_before_block = impl.omega->config().depth - vggt_tail;
   const vggt_omega::Output out = impl_->omega->forward(x, fo);
   MAGIST3R_REQUIRE(out.depth.defined() && out.pose_enc.defined(),
                    "backbones: the VGGT-Omega configuration has no camera or dense head");
@@ -126,7 +138,8 @@ BackboneFeatures MagmaBackbones::Run(const std::vector<float>& images, int v, in
   w2c.select(1, 3).select(1, 3).fill_(1.0);
   const torch::Tensor c2w = torch::linalg::inv(w2c.to(torch::kFloat64));
 
-  const salad::SaladOutput s = impl_->salad->forward(x);
+  const int salad_depth = static_cast<int>(impl.salad->backbone->model->block_list.size());
+  const salad::SaladOutput s = impl_->salad->forward(x, salad_tail > 0 ? salad_depth - salad_tail : -1);
   BackboneFeatures f;
   f.num_frames = v;
   f.res = static_cast<int>(res);
@@ -146,6 +159,12 @@ BackboneFeatures MagmaBackbones::Run(const std::vector<float>& images, int v, in
   f.intrinsics = Flat(vggt::PoseEncodingToExtrinsicIntrinsic(out.pose_enc, res, res).second);
   f.salad_tokens = Flat(TokensToGrid(s.patch_tokens, s.grid_h, s.grid_w, grid));
   f.descriptor = Flat(s.descriptor);
+  f.patch_h = static_cast<int>(h / p);
+  f.patch_w = static_cast<int>(w / p);
+  f.salad_grid_h = static_cast<int>(s.grid_h);
+  f.salad_grid_w = static_cast<int>(s.grid_w);
+  if (vggt_tail > 0) f.vggt_pre_tail = Flat(out.pre_tail);
+  if (salad_tail > 0) f.salad_pre_tail = Flat(s.pre_tail);
   f.seconds = timer.Seconds();
   return f;
 }

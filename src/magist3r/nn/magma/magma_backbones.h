@@ -24,6 +24,10 @@ struct MagmaBackbonesOptions {
   int l2w_res = 224, l2w_grid = 14;  // MAGMA's map and token-grid sizes
   int frames_chunk_size = 8;         // VGGT-Omega dense head
   int attention_chunk_mib = 256;
+  // > 0: keep the tokens that enter the last k blocks of VGGT-Omega's
+  // aggregator (frame and inter-frame attention) and of SALAD's DINOv2, for
+  // training those blocks (MagmaTrainOptions::train_*_blocks).
+  int tail_vggt_omega_blocks = 0, tail_salad_blocks = 0;
 
   // Throws magist3r::Error naming the bad option.
   void Check() const;
@@ -41,6 +45,10 @@ struct BackboneFeatures {
   std::vector<float> intrinsics;    // [V, 3, 3] from pose_enc at res x res (recon.py's covisibility camera)
   std::vector<float> salad_tokens;  // [V, grid^2, salad_dim]
   std::vector<float> descriptor;    // [V, D], unit norm
+  // With tail blocks: the tokens entering them, and the patch grids.
+  int patch_h = 0, patch_w = 0, salad_grid_h = 0, salad_grid_w = 0;
+  std::vector<float> vggt_pre_tail;   // [V, 1 + R + patch_h * patch_w, C]
+  std::vector<float> salad_pre_tail;  // [V, 1 + salad_grid_h * salad_grid_w, Cs]
   double seconds = 0;
 };
 

@@ -10,6 +10,7 @@
 #include <torch/torch.h>
 
 #include "magist3r/io/safetensors.h"
+#include "magist3r/nn/magma/backbone_tails.h"
 #include "magist3r/nn/magma/magma_model.h"
 #include "magist3r/nn/magma/magma_runner.h"
 #include "magist3r/nn/data_parallel.h"
@@ -222,6 +223,13 @@ void MagmaTrainOptions::Check() const {
   MAGIST3R_REQUIRE(d.world_size >= 1 && d.world_size <= 1024, "--world-size must be in [1, 1024], got ", d.world_size);
   MAGIST3R_REQUIRE(d.rank >= 0 && d.rank < d.world_size, "--rank must be in [0, --world-size ", d.world_size,
                    "), got ", d.rank);
+  MAGIST3R_REQUIRE(train_vggt_omega_blocks >= 0 && train_salad_blocks >= 0,
+                   "--train-vggt-omega-blocks and --train-salad-blocks must be >= 0, got ", train_vggt_omega_blocks,
+                   " and ", train_salad_blocks);
+  MAGIST3R_REQUIRE(train_vggt_omega_blocks == 0 || !vggt_omega_weights.empty(),
+                   "--train-vggt-omega-blocks needs the VGGT-Omega weights (--vggt-omega-weights)");
+  MAGIST3R_REQUIRE(train_salad_blocks == 0 || !salad_weights.empty(),
+                   "--train-salad-blocks needs the SALAD weights (--salad-weights)");
   MAGIST3R_REQUIRE(d.world_size == 1 || nn::DataParallelAvailable(), "--world-size ", d.world_size,
                    ": this binary was built without c10d Gloo (install libgloo-dev and rebuild), so it trains in "
                    "one process only");
@@ -263,6 +271,7 @@ struct MagmaTrainer::Impl {
   MagmaConfig config;
   torch::Device device{torch::kCPU};
   magma::MagmaModel model{nullptr};
+  std::unique_ptr<magma::BackboneTails> tails;  // the backbones' trained blocks, if any
   std::unique_ptr<torch::optim::AdamW> optimizer;
   std::vector<std::pair<std::string, torch::Tensor>> params;  // trainable, by checkpoint name
   int step = 0;
@@ -320,6 +329,14 @@ struct MagmaTrainer::Impl {
     in.vggt_tokens = FromVector(s.vggt_tokens, {v, g2, config.vggt_dim}, device);
     in.pose_tokens = FromVector(s.pose_tokens, {v, config.num_pose_tokens, config.vggt_dim}, device);
     in.salad_tokens = FromVector(s.salad_tokens, {v, g2, config.salad_dim}, device);
+    if (tails->enabled()) {
+      magma::TailTokens t = tails->Forward(s);
+      if (t.vggt.defined()) {
+        in.vggt_tokens = t.vggt;
+        in.pose_tokens = t.pose;
+      }
+      if (t.salad.defined()) in.salad_tokens = t.salad;
+    }
     return in;
   }
 };
@@ -345,6 +362,7 @@ std::unique_ptr<MagmaTrainer> MagmaTrainer::Create(const MagmaTrainOptions& opti
     magma::RandomizeMagmaWeights(*impl.model, options.seed);
   }
   impl.model->train();
+  impl.tails = std::make_unique<magma::BackboneTails>(options, impl.config.l2w_grid, impl.device);
   if (options.data_parallel.world_size > 1) {
     nn::DataParallelOptions d;
     d.world_size = options.data_parallel.world_size;
@@ -362,6 +380,10 @@ std::unique_ptr<MagmaTrainer> MagmaTrainer::Create(const MagmaTrainOptions& opti
     item.value().requires_grad_(true);
     impl.params.emplace_back(item.key(), item.value());
     tensors.push_back(item.value());
+  }
+  for (const auto& [name, p] : impl.tails->parameters()) {
+    impl.params.emplace_back(name, p);
+    tensors.push_back(p);
   }
   impl.optimizer = std::make_unique<torch::optim::AdamW>(
       tensors, torch::optim::AdamWOptions(options.lr).weight_decay(options.weight_decay));
@@ -389,10 +411,22 @@ std::unique_ptr<MagmaTrainer> MagmaTrainer::Resume(const std::string& path, cons
   MAGIST3R_REQUIRE(cfg != meta.end() && cfg->second == impl.config.ToJson(), "--resume: ", path,
                    " was written for another MAGMA configuration (its config: ",
                    cfg == meta.end() ? std::string("none") : cfg->second, "; this run's: ", impl.config.ToJson(), ")");
+  const auto blocks = meta.find("backbone_blocks");
+  const std::string written = blocks == meta.end() ? magma::BackboneTails::kNone : blocks->second;
+  MAGIST3R_REQUIRE(written == impl.tails->Describe(), "--resume: ", path, " trained the backbones' blocks ", written,
+                   "; this run trains ", impl.tails->Describe(),
+                   " (--train-vggt-omega-blocks, --train-salad-blocks must be those of the run)");
   try {
     vggt::LoadWeights(*impl.model, *file, "model.", "MAGMA checkpoint", "", {"enc_blocks."});
   } catch (const Error& e) {
     ThrowError("--resume: ", path, ": ", e.what());
+  }
+  {
+    torch::NoGradGuard no_grad;
+    for (const auto& [name, p] : impl.tails->parameters()) {
+      MAGIST3R_REQUIRE(file->Contains(name), "--resume: ", path, ": no tensor '", name, "'");
+      p.copy_(nn::ToFloatTensor(file->Get(name, p.sizes().vec())).to(impl.device));
+    }
   }
   auto& state = impl.optimizer->state();
   for (const auto& [name, p] : impl.params) {
@@ -507,12 +541,9 @@ void MagmaTrainer::Predict(const MagmaTrainSample& s, std::vector<float>* pts3d,
 void MagmaTrainer::SaveCheckpoint(const std::string& path) const {
   const Impl& impl = *impl_;
   SafetensorsWriter w;
-  auto add = [&](const std::string& name, const torch::Tensor& t) {
-    const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
-    w.AddF32(name, c.sizes().vec(), c.data_ptr<float>());
-  };
-  for (const auto& item : impl.model->named_parameters(true)) add("model." + item.key(), item.value());
-  for (const auto& item : impl.model->named_buffers(true)) add("model." + item.key(), item.value());
+  auto add = [&](const std::string& name, const torch::Tensor& t) { nn::AddTensor(w, name, t); };
+  nn::AddModule(w, *impl.model, "model.");
+  for (const auto& [name, p] : impl.tails->parameters()) add(name, p);
   const auto& state = impl.optimizer->state();
   for (const auto& [name, p] : impl.params) {
     const auto it = state.find(StateKey(p));
@@ -526,29 +557,32 @@ void MagmaTrainer::SaveCheckpoint(const std::string& path) const {
   w.SetMetadata("step", std::to_string(impl.step));
   w.SetMetadata("seed", std::to_string(impl.options.seed));
   w.SetMetadata("config", impl.config.ToJson());
-  // Written next to the target and renamed: a crash leaves the old checkpoint whole.
-  const std::string tmp = path + ".tmp";
-  w.Write(tmp);
-  std::filesystem::rename(tmp, path);
+  w.SetMetadata("backbone_blocks", impl.tails->Describe());
+  nn::WriteAtomically(w, path);
 }
 
 void MagmaTrainer::SaveWeights(const std::string& path) const {
   SafetensorsWriter w;
-  auto add = [&](const std::string& name, const torch::Tensor& t) {
-    const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
-    w.AddF32(name, c.sizes().vec(), c.data_ptr<float>());
-  };
-  for (const auto& item : impl_->model->named_parameters(true)) add(item.key(), item.value());
-  for (const auto& item : impl_->model->named_buffers(true)) add(item.key(), item.value());
+  nn::AddModule(w, *impl_->model);
   w.SetMetadata("config", impl_->config.ToJson());
   w.SetMetadata("step", std::to_string(impl_->step));
-  const std::string tmp = path + ".tmp";
-  w.Write(tmp);
-  std::filesystem::rename(tmp, path);
+  nn::WriteAtomically(w, path);
+}
+
+bool MagmaTrainer::TrainsBackbones() const { return impl_->tails->enabled(); }
+
+void MagmaTrainer::SaveBackbones(const std::string& vggt_omega_path, const std::string& salad_path) const {
+  MAGIST3R_REQUIRE(impl_->tails->enabled(), "SaveBackbones: no backbone block is trained");
+  impl_->tails->SaveBackbones(vggt_omega_path, salad_path);
 }
 
 int MagmaTrainer::step() const { return impl_->step; }
 const MagmaConfig& MagmaTrainer::config() const { return impl_->config; }
 std::int64_t MagmaTrainer::num_parameters() const { return nn::NumParameters(*impl_->model); }
+std::int64_t MagmaTrainer::num_trained_backbone_parameters() const {
+  std::int64_t n = 0;
+  for (const auto& [name, p] : impl_->tails->parameters()) n += p.numel();
+  return n;
+}
 
 }  // namespace magist3r

@@ -49,6 +49,13 @@ struct MagmaTrainSample {
   std::vector<float> gt_c2w;      // [V, 4, 4] camera to global, row-major
   std::vector<float> gt_intrinsics;  // [V, 3, 3] at res x res
   std::string origin;             // for messages: scene, agent, frames
+  // Only for training the backbones' last blocks (MagmaTrainOptions::
+  // train_*_blocks): the tokens that enter them, the references' forward
+  // pass first, then the new views' (MagmaBackbones' *_pre_tail), and the
+  // patch grids. Empty otherwise.
+  std::vector<float> vggt_pre_tail;   // [V, 1 + R + patch_h * patch_w, C]
+  std::vector<float> salad_pre_tail;  // [V, 1 + salad_grid_h * salad_grid_w, Cs]
+  int patch_h = 0, patch_w = 0, salad_grid_h = 0, salad_grid_w = 0;
 
   int num_views() const { return num_refs + num_new; }
   // The merge alone, for MagmaRunner.
@@ -101,6 +108,13 @@ struct MagmaTrainOptions {
   // no loss scaling; float16 would, and LibTorch's C++ API has no gradient
   // scaler, so it is not offered.
   std::string mixed_precision = "off";
+  // Train the last k blocks of the backbones with MAGMA (0: frozen token
+  // providers, the default): VGGT-Omega's aggregator (frame and inter-frame
+  // attention of each block), SALAD's DINOv2 (and its final norm). Needs the
+  // backbones' weights (and configurations unless the released ones), and
+  // samples prepared with MagmaBackbonesOptions::tail_*_blocks of the same k.
+  int train_vggt_omega_blocks = 0, train_salad_blocks = 0;
+  std::string vggt_omega_weights, vggt_omega_config, salad_weights, salad_config;
 
   // Throws magist3r::Error naming the bad option.
   void Check() const;
@@ -130,9 +144,15 @@ class MagmaTrainer {
 
   void SaveCheckpoint(const std::string& path) const;
   void SaveWeights(const std::string& path) const;  // the release's names only
+  // Whether backbone blocks are trained; then the whole backbones with the
+  // trained blocks, under their checkpoints' names (they load as
+  // --vggt-omega-weights and --salad-weights do).
+  bool TrainsBackbones() const;
+  void SaveBackbones(const std::string& vggt_omega_path, const std::string& salad_path) const;
   int step() const;
   const MagmaConfig& config() const;
-  std::int64_t num_parameters() const;
+  std::int64_t num_parameters() const;  // MAGMA's
+  std::int64_t num_trained_backbone_parameters() const;
 
  private:
   MagmaTrainer();

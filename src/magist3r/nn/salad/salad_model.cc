@@ -99,14 +99,15 @@ torch::Tensor SaladModelImpl::Preprocess(const torch::Tensor& images) const {
   return (x - mean) / std;
 }
 
-SaladOutput SaladModelImpl::ForwardNormalized(const torch::Tensor& x, int64_t attention_chunk_bytes) {
+SaladOutput SaladModelImpl::ForwardNormalized(const torch::Tensor& x, int64_t attention_chunk_bytes,
+                                              int capture_before_block) {
   const int64_t p = config.patch_size;
   MAGIST3R_CHECK(x.dim() == 4 && x.size(2) % p == 0 && x.size(3) % p == 0,
                  "SALAD input must be [N, 3, H, W] with H, W multiples of ", p);
   vggt::AttentionContext ctx;
   ctx.chunk_bytes = attention_chunk_bytes;
-  torch::Tensor tokens = backbone->model->ForwardTokens(x, ctx);  // [N, 1 + h*w, C]
   SaladOutput out;
+  torch::Tensor tokens = backbone->model->ForwardTokens(x, ctx, capture_before_block, &out.pre_tail);  // [N, 1 + h*w, C]
   out.grid_h = x.size(2) / p;
   out.grid_w = x.size(3) / p;
   const int64_t n = x.size(0), c = tokens.size(2);

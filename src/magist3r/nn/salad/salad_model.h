@@ -69,6 +69,7 @@ struct SaladOutput {
   torch::Tensor patch_tokens;  // [N, h*w, C] (backbone, after the final norm)
   torch::Tensor cls_token;     // [N, C]
   int64_t grid_h = 0, grid_w = 0;
+  torch::Tensor pre_tail;      // [N, 1 + h*w, C] entering the backbone block capture_before_block
 };
 
 class SaladModelImpl : public torch::nn::Module {
@@ -77,8 +78,12 @@ class SaladModelImpl : public torch::nn::Module {
   // Images [N, 3, H, W] in [0, 1], any size -> resized to resolution and normalised.
   torch::Tensor Preprocess(const torch::Tensor& images) const;
   // Normalised images [N, 3, H, W] (H, W multiples of the patch size).
-  SaladOutput ForwardNormalized(const torch::Tensor& x, int64_t attention_chunk_bytes = 256LL << 20);
-  SaladOutput forward(const torch::Tensor& images) { return ForwardNormalized(Preprocess(images)); }
+  // `capture_before_block` >= 0: SaladOutput::pre_tail is kept.
+  SaladOutput ForwardNormalized(const torch::Tensor& x, int64_t attention_chunk_bytes = 256LL << 20,
+                                int capture_before_block = -1);
+  SaladOutput forward(const torch::Tensor& images, int capture_before_block = -1) {
+    return ForwardNormalized(Preprocess(images), 256LL << 20, capture_before_block);
+  }
 
   SaladBackbone backbone{nullptr};
   SaladAggregator aggregator{nullptr};

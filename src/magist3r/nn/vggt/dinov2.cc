@@ -70,7 +70,8 @@ torch::Tensor DinoV2Impl::forward(const torch::Tensor& images, const AttentionCo
   return x.narrow(1, 1 + num_register_tokens, x.size(1) - 1 - num_register_tokens);
 }
 
-torch::Tensor DinoV2Impl::ForwardTokens(const torch::Tensor& images, const AttentionContext& ctx) {
+torch::Tensor DinoV2Impl::ForwardTokens(const torch::Tensor& images, const AttentionContext& ctx, int capture_before,
+                                        torch::Tensor* captured) {
   const int64_t b = images.size(0);
   const int64_t gh = images.size(2) / patch_size, gw = images.size(3) / patch_size;
   torch::Tensor x = patch_embed(images);
@@ -81,7 +82,20 @@ torch::Tensor DinoV2Impl::ForwardTokens(const torch::Tensor& images, const Atten
   }
   AttentionContext plain = ctx;
   plain.rope = nullptr;
-  for (auto& block : block_list) x = block(x, plain);
+  for (std::size_t i = 0; i < block_list.size(); ++i) {
+    if (static_cast<int>(i) == capture_before && captured) *captured = x;
+    x = block_list[i](x, plain);
+  }
+  return norm(x);
+}
+
+torch::Tensor DinoV2Impl::ForwardTail(const torch::Tensor& tokens, const AttentionContext& ctx, int first) {
+  MAGIST3R_REQUIRE(first >= 0 && first <= static_cast<int>(block_list.size()), "DINOv2: block ", first, " of ",
+                   block_list.size());
+  AttentionContext plain = ctx;
+  plain.rope = nullptr;
+  torch::Tensor x = tokens;
+  for (std::size_t i = first; i < block_list.size(); ++i) x = block_list[i](x, plain);
   return norm(x);
 }
 

@@ -32,7 +32,12 @@ class DinoV2Impl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& images, const AttentionContext& ctx);
   // Every token after the final norm: [B, 1 + registers + H/p * W/p, C]
   // (class token first, then the registers, then the patches).
-  torch::Tensor ForwardTokens(const torch::Tensor& images, const AttentionContext& ctx);
+  // `capture_before` >= 0: *captured = the tokens that enter that block.
+  torch::Tensor ForwardTokens(const torch::Tensor& images, const AttentionContext& ctx, int capture_before = -1,
+                              torch::Tensor* captured = nullptr);
+  // Blocks first.. and the final norm on the tokens that enter block `first`
+  // (differentiable: training the last blocks).
+  torch::Tensor ForwardTail(const torch::Tensor& tokens, const AttentionContext& ctx, int first);
   // The position embedding for an h x w patch grid: [1, 1 + h*w, C]. Bicubic,
   // with antialias if interpolate_antialias; to the size h x w
   // (interpolate_offset 0) or, as the reference's "historical kludge", by the

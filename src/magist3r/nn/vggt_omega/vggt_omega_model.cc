@@ -242,9 +242,8 @@ AggregatorImpl::AggregatorImpl(const VggtOmegaConfig& c, const torch::TensorOpti
   for (int i : c.register_attention_block_indices) register_only_[i] = true;
 }
 
-std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images_in, int64_t chunk_bytes,
-                                                     int64_t windows) {
-  const int64_t total = images_in.size(0), h = images_in.size(2), w = images_in.size(3);
+torch::Tensor AggregatorImpl::Embed(const torch::Tensor& images_in, int64_t chunk_bytes, int64_t windows) {
+  const int64_t total = images_in.size(0);
   MAGIST3R_REQUIRE(windows >= 1 && total % windows == 0, "VGGT-Omega: ", total, " frames are not ", windows,
                    " windows of equal length");
   const int64_t s = total / windows;  // frames per window
@@ -259,13 +258,25 @@ std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images
     return windows == 1 ? one : one.repeat({windows, 1, 1});
   };
   torch::Tensor patches = patch_embed(images, chunk_bytes);
-  torch::Tensor tokens = torch::cat({per_frame(camera_token), per_frame(register_token), patches}, 1);
-  const int64_t p = tokens.size(1), c = tokens.size(2);
+  return torch::cat({per_frame(camera_token), per_frame(register_token), patches}, 1);
+}
+
+torch::Tensor AggregatorImpl::RunBlocks(torch::Tensor tokens, int64_t grid_h, int64_t grid_w, int first, int last,
+                                        int64_t chunk_bytes, int64_t windows, std::map<int, torch::Tensor>* cached,
+                                        int capture_before, torch::Tensor* captured) {
+  const int64_t total = tokens.size(0), p = tokens.size(1), c = tokens.size(2);
+  MAGIST3R_REQUIRE(windows >= 1 && total % windows == 0, "VGGT-Omega: ", total, " frames are not ", windows,
+                   " windows of equal length");
+  MAGIST3R_REQUIRE(0 <= first && first <= last && last <= config_.depth, "VGGT-Omega: blocks [", first, ", ", last,
+                   ") of ", config_.depth);
+  const int64_t s = total / windows;
   const int64_t start = config_.patch_token_start();
-  const Rope rope = rope_embed(h / config_.patch_size, w / config_.patch_size);
-  const std::set<int> cached(config_.cached_layer_indices.begin(), config_.cached_layer_indices.end());
-  std::map<int, torch::Tensor> out;
-  for (int i = 0; i < config_.depth; ++i) {
+  MAGIST3R_REQUIRE(p == start + grid_h * grid_w, "VGGT-Omega: ", p, " tokens per frame for a ", grid_h, "x", grid_w,
+                   " patch grid and ", start, " camera and register tokens");
+  const Rope rope = rope_embed(grid_h, grid_w);
+  const std::set<int> keep(config_.cached_layer_indices.begin(), config_.cached_layer_indices.end());
+  for (int i = first; i < last; ++i) {
+    if (i == capture_before && captured) *captured = tokens;
     tokens = frame_list[i](tokens, rope, chunk_bytes);
     const torch::Tensor frame_tokens = tokens;
     if (!register_only_[i]) {
@@ -275,9 +286,28 @@ std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images
       cr = inter_list[i](cr, Rope{}, chunk_bytes).reshape({total, start, c});
       tokens = torch::cat({cr, tokens.narrow(1, start, p - start)}, 1);
     }
-    if (cached.count(i)) out[i] = torch::cat({frame_tokens, tokens}, -1);
+    if (cached && (keep.count(i) || i == last - 1)) (*cached)[i] = torch::cat({frame_tokens, tokens}, -1);
   }
+  return tokens;
+}
+
+std::map<int, torch::Tensor> AggregatorImpl::forward(const torch::Tensor& images, int64_t chunk_bytes,
+                                                     int64_t windows, int capture_before, torch::Tensor* captured) {
+  std::map<int, torch::Tensor> out;
+  RunBlocks(Embed(images, chunk_bytes, windows), images.size(2) / config_.patch_size,
+            images.size(3) / config_.patch_size, 0, config_.depth, chunk_bytes, windows, &out, capture_before,
+            captured);
+  // Only the cached layers (the last one is cached in every released configuration).
+  const std::set<int> keep(config_.cached_layer_indices.begin(), config_.cached_layer_indices.end());
+  for (auto it = out.begin(); it != out.end();) it = keep.count(it->first) ? std::next(it) : out.erase(it);
   return out;
+}
+
+torch::Tensor AggregatorImpl::ForwardTail(const torch::Tensor& tokens, int64_t grid_h, int64_t grid_w, int first,
+                                          int64_t chunk_bytes) {
+  std::map<int, torch::Tensor> last;
+  RunBlocks(tokens, grid_h, grid_w, first, config_.depth, chunk_bytes, 1, &last);
+  return last.at(config_.depth - 1);
 }
 
 CameraHeadImpl::CameraHeadImpl(int64_t dim_in, const torch::TensorOptions& opts) {
@@ -446,8 +476,10 @@ Output VggtOmegaModelImpl::forward(const torch::Tensor& images, const ForwardOpt
   {
     nn::Bf16Autocast autocast(images.is_cuda() ? options.cuda_bf16_autocast : options.cpu_bf16_autocast,
                               images.is_cuda());
-    layers = aggregator(images.to(torch::kFloat32), options.attention_chunk_bytes, options.windows);
+    layers = aggregator(images.to(torch::kFloat32), options.attention_chunk_bytes, options.windows,
+                        options.capture_before_block, &out.pre_tail);
   }
+  if (out.pre_tail.defined()) out.pre_tail = out.pre_tail.to(torch::kFloat32).contiguous();
   // The heads in float32 (the reference: autocast off, tokens .float()).
   for (auto& [i, t] : layers) t = t.to(torch::kFloat32);
   const torch::Tensor& final_tokens = layers.at(config_.depth - 1);

@@ -138,7 +138,16 @@ class AggregatorImpl : public torch::nn::Module {
   // cat(frame tokens, inter-frame tokens) [S, P, 2C]. `windows` > 1: the
   // frames are that many windows of S / windows frames one after the other,
   // each attending only to its own (the reference's batch axis B).
-  std::map<int, torch::Tensor> forward(const torch::Tensor& images, int64_t chunk_bytes, int64_t windows = 1);
+  // `capture_before` >= 0: *captured = the tokens [S, P, C] that enter
+  // block `capture_before` (the state ForwardTail starts from).
+  std::map<int, torch::Tensor> forward(const torch::Tensor& images, int64_t chunk_bytes, int64_t windows = 1,
+                                       int capture_before = -1, torch::Tensor* captured = nullptr);
+  // Blocks first..depth-1 on the tokens that enter block `first` ([S, P, C],
+  // one window, a grid_h x grid_w patch grid): the last layer, cat(frame
+  // tokens, inter-frame tokens) [S, P, 2C], as forward's last cached layer.
+  // Differentiable (training the last blocks, nn/magma/magma_trainer.h).
+  torch::Tensor ForwardTail(const torch::Tensor& tokens, int64_t grid_h, int64_t grid_w, int first,
+                            int64_t chunk_bytes);
 
   PatchEmbed patch_embed{nullptr};
   RopeEmbed rope_embed{nullptr};
@@ -147,6 +156,12 @@ class AggregatorImpl : public torch::nn::Module {
   torch::Tensor camera_token, register_token;
 
  private:
+  // Normalised images -> camera, register and patch tokens [S, P, C].
+  torch::Tensor Embed(const torch::Tensor& images, int64_t chunk_bytes, int64_t windows);
+  // Blocks [first, last); the cached layers (and the last run) into *cached.
+  torch::Tensor RunBlocks(torch::Tensor tokens, int64_t grid_h, int64_t grid_w, int first, int last,
+                          int64_t chunk_bytes, int64_t windows, std::map<int, torch::Tensor>* cached,
+                          int capture_before = -1, torch::Tensor* captured = nullptr);
   VggtOmegaConfig config_;
   std::vector<bool> register_only_;
 };
@@ -224,6 +239,8 @@ struct ForwardOptions {
   // (the reference's batch axis B): one forward pass for several agents'
   // windows, each window attending only to its own frames.
   int64_t windows = 1;
+  // >= 0: Output::pre_tail holds the tokens that enter this aggregator block.
+  int capture_before_block = -1;
 };
 
 struct Output {
@@ -235,6 +252,7 @@ struct Output {
   torch::Tensor extrinsic;                   // [S, 3, 4] cam_from_world
   torch::Tensor intrinsic;                   // [S, 3, 3]
   std::map<int, torch::Tensor> layers;       // with keep_layers
+  torch::Tensor pre_tail;  // [S, P, C] float32, with capture_before_block
 };
 
 class VggtOmegaModelImpl : public torch::nn::Module {
