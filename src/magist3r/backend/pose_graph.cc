@@ -120,6 +120,13 @@ void PoseGraph::ScaleEdgeInformation(int i, double factor) {
 
 void PoseGraph::SetMetric(int i, bool metric) { MutableNode(i).metric = metric; }
 
+std::vector<PoseGraphEdge> PoseGraph::RemoveEdges(const std::function<bool(const PoseGraphEdge&)>& drop) {
+  std::vector<PoseGraphEdge> removed, kept;
+  for (PoseGraphEdge& e : edges_) (drop(e) ? removed : kept).push_back(std::move(e));
+  edges_ = std::move(kept);
+  return removed;
+}
+
 void PoseGraph::FixComponent(int node) {
   const PoseGraphComponents c = ConnectedComponents();
   for (const int i : c.nodes.at(c.component_of_node.at(node))) nodes_[i].fixed = true;

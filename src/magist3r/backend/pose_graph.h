@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -82,6 +83,9 @@ class PoseGraph {
   // Multiplies edge i's information by `factor` (> 0, finite).
   void ScaleEdgeInformation(int i, double factor);
   void SetMetric(int i, bool metric);
+  // Takes out every edge for which `drop` is true (the others keep their
+  // order; edge indices after a removed one shift down) and returns them.
+  std::vector<PoseGraphEdge> RemoveEdges(const std::function<bool(const PoseGraphEdge&)>& drop);
   // Fixes every node connected to `node` through edges, `node` included.
   void FixComponent(int node);
 

@@ -476,6 +476,14 @@ void AddRunCommand(CLI::App& app) {
                   "Link two components on a single loop when the free-space check compared at least this many "
                   "submaps on each side (0: never; a link needs --min-link-loops)")
       ->capture_default_str();
+  cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
+                  "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "
+                  "while no third side has joined (true or false)")
+      ->capture_default_str();
+  cmd->add_option("--link-ambiguity-ratio", o.server.linker.ambiguity_ratio,
+                  "Two sides with competing cliques of loops link only when the larger holds this many times the "
+                  "loops of the other (1: any majority)")
+      ->capture_default_str();
   cmd->add_option("--link-max-rotation", o.server.linker.max_rotation_deg,
                   "Loop consistency (PCM): largest rotation between two loops' hypotheses (degrees)")
       ->capture_default_str();

@@ -20,6 +20,7 @@ void ComponentLinkerOptions::Check() const {
                    "--link-max-translation must be > 0, got ", max_translation_relative);
   MAGIST3R_REQUIRE(max_loops_per_pair >= 2 && max_loops_per_pair <= 64,
                    "option pcm_max_loops_per_pair must be in [2, 64], got ", max_loops_per_pair);
+  MAGIST3R_REQUIRE(ambiguity_ratio >= 1, "--link-ambiguity-ratio must be >= 1, got ", ambiguity_ratio);
 }
 
 const char* LinkOutcomeName(LinkOutcome outcome) {
@@ -29,6 +30,7 @@ const char* LinkOutcomeName(LinkOutcome outcome) {
     case LinkOutcome::kPending: return "pending";
     case LinkOutcome::kRejected: return "rejected";
     case LinkOutcome::kRefused: return "refused";
+    case LinkOutcome::kUnlinked: return "unlinked";
   }
   return "?";
 }
@@ -83,6 +85,7 @@ ComponentLinker::ComponentLinker(const ComponentLinkerOptions& options, PoseGrap
 void ComponentLinker::AddNode(int node, int previous) {
   MAGIST3R_CHECK(node == static_cast<int>(parent_.size()), "nodes are added in order");
   parent_.push_back(node);
+  segment_start_.push_back(previous >= 0 ? segment_start_[previous] : node);
   if (previous >= 0) parent_[node] = Find(previous);
 }
 
@@ -156,9 +159,48 @@ void ComponentLinker::Link(int target_node, int source_node, const Sim3d& target
                   graph_->WorldFromNode(source_node).Inverse();
   const Sim3d T = move_source ? h : h.Inverse();
   const int moved_root = move_source ? rs : rt;
-  for (int n = 0; n < graph_->NumNodes(); ++n)
-    if (Find(n) == moved_root) graph_->SetWorldFromNode(n, T * graph_->WorldFromNode(n));
+  LinkRecord record;
+  record.fixed_side.assign(graph_->NumNodes(), false);
+  record.moved_side.assign(graph_->NumNodes(), false);
+  for (int n = 0; n < graph_->NumNodes(); ++n) {
+    const int r = Find(n);
+    if (r == moved_root) graph_->SetWorldFromNode(n, T * graph_->WorldFromNode(n));
+    if (r == rt || r == rs) (r == moved_root ? record.moved_side : record.fixed_side)[segment_start_[n]] = true;
+  }
   parent_[moved_root] = move_source ? rt : rs;
+  links_.push_back(std::move(record));
+}
+
+bool ComponentLinker::Unlink(const InterAgentLoop& loop, LinkDecision* d) {
+  const int t = loop.edge.target;
+  for (int k = static_cast<int>(links_.size()) - 1; k >= 0; --k) {
+    LinkRecord& l = links_[k];
+    if (l.undone) continue;
+    auto crosses = [&](const PoseGraphEdge& e) {
+      return (OnSide(l.fixed_side, e.target) && OnSide(l.moved_side, e.source)) ||
+             (OnSide(l.moved_side, e.target) && OnSide(l.fixed_side, e.source));
+    };
+    if (!crosses(loop.edge)) continue;
+    // Provisional only while no third side has joined the component.
+    const int root = Find(t);
+    for (int n = 0; n < graph_->NumNodes(); ++n)
+      if (Find(n) == root && !OnSide(l.fixed_side, n) && !OnSide(l.moved_side, n)) return false;
+    d->removed = graph_->RemoveEdges(crosses);
+    for (Stored& st : loops_) {
+      if (!crosses(st.loop.edge)) continue;
+      if (st.status != Status::kInGraph && st.status != Status::kOutvoted) continue;
+      d->left.push_back(st.loop.id);
+      st.status = Status::kPending;
+    }
+    l.undone = true;
+    ++undone_links_;
+    // The components anew from the graph's edges (the moved side keeps the
+    // poses the link gave it, outside the world).
+    const PoseGraphComponents c = graph_->ConnectedComponents();
+    for (int n = 0; n < graph_->NumNodes(); ++n) parent_[n] = c.nodes[c.component_of_node[n]].front();
+    return true;
+  }
+  return false;
 }
 
 LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validator& validate) {
@@ -215,12 +257,28 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
 
   if (linked) {
     const bool agrees = AgreesWithMap(loop);
+    // A clique that disputes the link as strongly as its loops in the graph hold it.
+    int in_graph = 0;
+    bool with_holds_graph = false;
+    for (int i = 0; i < n; ++i)
+      if (loops_[set[i]].status == Status::kInGraph) {
+        ++in_graph;
+        with_holds_graph = with_holds_graph || ((with >> i) & 1);
+      }
+    if (options_.undo_ambiguous_links && !agrees && !with_holds_graph && in_graph > 0 &&
+        d.clique >= std::max(options_.min_link_loops, in_graph) && Unlink(loop, &d)) {
+      d.outcome = LinkOutcome::kUnlinked;
+      d.reason = StrCat("PCM: ", d.clique, " mutually consistent loops contradict the link that ", in_graph,
+                        " loops in the graph hold: ambiguous, the link is undone");
+      return d;
+    }
     if (d.clique >= d.contradicted + (agrees ? 0 : 1) &&
         (d.clique >= options_.min_link_loops || agrees)) {
       enter_clique();
       d.outcome = LinkOutcome::kAdded;
     } else if (d.contradicted >= options_.min_link_loops && d.contradicted > d.clique) {
-      mine.status = Status::kRejected;
+      // Kept as evidence against the link (a provisional link can be undone).
+      mine.status = options_.undo_ambiguous_links ? Status::kOutvoted : Status::kRejected;
       d.outcome = LinkOutcome::kRejected;
       d.reason = StrCat("PCM: inconsistent with ", d.contradicted,
                         " mutually consistent loops between the same agents");
@@ -233,7 +291,12 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
 
   const bool enough = d.clique >= options_.min_link_loops;
   const bool single = !enough && options_.single_loop_min_views > 0 && validate;
-  if ((enough || single) && d.clique > d.contradicted) {
+  // Two competing cliques (the largest that shares no loop with this one's):
+  // the larger links only by the ambiguity ratio.
+  const int rival = std::popcount(MaximumClique(adj, all & ~with));
+  const bool competing = rival >= options_.min_link_loops;
+  const bool dominant = d.clique > d.contradicted && (!competing || d.clique >= options_.ambiguity_ratio * rival);
+  if ((enough || single) && dominant) {
     // The loop's hypothesis moves the source's component onto the target's.
     d.check = validate ? validate(rt, rs, Hypothesis(loop.edge), loop.edge.target, loop.edge.source)
                        : LinkCheck{};
@@ -260,7 +323,10 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
   d.reason = d.clique < options_.min_link_loops
                  ? StrCat("PCM: ", d.clique, " consistent loop", d.clique == 1 ? "" : "s", ", a link needs ",
                           options_.min_link_loops)
-                 : StrCat("PCM: as many loops (", d.contradicted, ") disagree with it");
+                 : d.clique <= d.contradicted
+                       ? StrCat("PCM: as many loops (", d.contradicted, ") disagree with it")
+                       : StrCat("PCM: ", rival, " mutually consistent loops disagree with its ", d.clique,
+                                "; competing cliques link at ", options_.ambiguity_ratio, " times as many");
   return d;
 }
 

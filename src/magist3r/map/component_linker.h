@@ -20,6 +20,18 @@
 //    look-alike place never pulls two linked agents apart.
 // Loops that are neither wait (pending) and are reconsidered with every new
 // loop of their pair.
+//
+// Competing hypotheses (look-alike places: two cliques of loops that each
+// agree with themselves and put one side at two different places):
+//  - a link is provisional while no third side has joined: when loops
+//    between its two sides that contradict it form a clique as large as the
+//    loops it has in the graph between them (and of at least min_link_loops),
+//    the link is undone: its loops leave the graph, the moved side leaves the
+//    world (where the link had put it) and every loop of the two sides waits
+//    again (kUnlinked). Loops PCM rejected in a linked component are kept as
+//    evidence for this (they never enter the graph unless the link is undone);
+//  - while two sides have two competing cliques of at least min_link_loops
+//    loops, they link only when the larger is ambiguity_ratio times the other.
 #pragma once
 
 #include <cstdint>
@@ -51,6 +63,11 @@ struct ComponentLinkerOptions {
   // the walks a look-alike loop passes a free-space check that has few views
   // to contradict it (docs/benchmarks.md, "Single-loop links").
   int single_loop_min_views = 0;
+  // Competing cliques (see the header): undo a provisional link that as many
+  // contradicting loops dispute, and link two sides with competing cliques
+  // only when the larger holds ambiguity_ratio times the loops of the other.
+  bool undo_ambiguous_links = true;
+  double ambiguity_ratio = 2.0;
 
   void Check() const;
 };
@@ -70,6 +87,7 @@ enum class LinkOutcome {
   kPending,  // waits for loops that agree with it
   kRejected, // a larger set of consistent loops contradicts it
   kRefused,  // the link validator refused the link it proposed
+  kUnlinked, // it and the loops it agrees with dispute a link as strongly as its loops hold it: undone
 };
 const char* LinkOutcomeName(LinkOutcome outcome);
 
@@ -91,6 +109,11 @@ struct LinkDecision {
   // Ids of the loops that entered the graph with this decision (the new one
   // and pending loops of its clique).
   std::vector<int> entered;
+  // kUnlinked: the edges taken out of the graph (the link's loops and any
+  // other edge between its two sides), and the ids of the linker's loops
+  // that wait again (those that were in the graph or outvoted).
+  std::vector<PoseGraphEdge> removed;
+  std::vector<int> left;
 };
 
 class ComponentLinker {
@@ -123,13 +146,29 @@ class ComponentLinker {
   bool AgreesWithMap(const InterAgentLoop& loop) const;
 
   int NumPending() const;
+  int NumUndoneLinks() const { return undone_links_; }
 
  private:
-  enum class Status { kPending, kInGraph, kRejected };
+  // kOutvoted: PCM rejected it in a linked component; it never enters the
+  // graph but counts as evidence against the link (see the header).
+  enum class Status { kPending, kInGraph, kRejected, kOutvoted };
   struct Stored {
     InterAgentLoop loop;
     Status status = Status::kPending;
   };
+  // A link, by the first nodes of the agent segments on each side when it
+  // was made (a later submap belongs to the side of its segment).
+  struct LinkRecord {
+    std::vector<bool> fixed_side, moved_side;  // by segment start node
+    bool undone = false;
+  };
+  // Undoes the newest link that separates the loop's ends, if no third side
+  // joined since; fills d.removed and d.left. False when there is none.
+  bool Unlink(const InterAgentLoop& loop, LinkDecision* d);
+  bool OnSide(const std::vector<bool>& side, int node) const {
+    const int s = segment_start_[node];
+    return s < static_cast<int>(side.size()) && side[s];
+  }
   // Where the loop puts its source side in its target side's frame.
   Sim3d Hypothesis(const PoseGraphEdge& e) const;
   double ReferenceLength(const InterAgentLoop& loop) const;
@@ -138,8 +177,11 @@ class ComponentLinker {
   ComponentLinkerOptions options_;
   PoseGraph* graph_;
   mutable std::vector<int> parent_;
+  std::vector<int> segment_start_;  // per node: the first node of its segment
   int world_node_ = -1;
   std::vector<Stored> loops_;
+  std::vector<LinkRecord> links_;
+  int undone_links_ = 0;
 };
 
 // The largest clique of an undirected graph given by its adjacency rows

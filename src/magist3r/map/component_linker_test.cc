@@ -116,6 +116,60 @@ TEST(ComponentLinker, PlantedLookAlikeLoopIsRejectedBeforeAndAfterLinking) {
   EXPECT_EQ(validations, 1);
 }
 
+// A link made on two look-alike loops (consistent with each other) is
+// provisional: once two true loops that contradict it agree with each other
+// it is undone, B leaves the world and the graph loses the link's edges; the
+// two sides link again, on the true loops, when those are twice as many as
+// the look-alike ones. With the rule off the false link stays.
+TEST(ComponentLinker, ALinkThatAsManyLoopsDisputeIsUndone) {
+  for (const bool undo : {true, false}) {
+    SCOPED_TRACE(undo ? "undo on" : "undo off");
+    TwoAgents s;
+    ComponentLinkerOptions o;
+    o.undo_ambiguous_links = undo;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    auto ok = [](int, int, const Sim3d&, int, int) { return LinkCheck{}; };
+    const int edges = s.graph.NumEdges();
+    ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, kLookAlike, 100), ok).outcome, LinkOutcome::kPending);
+    ASSERT_EQ(linker.AddLoop(s.Loop(2, 2, kLookAlike, 101), ok).outcome, LinkOutcome::kLinked);
+    const int b = TwoAgents::kPerAgent;
+    EXPECT_GT((s.graph.WorldFromNode(b + 3).translation - s.truth[b + 3].translation).norm(), 0.5);
+    // The first true loop is outvoted (one against two in the graph).
+    LinkDecision d = linker.AddLoop(s.Loop(3, 3, Sim3d(), 1), ok);
+    EXPECT_EQ(d.outcome, LinkOutcome::kRejected) << d.reason;
+    d = linker.AddLoop(s.Loop(4, 4, Sim3d(), 2), ok);
+    if (!undo) {
+      EXPECT_EQ(d.outcome, LinkOutcome::kRejected) << d.reason;
+      EXPECT_TRUE(linker.SameComponent(0, b));
+      continue;
+    }
+    ASSERT_EQ(d.outcome, LinkOutcome::kUnlinked) << d.reason;
+    EXPECT_NE(d.reason.find("2 mutually consistent loops contradict the link that 2 loops in the graph hold"),
+              std::string::npos)
+        << d.reason;
+    EXPECT_FALSE(linker.SameComponent(0, b));
+    EXPECT_TRUE(linker.SameComponent(b, b + 5)) << "B's own chain holds";
+    EXPECT_EQ(s.graph.NumEdges(), edges);
+    ASSERT_EQ(d.removed.size(), 2u);
+    std::vector<int> left = d.left;
+    std::sort(left.begin(), left.end());
+    EXPECT_EQ(left, (std::vector<int>{1, 100, 101})) << "the link's loops and the outvoted one wait again";
+    EXPECT_EQ(linker.NumUndoneLinks(), 1);
+    // Three true against two look-alike loops: not yet 2:1.
+    d = linker.AddLoop(s.Loop(5, 5, Sim3d(), 3), ok);
+    EXPECT_EQ(d.outcome, LinkOutcome::kPending) << d.reason;
+    EXPECT_NE(d.reason.find("competing cliques"), std::string::npos) << d.reason;
+    d = linker.AddLoop(s.Loop(0, 0, Sim3d(), 4), ok);
+    ASSERT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
+    EXPECT_EQ(d.clique, 4);
+    EXPECT_TRUE(linker.SameComponent(0, b));
+    for (int k = b; k < 2 * b; ++k)
+      EXPECT_LT((s.graph.WorldFromNode(k).translation - s.truth[k].translation).norm(), 1e-6) << k;
+  }
+}
+
 TEST(ComponentLinker, ALoneLoopAfterALinkEntersOnlyIfTheMapAgrees) {
   TwoAgents s;
   ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);

@@ -54,10 +54,11 @@ std::string MapServerReport::Summary() const {
                 submaps, candidates, verified, accepted_intra, accepted_inter, optimizations,
                 optimization_seconds);
   s += buf;
-  if (refused_links > 0 || rejected_loops > 0) {
+  if (refused_links > 0 || rejected_loops > 0 || undone_links > 0) {
     std::snprintf(buf, sizeof(buf),
-                  "  linking: %d inter-agent loops rejected by PCM, %d links refused by the free-space check\n",
-                  rejected_loops, refused_links);
+                  "  linking: %d inter-agent loops rejected by PCM, %d links refused by the free-space check, %d "
+                  "undone as ambiguous\n",
+                  rejected_loops, refused_links, undone_links);
     s += buf;
   }
   if (optimizations > 0 && !last_optimization.edge_stats.empty()) {
@@ -323,7 +324,7 @@ LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T
   return c;
 }
 
-void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record) {
+bool MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record) {
   LoopRecord& rec = report_.loops[record];
   InterAgentLoop loop;
   loop.edge = edge;
@@ -369,7 +370,39 @@ void MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
       report_.refused_links++;
       MAGIST3R_LOG(INFO) << "map server: " << d.reason;
       break;
+    case LinkOutcome::kUnlinked: {
+      rec.pending = true;
+      rec.failure = d.reason;
+      report_.undone_links++;
+      // The linker's loops of the two sides wait again; an intra-agent loop
+      // between them is out of the graph.
+      for (int id : d.left) {
+        LoopRecord& r = report_.loops[id];
+        r.in_graph = r.rejected = false;
+        r.pending = true;
+        r.failure = "waits again: the link between its sides was undone as ambiguous";
+      }
+      for (const PoseGraphEdge& e : d.removed) {
+        changed_nodes_.push_back(e.target);
+        changed_nodes_.push_back(e.source);
+      }
+      for (LoopRecord& r : report_.loops) {
+        if (!r.in_graph) continue;
+        const int q = node_of_.at({r.query_agent, r.query_submap}), c = node_of_.at({r.candidate_agent, r.candidate_submap});
+        const bool out = std::any_of(d.removed.begin(), d.removed.end(), [&](const PoseGraphEdge& e) {
+          return (e.target == q && e.source == c) || (e.target == c && e.source == q);
+        });
+        if (!out) continue;
+        r.in_graph = false;
+        r.failure = "left the graph: the link between its sides was undone as ambiguous";
+      }
+      MAGIST3R_LOG(INFO) << "map server: loop " << rec.query_agent << "/" << rec.query_submap << " <-> "
+                         << rec.candidate_agent << "/" << rec.candidate_submap << ": " << d.reason << " ("
+                         << d.removed.size() << " edges out of the graph)";
+      return true;
+    }
   }
+  return !d.entered.empty();
 }
 
 void MapServer::VerifyOnClouds(DetectedLoop* d) {
@@ -490,8 +523,7 @@ void MapServer::Process(SubmapMessage message) {
     (inter ? report_.accepted_inter : report_.accepted_intra)++;
     if (inter || !linker_.SameComponent(e.target, e.source)) {
       // Between agents, or between two segments of one agent: the linker.
-      HandleLinkingLoop(e, query.median_depth, record);
-      if (report_.loops[record].in_graph) new_loop = true;
+      if (HandleLinkingLoop(e, query.median_depth, record)) new_loop = true;
     } else {
       // An intra-agent loop inside one component (the robust loss guards it).
       graph_.AddEdge(e);

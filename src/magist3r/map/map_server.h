@@ -138,6 +138,7 @@ struct MapServerReport {
   int accepted_intra = 0;
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
+  int undone_links = 0;   // links undone as ambiguous (component_linker.h)
   int local_optimizations = 0;  // of optimizations, local solves (see local_optimization_nodes)
   int cloud_tried = 0, cloud_verified = 0;  // cloud verification (see the options)
   double cloud_seconds = 0;
@@ -260,7 +261,8 @@ class MapServer {
   void VerifyOnClouds(DetectedLoop* d);
   // A verified, merged loop between two agents or two components: to the
   // linker (PCM, links).
-  void HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record);
+  // Returns whether the graph changed (the loop entered it, or a link was undone).
+  bool HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record);
   LinkCheck ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
                          int moved_node) const;
   void Optimize(bool final = false);

@@ -369,6 +369,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"accepted_intra_agent", r.accepted_intra},
           {"accepted_inter_agent", r.accepted_inter},
           {"refused_links", r.refused_links},
+          {"undone_links", r.undone_links},
           {"cloud_verification", {{"tried", r.cloud_tried}, {"verified", r.cloud_verified},
                                   {"seconds", r.cloud_seconds}}},
           {"joint_windows", r.joint_windows},

@@ -16,14 +16,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "magist3r/frontend/simulated_source.h"
 #include "magist3r/io/safetensors.h"
 #include "magist3r/nn/magma/magma_backbones.h"
 #include "magist3r/nn/magma/magma_config.h"
 #include "magist3r/nn/magma/magma_trainer.h"
-#include "magist3r/official/backbone_features.h"
-#include "magist3r/official/point_map_features.h"
-#include "magist3r/testing/scene_fixture.h"
+#include "magist3r/testing/magma_merges.h"
 #include "magist3r/training/magma_samples.h"
 #include "magist3r/util/check.h"
 
@@ -32,17 +29,10 @@ namespace {
 
 using ::testing::HasSubstr;
 
-const std::string kData = std::string(MAGIST3R_SOURCE_DIR) + "/data/";
+const std::string kData = testing::SourceData();
 
 MagmaBackbonesOptions DevBackbones() {
-  MagmaBackbonesOptions bo;
-  bo.vggt_omega_weights = kData + "vggt_omega/parity/dev.safetensors";
-  bo.vggt_omega_config = kData + "vggt_omega/parity/dev.json";
-  bo.salad_weights = kData + "salad/parity/dev.safetensors";
-  bo.salad_config = kData + "salad/parity/dev.json";
-  const MagmaConfig config = MagmaConfig::FromFile(kData + "magma/magma_tiny.json");
-  bo.l2w_res = config.l2w_res;
-  bo.l2w_grid = config.l2w_grid;
+  MagmaBackbonesOptions bo = testing::TinyBackbones();
   bo.num_threads = 2;
   return bo;
 }
@@ -50,26 +40,10 @@ MagmaBackbonesOptions DevBackbones() {
 // Merges of 4 references and 4 new views, with the tokens that enter the
 // last `vggt_blocks` / `salad_blocks` blocks kept.
 std::vector<MagmaTrainSample> Samples(int vggt_blocks, int salad_blocks, int count) {
-  const std::string dir = e2e::GeneratedScene("magma_tiny_scene", 1, 1, 80, 0.5, 4242, 224, 224);
-  auto dataset = OpenDataset(dir);
-  const AgentSequence& seq = *dataset->agents[0];
   MagmaBackbonesOptions bo = DevBackbones();
   bo.tail_vggt_omega_blocks = vggt_blocks;
   bo.tail_salad_blocks = salad_blocks;
-  auto backbones = MagmaBackbones::Create(bo);
-  SimulatedSourceOptions so;
-  so.width = 0;
-  SimulatedSource sim(so);
-  official::PointMapFeatureSource points(sim, seq, bo.l2w_res, official::TokenSizes{}, false);
-  points.LeaveMissingTokensEmpty();
-  official::BackbonesFeatureSource tokens(*backbones, seq, 224, bo.l2w_res);
-  official::BackboneTokensSource source(points, tokens);
-  MagmaSampleOptions o;
-  o.num_refs = 4;
-  o.num_new = 4;
-  o.res = bo.l2w_res;
-  const SequenceGroundTruth gt(seq, o.res);
-  return MakeMagmaSamples(seq, gt, source, o, count, 5);
+  return testing::TinyMerges(bo, 4, 4, count, 5);
 }
 
 MagmaTrainOptions TailOptions(int vggt_blocks, int salad_blocks) {

@@ -21,6 +21,7 @@
 #include "magist3r/nn/magma/magma_runner.h"
 #include "magist3r/official/backbone_features.h"
 #include "magist3r/official/point_map_features.h"
+#include "magist3r/testing/magma_merges.h"
 #include "magist3r/testing/scene_fixture.h"
 #include "magist3r/util/check.h"
 
@@ -204,32 +205,8 @@ TEST(MagmaSamples, MissingDepthOrPoseFilesAreNamed) {
 // new views of merges drawn from a scene whose seed was never trained on far
 // better than random weights do.
 TEST(MagmaTiny, TheShippedWeightsLoadAndPlaceNewViewsOfAGeneratedMerge) {
-  const std::string data = std::string(MAGIST3R_SOURCE_DIR) + "/data/";
-  const std::string dir = e2e::GeneratedScene("magma_tiny_scene", 1, 1, 80, 0.5, 4242, 224, 224);
-  auto dataset = OpenDataset(dir);
-  const AgentSequence& seq = *dataset->agents[0];
-  MagmaBackbonesOptions bo;
-  bo.vggt_omega_weights = data + "vggt_omega/parity/dev.safetensors";
-  bo.vggt_omega_config = data + "vggt_omega/parity/dev.json";
-  bo.salad_weights = data + "salad/parity/dev.safetensors";
-  bo.salad_config = data + "salad/parity/dev.json";
-  const MagmaConfig config = MagmaConfig::FromFile(data + "magma/magma_tiny.json");
-  bo.l2w_res = config.l2w_res;
-  bo.l2w_grid = config.l2w_grid;
-  auto backbones = MagmaBackbones::Create(bo);
-  SimulatedSourceOptions so;
-  so.width = 0;
-  SimulatedSource sim(so);
-  official::PointMapFeatureSource points(sim, seq, config.l2w_res, official::TokenSizes{}, false);
-  points.LeaveMissingTokensEmpty();
-  official::BackbonesFeatureSource tokens(*backbones, seq, 224, config.l2w_res);
-  official::BackboneTokensSource source(points, tokens);
-  MagmaSampleOptions o;
-  o.num_refs = 6;
-  o.num_new = 6;
-  o.res = config.l2w_res;
-  const SequenceGroundTruth gt(seq, o.res);
-  const std::vector<MagmaTrainSample> samples = MakeMagmaSamples(seq, gt, source, o, 3, 5);
+  const std::string data = testing::SourceData();
+  const std::vector<MagmaTrainSample> samples = testing::TinyMerges(testing::TinyBackbones(), 6, 6, 3, 5);
   ASSERT_EQ(samples.size(), 3u);
 
   auto median_rotation = [&](MagmaRunner& runner) {
