@@ -171,7 +171,7 @@ void ComponentLinker::Link(int target_node, int source_node, const Sim3d& target
   links_.push_back(std::move(record));
 }
 
-bool ComponentLinker::Unlink(const InterAgentLoop& loop, LinkDecision* d) {
+bool ComponentLinker::Unlink(const InterAgentLoop& loop, int clique, LinkDecision* d, int* holding) {
   const int t = loop.edge.target;
   for (int k = static_cast<int>(links_.size()) - 1; k >= 0; --k) {
     LinkRecord& l = links_[k];
@@ -185,6 +185,9 @@ bool ComponentLinker::Unlink(const InterAgentLoop& loop, LinkDecision* d) {
     const int root = Find(t);
     for (int n = 0; n < graph_->NumNodes(); ++n)
       if (Find(n) == root && !OnSide(l.fixed_side, n) && !OnSide(l.moved_side, n)) return false;
+    // The link holds by every edge between its sides (of any pair of agents).
+    *holding = static_cast<int>(std::count_if(graph_->edges().begin(), graph_->edges().end(), crosses));
+    if (clique < *holding) return false;
     d->removed = graph_->RemoveEdges(crosses);
     for (Stored& st : loops_) {
       if (!crosses(st.loop.edge)) continue;
@@ -265,11 +268,12 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
         ++in_graph;
         with_holds_graph = with_holds_graph || ((with >> i) & 1);
       }
+    int holding = 0;
     if (options_.undo_ambiguous_links && !agrees && !with_holds_graph && in_graph > 0 &&
-        d.clique >= std::max(options_.min_link_loops, in_graph) && Unlink(loop, &d)) {
+        d.clique >= std::max(options_.min_link_loops, in_graph) && Unlink(loop, d.clique, &d, &holding)) {
       d.outcome = LinkOutcome::kUnlinked;
-      d.reason = StrCat("PCM: ", d.clique, " mutually consistent loops contradict the link that ", in_graph,
-                        " loops in the graph hold: ambiguous, the link is undone");
+      d.reason = StrCat("PCM: ", d.clique, " mutually consistent loops contradict the link that ", holding,
+                        " edges in the graph hold: ambiguous, the link is undone");
       return d;
     }
     if (d.clique >= d.contradicted + (agrees ? 0 : 1) &&

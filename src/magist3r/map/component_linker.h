@@ -24,8 +24,9 @@
 // Competing hypotheses (look-alike places: two cliques of loops that each
 // agree with themselves and put one side at two different places):
 //  - a link is provisional while no third side has joined: when loops
-//    between its two sides that contradict it form a clique as large as the
-//    loops it has in the graph between them (and of at least min_link_loops),
+//    between two agents of its two sides that contradict it form a clique
+//    as large as the loops of those agents in the graph and as the edges
+//    between the two sides (and of at least min_link_loops),
 //    the link is undone: its loops leave the graph, the moved side leaves the
 //    world (where the link had put it) and every loop of the two sides waits
 //    again (kUnlinked). Loops PCM rejected in a linked component are kept as
@@ -163,8 +164,9 @@ class ComponentLinker {
     bool undone = false;
   };
   // Undoes the newest link that separates the loop's ends, if no third side
-  // joined since; fills d.removed and d.left. False when there is none.
-  bool Unlink(const InterAgentLoop& loop, LinkDecision* d);
+  // joined since and `clique` is at least the number of graph edges between
+  // its sides (*holding); fills d.removed and d.left. False otherwise.
+  bool Unlink(const InterAgentLoop& loop, int clique, LinkDecision* d, int* holding);
   bool OnSide(const std::vector<bool>& side, int node) const {
     const int s = segment_start_[node];
     return s < static_cast<int>(side.size()) && side[s];

@@ -146,7 +146,7 @@ TEST(ComponentLinker, ALinkThatAsManyLoopsDisputeIsUndone) {
       continue;
     }
     ASSERT_EQ(d.outcome, LinkOutcome::kUnlinked) << d.reason;
-    EXPECT_NE(d.reason.find("2 mutually consistent loops contradict the link that 2 loops in the graph hold"),
+    EXPECT_NE(d.reason.find("2 mutually consistent loops contradict the link that 2 edges in the graph hold"),
               std::string::npos)
         << d.reason;
     EXPECT_FALSE(linker.SameComponent(0, b));
