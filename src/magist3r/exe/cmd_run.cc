@@ -478,11 +478,11 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
                   "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "
-                  "while no third side has joined (true or false)")
+                  "while no third side has joined (true or false; off by default, see docs/benchmarks.md)")
       ->capture_default_str();
   cmd->add_option("--link-ambiguity-ratio", o.server.linker.ambiguity_ratio,
                   "Two sides with competing cliques of loops link only when the larger holds this many times the "
-                  "loops of the other (1: any majority)")
+                  "loops of the other (1: any majority, the default; 2 with --undo-ambiguous-links true)")
       ->capture_default_str();
   cmd->add_option("--link-max-rotation", o.server.linker.max_rotation_deg,
                   "Loop consistency (PCM): largest rotation between two loops' hypotheses (degrees)")

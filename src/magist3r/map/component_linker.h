@@ -22,7 +22,9 @@
 // loop of their pair.
 //
 // Competing hypotheses (look-alike places: two cliques of loops that each
-// agree with themselves and put one side at two different places):
+// agree with themselves and put one side at two different places), with
+// ComponentLinkerOptions::undo_ambiguous_links and ambiguity_ratio (off by
+// default):
 //  - a link is provisional while no third side has joined: when loops
 //    between two agents of its two sides that contradict it form a clique
 //    as large as the loops of those agents in the graph and as the edges
@@ -67,8 +69,11 @@ struct ComponentLinkerOptions {
   // Competing cliques (see the header): undo a provisional link that as many
   // contradicting loops dispute, and link two sides with competing cliques
   // only when the larger holds ambiguity_ratio times the loops of the other.
-  bool undo_ambiguous_links = true;
-  double ambiguity_ratio = 2.0;
+  // Off by default: in a true meeting scene whose agents drift, true loops
+  // formed competing cliques, the rule undid the true link and the ratio kept
+  // the sides apart (docs/benchmarks.md, "Undoing ambiguous links").
+  bool undo_ambiguous_links = false;
+  double ambiguity_ratio = 1.0;
 
   void Check() const;
 };

@@ -127,6 +127,7 @@ TEST(ComponentLinker, ALinkThatAsManyLoopsDisputeIsUndone) {
     TwoAgents s;
     ComponentLinkerOptions o;
     o.undo_ambiguous_links = undo;
+    o.ambiguity_ratio = undo ? 2.0 : 1.0;
     ComponentLinker linker(o, &s.graph);
     linker.SetWorldNode(0);
     AddNodes(linker);
