@@ -222,7 +222,8 @@ TEST_P(RunBadInput, ExitCodeMessageAndNothingElseTouched) {
   base.push_back("--dataset");
   base.push_back((root.path() / "scene").string());
   const std::vector<std::string> args = WithArgs(base, Expand(row.args, root.path()));
-  const CliResult r = RunMagist3r(args, 90);
+  // The limit only catches a hang: the vggt-omega row takes about a minute alone, more on a loaded machine.
+  const CliResult r = RunMagist3r(args, 300);
   EXPECT_EQ(r.code, row.code) << row.name << "\n" << r.output;
   for (const std::string& want : row.expect)
     EXPECT_NE(r.output.find(want), std::string::npos) << row.name << ": no '" << want << "' in\n" << r.output;

@@ -216,7 +216,9 @@ TEST(ViewerBrowser, TheLivePageFollowsTheServerAsSubmapsArrive) {
   std::vector<std::string> args = Chromium(dir, {"--dump-dom", url});
   *std::find(args.begin(), args.end(), "--virtual-time-budget=15000") = "--virtual-time-budget=4000";
   BackgroundProcess page(args, dir / "dom.html");
-  std::this_thread::sleep_for(std::chrono::seconds(5));  // the page draws the empty map first
+  // The page draws the empty map first: Chromium needs a few seconds to start, more on a loaded
+  // machine (5 s was too few beside the suite's training tests).
+  std::this_thread::sleep_for(std::chrono::seconds(15));
   const CliResult agent = RunMagist3r({"agent", "--server", "127.0.0.1:" + ReadPortFile(dir / "port"),
                                        "--dataset", dir / "scene", "--agent", "agent_0", "--stride", "1", "--window",
                                        "6", "--overlap", "2", "--width", "64", "--quiet"},
