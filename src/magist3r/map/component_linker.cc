@@ -297,7 +297,8 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
   const bool single = !enough && options_.single_loop_min_views > 0 && validate;
   // Two competing cliques (the largest that shares no loop with this one's):
   // the larger links only by the ambiguity ratio.
-  const int rival = std::popcount(MaximumClique(adj, all & ~with));
+  // (With a ratio of 1, clique > contradicted already implies it: not searched.)
+  const int rival = options_.ambiguity_ratio > 1 ? std::popcount(MaximumClique(adj, all & ~with)) : 0;
   const bool competing = rival >= options_.min_link_loops;
   const bool dominant = d.clique > d.contradicted && (!competing || d.clique >= options_.ambiguity_ratio * rival);
   if ((enough || single) && dominant) {

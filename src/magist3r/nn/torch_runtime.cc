@@ -47,6 +47,11 @@ std::int64_t NumParameters(const torch::nn::Module& model) {
   return n;
 }
 
+torch::Tensor FromHost(const std::vector<float>& values, const std::vector<int64_t>& shape,
+                       const torch::Device& device) {
+  return torch::from_blob(const_cast<float*>(values.data()), shape, torch::kFloat32).to(device).clone();
+}
+
 void AddTensor(SafetensorsWriter& writer, const std::string& name, const torch::Tensor& t) {
   const torch::Tensor c = t.detach().to(torch::kCPU, torch::kFloat32).contiguous();
   writer.AddF32(name, c.sizes().vec(), c.data_ptr<float>());

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <torch/torch.h>
 
@@ -28,6 +29,10 @@ torch::Device OpenDevice(const std::string& device, int num_threads);
 // the CPU the tensor itself. `host` may wrap memory the caller owns
 // (from_blob): the pinned copy is made before this returns.
 torch::Tensor ToDevice(const torch::Tensor& host, const torch::Device& device);
+
+// A copy of host floats as a float32 tensor of `shape` on `device`.
+torch::Tensor FromHost(const std::vector<float>& values, const std::vector<int64_t>& shape,
+                       const torch::Device& device);
 
 // The number of parameter values of a model.
 std::int64_t NumParameters(const torch::nn::Module& model);

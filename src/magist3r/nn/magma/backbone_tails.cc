@@ -14,10 +14,6 @@
 namespace magist3r::magma {
 namespace {
 
-torch::Tensor FromVector(const std::vector<float>& v, std::vector<int64_t> shape, const torch::Device& dev) {
-  return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).to(dev).clone();
-}
-
 // Whether `name` lies in one of the blocks `first`.. of the ModuleList `list`.
 bool InBlocks(const std::string& name, const std::string& list, int first) {
   if (name.rfind(list, 0) != 0) return false;
@@ -105,7 +101,7 @@ TailTokens BackboneTails::Forward(const MagmaTrainSample& s) {
     const VggtOmegaConfig& c = omega_->config();
     const int64_t start = c.patch_token_start(), hw = static_cast<int64_t>(s.patch_h) * s.patch_w;
     const torch::Device dev = omega_->aggregator->camera_token.device();
-    const torch::Tensor pre = FromVector(s.vggt_pre_tail, {v, start + hw, c.embed_dim}, dev);
+    const torch::Tensor pre = nn::FromHost(s.vggt_pre_tail, {v, start + hw, c.embed_dim}, dev);
     // The references' pass and the new views' pass, each attending to its own frames.
     std::vector<torch::Tensor> finals;
     for (const auto& [from, count] : {std::pair<int64_t, int64_t>{0, r}, {r, n}})
@@ -121,7 +117,7 @@ TailTokens BackboneTails::Forward(const MagmaTrainSample& s) {
     vggt::AttentionContext ctx;
     ctx.chunk_bytes = chunk_bytes_;
     const torch::Tensor tokens =
-        salad_->backbone->model->ForwardTail(FromVector(s.salad_pre_tail, {v, 1 + hw, dim}, dev), ctx,
+        salad_->backbone->model->ForwardTail(nn::FromHost(s.salad_pre_tail, {v, 1 + hw, dim}, dev), ctx,
                                              salad_->config.depth - salad_blocks_);
     out.salad = TokensToGrid(tokens.narrow(1, 1, hw), s.salad_grid_h, s.salad_grid_w, grid_);
   }

@@ -80,10 +80,6 @@ std::pair<int, int> DrawPair(const MagmaTrainSample& s, std::uint64_t seed, int 
   return {j, k};
 }
 
-torch::Tensor FromVector(const std::vector<float>& v, std::vector<int64_t> shape, const torch::Device& dev) {
-  return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat32).to(dev).clone();
-}
-
 // A quaternion (x, y, z, w; any norm) [..., 4] to a rotation [..., 3, 3].
 torch::Tensor QuaternionToRotation(const torch::Tensor& q) {
   const torch::Tensor x = q.select(-1, 0), y = q.select(-1, 1), z = q.select(-1, 2), w = q.select(-1, 3);
@@ -107,7 +103,7 @@ Terms ComputeTerms(const MagmaTrainSample& s, const torch::Tensor& pts3d, const 
   const double zh = GroundTruthScale(s);
   const torch::Tensor valid =
       torch::from_blob(const_cast<std::uint8_t*>(s.gt_valid.data()), {v, res, res}, torch::kUInt8).to(dev).to(torch::kBool);
-  const torch::Tensor gt = torch::where(valid.unsqueeze(-1), FromVector(s.gt_pts, {v, res, res, 3}, dev),
+  const torch::Tensor gt = torch::where(valid.unsqueeze(-1), nn::FromHost(s.gt_pts, {v, res, res, 3}, dev),
                                         torch::zeros({1}, pts3d.options()));
   const torch::Tensor n_valid = valid.sum().clamp_min(1).to(torch::kFloat32);
   const torch::Tensor pred = torch::where(valid.unsqueeze(-1), pts3d, torch::zeros({1}, pts3d.options()));
@@ -131,7 +127,7 @@ Terms ComputeTerms(const MagmaTrainSample& s, const torch::Tensor& pts3d, const 
     const std::vector<float> e = PoseEncodingOf(w2c.data(), Kr.data(), s.res, s.res, zh);
     gt_enc.insert(gt_enc.end(), e.begin(), e.end());
   }
-  t.pose = (pose_enc - FromVector(gt_enc, {v, 9}, dev)).norm(2, -1).mean();
+  t.pose = (pose_enc - nn::FromHost(gt_enc, {v, 9}, dev)).norm(2, -1).mean();
 
   // Geometric consistency between views j and k.
   const auto [pj, pk] = Correspondences(s, j, k);
@@ -139,7 +135,7 @@ Terms ComputeTerms(const MagmaTrainSample& s, const torch::Tensor& pts3d, const 
     t.geo = torch::zeros({}, pts3d.options());
   } else {
     const int64_t m = static_cast<int64_t>(pj.size());
-    const torch::Tensor cam = FromVector(s.gt_cam_pts, {v * res * res, 3}, dev) / zh;
+    const torch::Tensor cam = nn::FromHost(s.gt_cam_pts, {v * res * res, 3}, dev) / zh;
     const torch::Tensor ij = torch::from_blob(const_cast<int64_t*>(pj.data()), {m}, torch::kInt64).to(dev);
     const torch::Tensor ik = torch::from_blob(const_cast<int64_t*>(pk.data()), {m}, torch::kInt64).to(dev);
     const auto place = [&](int view, const torch::Tensor& idx) {
@@ -262,8 +258,8 @@ MagmaLossValues MagmaLossesOf(const MagmaTrainSample& s, const std::vector<float
                        pose_enc.size() == static_cast<std::size_t>(v * 9),
                    "MagmaLossesOf: prediction sizes do not match ", v, " views at ", res, "x", res);
   const torch::Device cpu(torch::kCPU);
-  return ValuesOf(ComputeTerms(s, FromVector(pts3d, {v, res, res, 3}, cpu), FromVector(conf, {v, res, res}, cpu),
-                               FromVector(pose_enc, {v, 9}, cpu), j, k, o));
+  return ValuesOf(ComputeTerms(s, nn::FromHost(pts3d, {v, res, res, 3}, cpu), nn::FromHost(conf, {v, res, res}, cpu),
+                               nn::FromHost(pose_enc, {v, 9}, cpu), j, k, o));
 }
 
 struct MagmaTrainer::Impl {
@@ -324,11 +320,11 @@ struct MagmaTrainer::Impl {
     s.Check(config);
     const int64_t r = s.num_refs, n = s.num_new, v = r + n, res = s.res, g2 = config.num_tokens();
     magma::MagmaInputs in;
-    in.ref_pts = FromVector(s.ref_pts, {r, res, res, 3}, device);
-    in.src_pts = FromVector(s.src_pts, {n, res, res, 3}, device);
-    in.vggt_tokens = FromVector(s.vggt_tokens, {v, g2, config.vggt_dim}, device);
-    in.pose_tokens = FromVector(s.pose_tokens, {v, config.num_pose_tokens, config.vggt_dim}, device);
-    in.salad_tokens = FromVector(s.salad_tokens, {v, g2, config.salad_dim}, device);
+    in.ref_pts = nn::FromHost(s.ref_pts, {r, res, res, 3}, device);
+    in.src_pts = nn::FromHost(s.src_pts, {n, res, res, 3}, device);
+    in.vggt_tokens = nn::FromHost(s.vggt_tokens, {v, g2, config.vggt_dim}, device);
+    in.pose_tokens = nn::FromHost(s.pose_tokens, {v, config.num_pose_tokens, config.vggt_dim}, device);
+    in.salad_tokens = nn::FromHost(s.salad_tokens, {v, g2, config.salad_dim}, device);
     if (tails->enabled()) {
       magma::TailTokens t = tails->Forward(s);
       if (t.vggt.defined()) {
