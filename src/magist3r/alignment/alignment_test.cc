@@ -6,6 +6,7 @@
 
 #include "magist3r/util/check.h"
 
+#include "magist3r/alignment/ricp_aligner.h"
 #include "magist3r/alignment/submap_aligner.h"
 #include "magist3r/frontend/simulated_source.h"
 #include "magist3r/testing/testing_scene.h"
@@ -170,6 +171,55 @@ TEST(RicpAligner, AlignsOverlappingSubmapsButLessAccuratelyThanOverlap) {
   const double e_ricp = rr.success ? RelativeTranslationError(rr.target_from_source, p.true_a_from_b, p.a.median_depth)
                                    : 1e9;
   EXPECT_LT(e_overlap, e_ricp);
+}
+
+// A loop's feature estimate a few degrees and centimetres off: ICP on the two
+// clouds brings it back near the truth; a refinement that would move it
+// further than the gates allow is refused and says so.
+TEST(RefineAlignmentIcp, BringsAPerturbedEstimateBackAndRefusesToMoveFar) {
+  const auto seq = testing::MakeBoxRoomSequence();
+  SimulatedSourceOptions so = SimulatedSourceOptions::Preset("mild");
+  so.width = 96;
+  so.seed = 5;
+  const Pair p = MakePair(*seq, 3, so);
+  const double ref = p.a.median_depth;
+  const Sim3d perturbation(1.03, Eigen::Quaterniond(Eigen::AngleAxisd(4 * M_PI / 180,
+                                                                      Eigen::Vector3d(1, 2, 0.5).normalized())),
+                           Eigen::Vector3d(0.04, -0.03, 0.02) * ref);
+  const Sim3d initial = perturbation * p.true_a_from_b;
+  auto rotation_error = [&](const Sim3d& s) {
+    return (s.rotation * p.true_a_from_b.rotation.conjugate()).vec().norm() * 2 * 180 / M_PI;
+  };
+  const double e0 = RelativeTranslationError(initial, p.true_a_from_b, ref);
+  IcpRefineOptions o;
+  const SubmapAlignment r = RefineAlignmentIcp(p.a, p.b, initial, o);
+  ASSERT_TRUE(r.success) << r.failure;
+  const double e1 = RelativeTranslationError(r.target_from_source, p.true_a_from_b, ref);
+  // The clouds' own best fit is not the truth (the overlap aligner on the
+  // shared frames: 0.54 degrees, 1.9 % of the depth); from 4 degrees and
+  // 5.7 % point-to-plane ICP reaches 1.6 degrees and 5.0 % (the scale, 3 %
+  // off, is the initial one; 1.5 degrees and 3.4 % without it).
+  EXPECT_GT(rotation_error(initial), 3.9);
+  EXPECT_LT(rotation_error(r.target_from_source), 2.0);
+  EXPECT_LT(e1, 0.9 * e0) << "initial " << e0 << ", refined " << e1;
+  EXPECT_NEAR(r.target_from_source.scale, initial.scale, 1e-9 * initial.scale);
+  EXPECT_GT(r.information.trace(), 0);
+  EXPECT_GE(r.num_inliers, o.min_correspondences);
+
+  IcpRefineOptions tight = o;
+  tight.max_rotation_deg = 2;
+  const SubmapAlignment refused = RefineAlignmentIcp(p.a, p.b, initial, tight);
+  EXPECT_FALSE(refused.success);
+  EXPECT_NE(refused.failure.find("moved the estimate too far"), std::string::npos) << refused.failure;
+
+  IcpRefineOptions bad = o;
+  bad.final_voxel_relative = 2 * bad.voxel_relative;
+  try {
+    RefineAlignmentIcp(p.a, p.b, initial, bad);
+    ADD_FAILURE() << "bad options accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("final_voxel_relative"), std::string::npos) << e.what();
+  }
 }
 
 TEST(CreateSubmapAligner, UnknownNameIsAnError) {

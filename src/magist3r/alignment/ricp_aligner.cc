@@ -10,6 +10,7 @@
 #include <open3d/pipelines/registration/Registration.h>
 #include <open3d/utility/Random.h>
 
+#include "magist3r/geometry/rigid3d.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -26,6 +27,101 @@ std::shared_ptr<open3d::geometry::PointCloud> ToOpen3d(const PointCloud& cloud, 
 }
 
 }  // namespace
+
+void IcpRefineOptions::Check() const {
+  MAGIST3R_REQUIRE(voxel_relative > 0 && final_voxel_relative > 0 && final_voxel_relative <= voxel_relative,
+                   "IcpRefineOptions: need 0 < final_voxel_relative <= voxel_relative, got ", final_voxel_relative,
+                   " and ", voxel_relative);
+  MAGIST3R_REQUIRE(distance_factor > 0, "IcpRefineOptions.distance_factor must be > 0, got ", distance_factor);
+  MAGIST3R_REQUIRE(max_iterations >= 1, "IcpRefineOptions.max_iterations must be >= 1, got ", max_iterations);
+  MAGIST3R_REQUIRE(min_correspondences >= 3, "IcpRefineOptions.min_correspondences must be >= 3, got ",
+                   min_correspondences);
+  MAGIST3R_REQUIRE(min_fitness >= 0 && min_fitness <= 1, "IcpRefineOptions.min_fitness must be in [0, 1], got ",
+                   min_fitness);
+  MAGIST3R_REQUIRE(max_rotation_deg > 0 && max_scale_ratio > 0 && max_translation_relative > 0,
+                   "IcpRefineOptions: the gates must be > 0");
+  MAGIST3R_REQUIRE(information_effective_points >= 1,
+                   "IcpRefineOptions.information_effective_points must be >= 1, got ", information_effective_points);
+}
+
+SubmapAlignment RefineAlignmentIcp(const Submap& target, const Submap& source, const Sim3d& initial,
+                                   const IcpRefineOptions& options) {
+  options.Check();
+  SubmapAlignment result;
+  result.target_from_source = initial;
+  if (target.points.size() < 3 || source.points.size() < 3) {
+    result.failure = "ICP refinement: a submap has fewer than 3 points";
+    return result;
+  }
+  const double ref = target.median_depth > 0 ? target.median_depth : 1.0;
+  const bool metric = target.metric_scale && source.metric_scale;
+  // The source cloud in the target's frame under the initial estimate: ICP
+  // estimates the correction delta, target_from_source = delta * initial.
+  auto tgt_all = ToOpen3d(target.points, 1.0);
+  auto src_all = std::make_shared<open3d::geometry::PointCloud>();
+  src_all->points_.reserve(source.points.size());
+  for (const auto& p : source.points.points)
+    if (p.allFinite()) src_all->points_.push_back(initial * p.cast<double>());
+  Eigen::Matrix4d delta = Eigen::Matrix4d::Identity();
+  reg::RegistrationResult fine;
+  std::shared_ptr<open3d::geometry::PointCloud> src;
+  for (double v = options.voxel_relative * ref;; v /= 2) {
+    const double vv = std::max(v, options.final_voxel_relative * ref);
+    auto tgt_v = tgt_all->VoxelDownSample(vv);
+    src = src_all->VoxelDownSample(vv);
+    if (tgt_v->points_.size() < 10 || src->points_.size() < 10) {
+      result.failure = "ICP refinement: too few points after voxel downsampling";
+      return result;
+    }
+    const reg::ICPConvergenceCriteria criteria(1e-6, 1e-6, options.max_iterations);
+    if (options.point_to_plane) {
+      tgt_v->EstimateNormals(open3d::geometry::KDTreeSearchParamHybrid(3 * vv, 30));
+      fine = reg::RegistrationICP(*src, *tgt_v, options.distance_factor * vv, delta,
+                                  reg::TransformationEstimationPointToPlane(), criteria);
+    } else {
+      fine = reg::RegistrationICP(*src, *tgt_v, options.distance_factor * vv, delta,
+                                  reg::TransformationEstimationPointToPoint(!metric), criteria);
+    }
+    delta = fine.transformation_;
+    if (vv <= options.final_voxel_relative * ref * 1.0001) break;
+  }
+  const int n = static_cast<int>(fine.correspondence_set_.size());
+  const double fitness = static_cast<double>(n) / static_cast<double>(src->points_.size());
+  result.num_correspondences = static_cast<int>(src->points_.size());
+  result.num_inliers = n;
+  result.rms = fine.inlier_rmse_;
+  result.relative_rms = result.rms / ref;
+  if (n < options.min_correspondences || fitness < options.min_fitness) {
+    result.failure = StrCat("ICP refinement: ", n, " correspondences (", fitness,
+                            " of the source), need ", options.min_correspondences, " and ", options.min_fitness);
+    return result;
+  }
+  const Sim3d d = Sim3d::FromMatrix(Matrix3x4d(delta.topRows<3>()));
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& c : fine.correspondence_set_) centroid += src->points_[c[0]];
+  centroid /= n;
+  const double rotation = RotationAngle(d.rotation, Eigen::Quaterniond::Identity()) * 180 / M_PI;
+  const double moved = (d * centroid - centroid).norm() / ref;
+  if (rotation > options.max_rotation_deg || std::abs(std::log(d.scale)) > options.max_scale_ratio ||
+      moved > options.max_translation_relative) {
+    result.failure = StrCat("ICP refinement moved the estimate too far (", rotation, " deg, scale ", d.scale, ", ",
+                            moved, " of the median depth)");
+    return result;
+  }
+  result.target_from_source = d * initial;
+  const Sim3d source_from_target_initial = initial.Inverse();
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<double> w;
+  pts.reserve(n);
+  for (const auto& c : fine.correspondence_set_) {
+    pts.push_back(source_from_target_initial * src->points_[c[0]]);
+    w.push_back(1.0);
+  }
+  result.information = PointAlignmentInformation(result.target_from_source, pts, w, std::max(result.rms, 1e-6 * ref),
+                                                 options.information_effective_points, metric);
+  result.success = true;
+  return result;
+}
 
 RicpAligner::RicpAligner(const AlignerOptions& options) : options_(options) { options_.Check(); }
 

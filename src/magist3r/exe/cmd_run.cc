@@ -435,6 +435,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_flag("--cloud-verification", args->cloud_verification,
                 "Loops: register an inter-agent candidate that failed feature verification again on the two "
                 "submaps' clouds (FPFH RANSAC + ICP), verified by the same dense check (slower; off by default)");
+  cmd->add_option("--loop-icp-refine", o.server.loop_icp_refine,
+                  "Loops: refine each verified loop's feature estimate by ICP on the two submaps' clouds, kept "
+                  "when it moves the estimate little and passes the dense check (true or false)")
+      ->capture_default_str();
   cmd->add_option("--cloud-voxel", o.server.cloud_aligner.ricp_voxel_relative,
                   "Cloud verification: FPFH voxel, relative to the query's median depth")
       ->capture_default_str();
@@ -471,6 +475,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--min-link-loops", o.server.linker.min_link_loops,
                   "Mutually consistent loops needed to link two components")
+      ->capture_default_str();
+  cmd->add_option("--revalidate-links", o.server.revalidate_links_every,
+                  "Linking: check a link again by the free-space check each time its two sides have this many more "
+                  "submaps (while no third side joined); refused, it is undone (0: never)")
       ->capture_default_str();
   cmd->add_option("--single-loop-min-views", o.server.linker.single_loop_min_views,
                   "Link two components on a single loop when the free-space check compared at least this many "

@@ -93,6 +93,8 @@ const std::vector<Row>& Rows() {
        {"--free-space-max-view-violation", "[0, 1]", "got 2"}},
       {"single-loop min views -1", nullptr, {"--single-loop-min-views", "-1", "--out", "OUT"}, 1,
        {"--single-loop-min-views", ">= 0", "got -1"}},
+      {"revalidate links -1", nullptr, {"--revalidate-links", "-1", "--out", "OUT"}, 1,
+       {"--revalidate-links", ">= 0", "got -1"}},
       {"free-space depth width 8", nullptr, {"--free-space-depth-width", "8", "--out", "OUT"}, 1,
        {"--free-space-depth-width", ">= 16", "got 8"}},
       {"replay order from a missing run", nullptr, {"--replay-order", "SCENE/nothing_here", "--out", "OUT"}, 1,

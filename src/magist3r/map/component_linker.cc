@@ -160,6 +160,8 @@ void ComponentLinker::Link(int target_node, int source_node, const Sim3d& target
   const Sim3d T = move_source ? h : h.Inverse();
   const int moved_root = move_source ? rs : rt;
   LinkRecord record;
+  record.fixed_node = move_source ? target_node : source_node;
+  record.moved_node = move_source ? source_node : target_node;
   record.fixed_side.assign(graph_->NumNodes(), false);
   record.moved_side.assign(graph_->NumNodes(), false);
   for (int n = 0; n < graph_->NumNodes(); ++n) {
@@ -171,8 +173,36 @@ void ComponentLinker::Link(int target_node, int source_node, const Sim3d& target
   links_.push_back(std::move(record));
 }
 
+bool ComponentLinker::ThirdSideJoined(const LinkRecord& l) const {
+  int root = -1;
+  for (int n = 0; n < graph_->NumNodes() && root < 0; ++n)
+    if (OnSide(l.fixed_side, n)) root = Find(n);
+  for (int n = 0; n < graph_->NumNodes(); ++n)
+    if (Find(n) == root && !OnSide(l.fixed_side, n) && !OnSide(l.moved_side, n)) return true;
+  return false;
+}
+
+void ComponentLinker::RemoveLink(LinkRecord* l, Status status, bool all, LinkDecision* d) {
+  auto crosses = [&](const PoseGraphEdge& e) {
+    return (OnSide(l->fixed_side, e.target) && OnSide(l->moved_side, e.source)) ||
+           (OnSide(l->moved_side, e.target) && OnSide(l->fixed_side, e.source));
+  };
+  d->removed = graph_->RemoveEdges(crosses);
+  for (Stored& st : loops_) {
+    if (!crosses(st.loop.edge)) continue;
+    if (!all && st.status != Status::kInGraph && st.status != Status::kOutvoted) continue;
+    d->left.push_back(st.loop.id);
+    st.status = status;
+  }
+  l->undone = true;
+  ++undone_links_;
+  // The components anew from the graph's edges (the moved side keeps the
+  // poses the link gave it, outside the world).
+  const PoseGraphComponents c = graph_->ConnectedComponents();
+  for (int n = 0; n < graph_->NumNodes(); ++n) parent_[n] = c.nodes[c.component_of_node[n]].front();
+}
+
 bool ComponentLinker::Unlink(const InterAgentLoop& loop, int clique, LinkDecision* d, int* holding) {
-  const int t = loop.edge.target;
   for (int k = static_cast<int>(links_.size()) - 1; k >= 0; --k) {
     LinkRecord& l = links_[k];
     if (l.undone) continue;
@@ -182,28 +212,40 @@ bool ComponentLinker::Unlink(const InterAgentLoop& loop, int clique, LinkDecisio
     };
     if (!crosses(loop.edge)) continue;
     // Provisional only while no third side has joined the component.
-    const int root = Find(t);
-    for (int n = 0; n < graph_->NumNodes(); ++n)
-      if (Find(n) == root && !OnSide(l.fixed_side, n) && !OnSide(l.moved_side, n)) return false;
+    if (ThirdSideJoined(l)) return false;
     // The link holds by every edge between its sides (of any pair of agents).
     *holding = static_cast<int>(std::count_if(graph_->edges().begin(), graph_->edges().end(), crosses));
     if (clique < *holding) return false;
-    d->removed = graph_->RemoveEdges(crosses);
-    for (Stored& st : loops_) {
-      if (!crosses(st.loop.edge)) continue;
-      if (st.status != Status::kInGraph && st.status != Status::kOutvoted) continue;
-      d->left.push_back(st.loop.id);
-      st.status = Status::kPending;
-    }
-    l.undone = true;
-    ++undone_links_;
-    // The components anew from the graph's edges (the moved side keeps the
-    // poses the link gave it, outside the world).
-    const PoseGraphComponents c = graph_->ConnectedComponents();
-    for (int n = 0; n < graph_->NumNodes(); ++n) parent_[n] = c.nodes[c.component_of_node[n]].front();
+    RemoveLink(&l, Status::kPending, /*all=*/false, d);
     return true;
   }
   return false;
+}
+
+std::vector<ProvisionalLink> ComponentLinker::ProvisionalLinks() const {
+  std::vector<ProvisionalLink> out;
+  for (int k = 0; k < static_cast<int>(links_.size()); ++k) {
+    const LinkRecord& l = links_[k];
+    if (l.undone || ThirdSideJoined(l)) continue;
+    ProvisionalLink p;
+    p.index = k;
+    p.fixed_node = l.fixed_node;
+    p.moved_node = l.moved_node;
+    for (int n = 0; n < graph_->NumNodes(); ++n) {
+      if (OnSide(l.fixed_side, n)) p.fixed_nodes.push_back(n);
+      else if (OnSide(l.moved_side, n)) p.moved_nodes.push_back(n);
+    }
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+LinkDecision ComponentLinker::UndoRefutedLink(int index) {
+  MAGIST3R_CHECK(index >= 0 && index < static_cast<int>(links_.size()) && !links_[index].undone);
+  LinkDecision d;
+  RemoveLink(&links_[index], Status::kRejected, /*all=*/true, &d);
+  d.outcome = LinkOutcome::kUnlinked;
+  return d;
 }
 
 LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validator& validate) {

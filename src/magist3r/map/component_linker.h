@@ -66,6 +66,8 @@ struct ComponentLinkerOptions {
   // the walks a look-alike loop passes a free-space check that has few views
   // to contradict it (docs/benchmarks.md, "Single-loop links").
   int single_loop_min_views = 0;
+  // Links re-checked as their sides grow (the map server's
+  // revalidate_links_every): a link made on few views can be refuted later.
   // Competing cliques (see the header): undo a provisional link that as many
   // contradicting loops dispute, and link two sides with competing cliques
   // only when the larger holds ambiguity_ratio times the loops of the other.
@@ -122,6 +124,14 @@ struct LinkDecision {
   std::vector<int> left;
 };
 
+// A link that can still be undone (no third side joined its component): the
+// current nodes of its two sides and the loop that made it.
+struct ProvisionalLink {
+  int index = -1;                  // for UndoRefutedLink
+  int fixed_node = -1, moved_node = -1;  // the linking loop's ends
+  std::vector<int> fixed_nodes, moved_nodes;
+};
+
 class ComponentLinker {
  public:
   // Asked before two components are linked: would moving component
@@ -151,6 +161,14 @@ class ComponentLinker {
   // one component).
   bool AgreesWithMap(const InterAgentLoop& loop) const;
 
+  // Links not undone whose component no third side has joined.
+  std::vector<ProvisionalLink> ProvisionalLinks() const;
+  // The free-space check refused a provisional link on its sides' later
+  // views: every edge between the sides leaves the graph (d.removed), the
+  // moved side leaves the world, and the linker's loops between the sides
+  // are rejected for good (d.left), so the same clique does not link again.
+  LinkDecision UndoRefutedLink(int index);
+
   int NumPending() const;
   int NumUndoneLinks() const { return undone_links_; }
 
@@ -166,8 +184,15 @@ class ComponentLinker {
   // was made (a later submap belongs to the side of its segment).
   struct LinkRecord {
     std::vector<bool> fixed_side, moved_side;  // by segment start node
+    int fixed_node = -1, moved_node = -1;      // the linking loop's ends
     bool undone = false;
   };
+  // Whether a node outside the link's two sides is in their component.
+  bool ThirdSideJoined(const LinkRecord& l) const;
+  // Takes the link out (edges between its sides, the components anew); the
+  // linker's loops between the sides that were in the graph or outvoted
+  // (every one of them when `all`) get `status`; fills d.removed and d.left.
+  void RemoveLink(LinkRecord* l, Status status, bool all, LinkDecision* d);
   // Undoes the newest link that separates the loop's ends, if no third side
   // joined since and `clique` is at least the number of graph edges between
   // its sides (*holding); fills d.removed and d.left. False otherwise.

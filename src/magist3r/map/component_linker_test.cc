@@ -171,6 +171,47 @@ TEST(ComponentLinker, ALinkThatAsManyLoopsDisputeIsUndone) {
   }
 }
 
+// --revalidate-links: a link made while few views could contradict it is
+// undone when a later free-space check refuses it; its loops are rejected
+// for good, and loops that agree with the truth link the sides again.
+TEST(ComponentLinker, ALinkRefutedByLaterViewsIsUndoneAndItsLoopsStayOut) {
+  TwoAgents s;
+  ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
+  linker.SetWorldNode(0);
+  AddNodes(linker);
+  auto ok = [](int, int, const Sim3d&, int, int) { return LinkCheck{}; };
+  const int b = TwoAgents::kPerAgent;
+  const int edges = s.graph.NumEdges();
+  EXPECT_TRUE(linker.ProvisionalLinks().empty());
+  ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, kLookAlike, 100), ok).outcome, LinkOutcome::kPending);
+  ASSERT_EQ(linker.AddLoop(s.Loop(2, 2, kLookAlike, 101), ok).outcome, LinkOutcome::kLinked);
+  const std::vector<ProvisionalLink> links = linker.ProvisionalLinks();
+  ASSERT_EQ(links.size(), 1u);
+  EXPECT_EQ(links[0].fixed_nodes.size(), static_cast<std::size_t>(b));
+  EXPECT_EQ(links[0].moved_nodes.size(), static_cast<std::size_t>(b));
+  EXPECT_EQ(links[0].fixed_node, 2) << "the linking loop's end on the world's side";
+  EXPECT_EQ(links[0].moved_node, b + 2);
+
+  const LinkDecision d = linker.UndoRefutedLink(links[0].index);
+  EXPECT_EQ(d.outcome, LinkOutcome::kUnlinked);
+  EXPECT_FALSE(linker.SameComponent(0, b));
+  EXPECT_TRUE(linker.SameComponent(b, 2 * b - 1)) << "B's own chain holds";
+  EXPECT_EQ(s.graph.NumEdges(), edges);
+  EXPECT_EQ(d.removed.size(), 2u);
+  std::vector<int> left = d.left;
+  std::sort(left.begin(), left.end());
+  EXPECT_EQ(left, (std::vector<int>{100, 101}));
+  EXPECT_EQ(linker.NumPending(), 0) << "the refuted loops do not wait to link again";
+  EXPECT_TRUE(linker.ProvisionalLinks().empty());
+  // A third look-alike loop alone cannot bring the link back ...
+  EXPECT_EQ(linker.AddLoop(s.Loop(3, 3, kLookAlike, 102), ok).outcome, LinkOutcome::kPending);
+  // ... two true ones link the sides where they belong.
+  ASSERT_EQ(linker.AddLoop(s.Loop(4, 4, Sim3d(), 1), ok).outcome, LinkOutcome::kPending);
+  ASSERT_EQ(linker.AddLoop(s.Loop(5, 5, Sim3d(), 2), ok).outcome, LinkOutcome::kLinked);
+  for (int k = b; k < 2 * b; ++k)
+    EXPECT_LT((s.graph.WorldFromNode(k).translation - s.truth[k].translation).norm(), 1e-6) << k;
+}
+
 TEST(ComponentLinker, ALoneLoopAfterALinkEntersOnlyIfTheMapAgrees) {
   TwoAgents s;
   ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);

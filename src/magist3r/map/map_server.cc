@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <set>
 
+#include "magist3r/geometry/rigid3d.h"
 #include "magist3r/geometry/voxel_grid.h"
 #include "magist3r/util/check.h"
 #include "magist3r/util/logging.h"
@@ -34,6 +35,8 @@ void MapServerOptions::Check() const {
   free_space.Check();
   scheduler.Check();
   cloud_aligner.Check();
+  icp_refine.Check();
+  MAGIST3R_REQUIRE(revalidate_links_every >= 0, "--revalidate-links must be >= 0, got ", revalidate_links_every);
   MAGIST3R_REQUIRE(local_optimization_iterations >= 1, "local_optimization_iterations must be >= 1, got ",
                    local_optimization_iterations);
   MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "--local-optimization-nodes must be >= 0, got ",
@@ -434,6 +437,85 @@ void MapServer::VerifyOnClouds(DetectedLoop* d) {
   report_.cloud_seconds += t.Seconds();
 }
 
+void MapServer::RefineOnClouds(DetectedLoop* d, LoopRecord* rec) {
+  if (d->verification.from_clouds) return;
+  const KeyframeEntry* q = detector_->database().Find(d->query_agent, d->query_submap);
+  const KeyframeEntry* c = detector_->database().Find(d->candidate_agent, d->candidate_submap);
+  if (q == nullptr || c == nullptr || !q->features || !c->features) return;
+  Timer t;
+  report_.icp_tried++;
+  const Submap& query = maps_.at(d->query_agent).submap(d->query_submap);
+  const Submap& candidate = maps_.at(d->candidate_agent).submap(d->candidate_submap);
+  const Sim3d& initial = d->verification.query_submap_from_candidate_submap;
+  const SubmapAlignment a = RefineAlignmentIcp(query, candidate, initial, options_.icp_refine);
+  if (a.success) {
+    LoopVerification v = d->verification;
+    v.query_submap_from_candidate_submap = a.target_from_source;
+    v.information = a.information;
+    if (CheckLoopDenseConsistency(*q->features, *c->features, options_.loop.verification, &v)) {
+      rec->icp_correction_deg = RotationAngle(a.target_from_source.rotation, initial.rotation) * 180 / M_PI;
+      rec->icp_refined = true;
+      d->verification = v;
+      report_.icp_refined++;
+    } else {
+      rec->icp_failure = StrCat("ICP refinement: the refined estimate failed the dense check (", v.failure, ")");
+    }
+  } else {
+    rec->icp_failure = a.failure;
+  }
+  report_.icp_seconds += t.Seconds();
+}
+
+void MapServer::RevalidateLinks() {
+  for (const ProvisionalLink& p : linker_.ProvisionalLinks()) {
+    const int submaps = static_cast<int>(p.fixed_nodes.size() + p.moved_nodes.size());
+    auto [it, fresh] = link_checked_submaps_.try_emplace(p.index, submaps);
+    if (fresh || submaps - it->second < options_.revalidate_links_every) continue;
+    it->second = submaps;
+    std::vector<LinkView> fixed, moved;
+    for (int n : p.fixed_nodes)
+      fixed.push_back({&maps_.at(nodes_[n].agent).submap(nodes_[n].submap), graph_.WorldFromNode(n)});
+    for (int n : p.moved_nodes)
+      moved.push_back({&maps_.at(nodes_[n].agent).submap(nodes_[n].submap), graph_.WorldFromNode(n)});
+    // Both sides are in the world frame already: the link's transform is the identity.
+    const LinkValidation v = validator_.Validate(fixed, moved, Sim3d(), graph_.WorldFromNode(p.fixed_node).translation,
+                                                 graph_.WorldFromNode(p.moved_node).translation);
+    report_.revalidations++;
+    MAGIST3R_LOG(INFO) << "map server: link of " << nodes_[p.fixed_node].agent << "/" << nodes_[p.fixed_node].submap
+                       << " and " << nodes_[p.moved_node].agent << "/" << nodes_[p.moved_node].submap
+                       << " checked again on " << v.views_fixed << " + " << v.views_moved
+                       << " views: free-space violation " << v.violation << ", worst view " << v.worst_view_violation;
+    if (v.ok) continue;
+    const LinkDecision d = linker_.UndoRefutedLink(p.index);
+    report_.refuted_links++;
+    const std::string reason = StrCat("the free-space check refused the link on later views (", v.failure, ")");
+    for (int id : d.left) {
+      LoopRecord& r = report_.loops[id];
+      r.in_graph = r.pending = false;
+      r.rejected = true;
+      r.failure = reason;
+    }
+    for (const PoseGraphEdge& e : d.removed) {
+      changed_nodes_.push_back(e.target);
+      changed_nodes_.push_back(e.source);
+    }
+    for (LoopRecord& r : report_.loops) {
+      if (!r.in_graph) continue;
+      const int q = node_of_.at({r.query_agent, r.query_submap}), c = node_of_.at({r.candidate_agent, r.candidate_submap});
+      if (std::any_of(d.removed.begin(), d.removed.end(), [&](const PoseGraphEdge& e) {
+            return (e.target == q && e.source == c) || (e.target == c && e.source == q);
+          })) {
+        r.in_graph = false;
+        r.failure = reason;
+      }
+    }
+    MAGIST3R_LOG(INFO) << "map server: link of " << nodes_[p.fixed_node].agent << "/" << nodes_[p.fixed_node].submap
+                       << " and " << nodes_[p.moved_node].agent << "/" << nodes_[p.moved_node].submap
+                       << " undone: " << reason << " (" << d.removed.size() << " edges out of the graph)";
+    return;  // the links' sides changed: the others wait for the next submap
+  }
+}
+
 void MapServer::Process(SubmapMessage message) {
   AgentMap& map = maps_.at(message.agent);  // registered: Submit checked it
   const int local = message.submap.id;
@@ -502,6 +584,7 @@ void MapServer::Process(SubmapMessage message) {
     const int record = static_cast<int>(report_.loops.size());
     report_.loops.push_back(rec);
     if (!rec.verified || !(inter || options_.intra_agent_loops)) continue;
+    if (options_.loop_icp_refine) RefineOnClouds(&d, &report_.loops[record]);
     const Submap& query = maps_.at(d.query_agent).submap(d.query_submap);
     const Submap& candidate = maps_.at(d.candidate_agent).submap(d.candidate_submap);
     t.Restart();
@@ -538,6 +621,8 @@ void MapServer::Process(SubmapMessage message) {
   report_.joint_seconds = ms.joint_seconds;
   report_.magma_merges = ms.magma_merges;
   report_.magma_seconds = ms.magma_seconds;
+
+  if (options_.revalidate_links_every > 0) RevalidateLinks();
 
   // 5. Optimise.
   since_optimization_++;

@@ -27,6 +27,7 @@
 #include <thread>
 #include <vector>
 
+#include "magist3r/alignment/ricp_aligner.h"
 #include "magist3r/alignment/submap_aligner.h"
 #include "magist3r/backend/pose_graph.h"
 #include "magist3r/backend/pose_graph_optimizer.h"
@@ -106,6 +107,24 @@ struct MapServerOptions {
   // descriptor score first) are registered on the clouds.
   int cloud_max_per_query = 2;
   AlignerOptions cloud_aligner = DefaultCloudAlignerOptions();
+  // ICP refinement of verified loops (option --loop-icp-refine): the feature
+  // estimate of a verified loop (a few dozen 3D-3D matches at wide baselines)
+  // is refined by ICP on the two submaps' clouds
+  // (alignment/ricp_aligner.h, RefineAlignmentIcp) and replaced when the
+  // refinement stays within icp_refine's gates and the refined estimate
+  // passes the same dense check of the two keyframes; otherwise the feature
+  // estimate stays. Loops found on the clouds are not refined again.
+  bool loop_icp_refine = false;
+  // Links re-checked as they grow (option --revalidate-links N): a link
+  // whose component no third side has joined is checked again by the
+  // free-space check (the same limits, the views nearest its loop at the
+  // current poses) whenever its two sides together have N more submaps than
+  // at its last check; refused, it is undone (the sides part, the loops
+  // between them are rejected; map/component_linker.h). A look-alike link
+  // made early, when few views could contradict it, meets the views that
+  // can later. 0: off.
+  int revalidate_links_every = 0;
+  IcpRefineOptions icp_refine;
   // The inbox and the order submaps are served in (map/submap_scheduler.h:
   // a logical clock, a silent agent's wait bound, back-pressure, replay).
   SchedulerOptions scheduler;
@@ -129,6 +148,11 @@ struct LoopRecord {
   Sim3d query_from_candidate;
   int inliers = 0;
   bool cloud_verified = false;  // verified by cloud verification (see the options)
+  // ICP refinement (loop_icp_refine): whether it replaced the feature
+  // estimate, the rotation it changed (degrees; -1: not run), or why not.
+  bool icp_refined = false;
+  double icp_correction_deg = -1;
+  std::string icp_failure;
 };
 
 struct MapServerReport {
@@ -139,9 +163,12 @@ struct MapServerReport {
   int accepted_inter = 0;
   int refused_links = 0;  // proposed links that failed the free-space check
   int undone_links = 0;   // links undone as ambiguous (component_linker.h)
+  int revalidations = 0, refuted_links = 0;  // re-checks of links, and links they undid
   int local_optimizations = 0;  // of optimizations, local solves (see local_optimization_nodes)
   int cloud_tried = 0, cloud_verified = 0;  // cloud verification (see the options)
   double cloud_seconds = 0;
+  int icp_tried = 0, icp_refined = 0;  // ICP refinement of verified loops
+  double icp_seconds = 0;
   int rejected_loops = 0; // inter-agent loops PCM rejected
   // What the agents sent (Submap::MemoryBytes of each accepted message: the
   // size a transport has to move, before any compression).
@@ -259,6 +286,10 @@ class MapServer {
   // Cloud verification of a failed candidate (see MapServerOptions): on
   // success d->verification is replaced, else its failure says why.
   void VerifyOnClouds(DetectedLoop* d);
+  // loop_icp_refine: refines d's verified estimate on the clouds (see the options).
+  void RefineOnClouds(DetectedLoop* d, LoopRecord* rec);
+  // revalidate_links_every: re-checks the links that grew enough.
+  void RevalidateLinks();
   // A verified, merged loop between two agents or two components: to the
   // linker (PCM, links).
   // Returns whether the graph changed (the loop entered it, or a link was undone).
@@ -274,6 +305,9 @@ class MapServer {
   MapServerOptions options_;
   std::unique_ptr<LoopDetector> detector_;
   std::unique_ptr<LoopMerger> merger_;
+  // revalidate_links_every: the linker's link index -> submaps of its two
+  // sides at its last check.
+  std::map<int, int> link_checked_submaps_;
   std::unique_ptr<SubmapAligner> cloud_aligner_;  // null: cloud verification off
   // Nodes added or joined by a new loop edge since the last optimisation
   // (the seeds of a local solve).

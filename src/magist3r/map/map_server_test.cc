@@ -238,6 +238,24 @@ TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
   EXPECT_GT(server.WorldCloud(0.02).size(), 1000u);
 }
 
+// --revalidate-links 1: the link is checked again after every submap of its
+// sides; a true one survives every check and the map is the same as without.
+TEST(MapServer, ATrueLinkSurvivesItsFreeSpaceRechecks) {
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.revalidate_links_every = 1;
+  MapServer server(o);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  EXPECT_GE(r.revalidations, 1) << r.Summary();
+  EXPECT_EQ(r.refuted_links, 0) << r.Summary();
+  ASSERT_EQ(r.components.size(), 1u) << r.Summary();
+  const double ate = JointAte(server, seqs);
+  EXPECT_LT(ate, 0.05) << "joint ATE " << ate << " m";
+  o.revalidate_links_every = -1;
+  EXPECT_THROW(MapServer bad(o), Error);
+}
+
 TEST(MapServer, CloudVerificationFindsTheLoopsThatFeatureMatchingMisses) {
   // No candidate can pass feature verification (an impossible inlier count):
   // the loops must come from the submaps' clouds, or not at all.

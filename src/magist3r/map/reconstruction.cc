@@ -314,6 +314,9 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"free_space_worst_view", l.free_space_worst_view},
                      {"inliers", l.inliers},
                      {"cloud_verified", l.cloud_verified},
+                     {"icp_refined", l.icp_refined},
+                     {"icp_correction_deg", l.icp_correction_deg},
+                     {"icp_failure", l.icp_failure},
                      {"failure", l.failure}});
   }
   // Information calibration of the last optimisation: chi-square per degree
@@ -370,8 +373,11 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"accepted_inter_agent", r.accepted_inter},
           {"refused_links", r.refused_links},
           {"undone_links", r.undone_links},
+          {"link_revalidations", r.revalidations},
+          {"refuted_links", r.refuted_links},
           {"cloud_verification", {{"tried", r.cloud_tried}, {"verified", r.cloud_verified},
                                   {"seconds", r.cloud_seconds}}},
+          {"icp_refinement", {{"tried", r.icp_tried}, {"refined", r.icp_refined}, {"seconds", r.icp_seconds}}},
           {"joint_windows", r.joint_windows},
           {"joint_seconds", r.joint_seconds},
           {"magma_merges", r.magma_merges},
