@@ -480,6 +480,9 @@ void AddRunCommand(CLI::App& app) {
                   "Linking: check a link again by the free-space check each time its two sides have this many more "
                   "submaps (while no third side joined); refused, it is undone (0: never)")
       ->capture_default_str();
+  cmd->add_option("--revalidate-below-loops", o.server.revalidate_below_loops,
+                  "Linking: --revalidate-links re-checks only links made on fewer consistent loops than this")
+      ->capture_default_str();
   cmd->add_option("--single-loop-min-views", o.server.linker.single_loop_min_views,
                   "Link two components on a single loop when the free-space check compared at least this many "
                   "submaps on each side (0: never; a link needs --min-link-loops)")

@@ -231,6 +231,7 @@ std::vector<ProvisionalLink> ComponentLinker::ProvisionalLinks() const {
     p.index = k;
     p.fixed_node = l.fixed_node;
     p.moved_node = l.moved_node;
+    p.loops = l.loops;
     for (int n = 0; n < graph_->NumNodes(); ++n) {
       if (OnSide(l.fixed_side, n)) p.fixed_nodes.push_back(n);
       else if (OnSide(l.moved_side, n)) p.moved_nodes.push_back(n);
@@ -362,6 +363,7 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
       return d;
     }
     Link(loop.edge.target, loop.edge.source, loop.edge.target_from_source);
+    links_.back().loops = d.clique;
     enter_clique();
     d.outcome = LinkOutcome::kLinked;
     return d;

@@ -129,6 +129,7 @@ struct LinkDecision {
 struct ProvisionalLink {
   int index = -1;                  // for UndoRefutedLink
   int fixed_node = -1, moved_node = -1;  // the linking loop's ends
+  int loops = 0;                         // consistent loops that made it
   std::vector<int> fixed_nodes, moved_nodes;
 };
 
@@ -185,6 +186,7 @@ class ComponentLinker {
   struct LinkRecord {
     std::vector<bool> fixed_side, moved_side;  // by segment start node
     int fixed_node = -1, moved_node = -1;      // the linking loop's ends
+    int loops = 0;                             // the clique that made it
     bool undone = false;
   };
   // Whether a node outside the link's two sides is in their component.

@@ -191,6 +191,7 @@ TEST(ComponentLinker, ALinkRefutedByLaterViewsIsUndoneAndItsLoopsStayOut) {
   EXPECT_EQ(links[0].moved_nodes.size(), static_cast<std::size_t>(b));
   EXPECT_EQ(links[0].fixed_node, 2) << "the linking loop's end on the world's side";
   EXPECT_EQ(links[0].moved_node, b + 2);
+  EXPECT_EQ(links[0].loops, 2);
 
   const LinkDecision d = linker.UndoRefutedLink(links[0].index);
   EXPECT_EQ(d.outcome, LinkOutcome::kUnlinked);

@@ -37,6 +37,7 @@ void MapServerOptions::Check() const {
   cloud_aligner.Check();
   icp_refine.Check();
   MAGIST3R_REQUIRE(revalidate_links_every >= 0, "--revalidate-links must be >= 0, got ", revalidate_links_every);
+  MAGIST3R_REQUIRE(revalidate_below_loops >= 1, "--revalidate-below-loops must be >= 1, got ", revalidate_below_loops);
   MAGIST3R_REQUIRE(local_optimization_iterations >= 1, "local_optimization_iterations must be >= 1, got ",
                    local_optimization_iterations);
   MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "--local-optimization-nodes must be >= 0, got ",
@@ -385,20 +386,7 @@ bool MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
         r.pending = true;
         r.failure = "waits again: the link between its sides was undone as ambiguous";
       }
-      for (const PoseGraphEdge& e : d.removed) {
-        changed_nodes_.push_back(e.target);
-        changed_nodes_.push_back(e.source);
-      }
-      for (LoopRecord& r : report_.loops) {
-        if (!r.in_graph) continue;
-        const int q = node_of_.at({r.query_agent, r.query_submap}), c = node_of_.at({r.candidate_agent, r.candidate_submap});
-        const bool out = std::any_of(d.removed.begin(), d.removed.end(), [&](const PoseGraphEdge& e) {
-          return (e.target == q && e.source == c) || (e.target == c && e.source == q);
-        });
-        if (!out) continue;
-        r.in_graph = false;
-        r.failure = "left the graph: the link between its sides was undone as ambiguous";
-      }
+      TakeOutOfGraph(d.removed, "left the graph: the link between its sides was undone as ambiguous");
       MAGIST3R_LOG(INFO) << "map server: loop " << rec.query_agent << "/" << rec.query_submap << " <-> "
                          << rec.candidate_agent << "/" << rec.candidate_submap << ": " << d.reason << " ("
                          << d.removed.size() << " edges out of the graph)";
@@ -408,14 +396,43 @@ bool MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
   return !d.entered.empty();
 }
 
+void MapServer::TakeOutOfGraph(const std::vector<PoseGraphEdge>& removed, const std::string& reason) {
+  for (const PoseGraphEdge& e : removed) {
+    changed_nodes_.push_back(e.target);
+    changed_nodes_.push_back(e.source);
+  }
+  for (LoopRecord& r : report_.loops) {
+    if (!r.in_graph) continue;
+    const int q = node_of_.at({r.query_agent, r.query_submap}), c = node_of_.at({r.candidate_agent, r.candidate_submap});
+    if (std::any_of(removed.begin(), removed.end(), [&](const PoseGraphEdge& e) {
+          return (e.target == q && e.source == c) || (e.target == c && e.source == q);
+        })) {
+      r.in_graph = false;
+      r.failure = reason;
+    }
+  }
+}
+
+bool MapServer::FindLoopEnds(const DetectedLoop& d, LoopEnds* e) const {
+  e->query_keyframe = detector_->database().Find(d.query_agent, d.query_submap);
+  e->candidate_keyframe = detector_->database().Find(d.candidate_agent, d.candidate_submap);
+  if (e->query_keyframe == nullptr || e->candidate_keyframe == nullptr || !e->query_keyframe->features ||
+      !e->candidate_keyframe->features)
+    return false;
+  e->query = &maps_.at(d.query_agent).submap(d.query_submap);
+  e->candidate = &maps_.at(d.candidate_agent).submap(d.candidate_submap);
+  return true;
+}
+
 void MapServer::VerifyOnClouds(DetectedLoop* d) {
-  const KeyframeEntry* q = detector_->database().Find(d->query_agent, d->query_submap);
-  const KeyframeEntry* c = detector_->database().Find(d->candidate_agent, d->candidate_submap);
-  if (q == nullptr || c == nullptr || !q->features || !c->features) return;
+  LoopEnds ends;
+  if (!FindLoopEnds(*d, &ends)) return;
+  const KeyframeEntry* q = ends.query_keyframe;
+  const KeyframeEntry* c = ends.candidate_keyframe;
+  const Submap& query = *ends.query;
+  const Submap& candidate = *ends.candidate;
   Timer t;
   report_.cloud_tried++;
-  const Submap& query = maps_.at(d->query_agent).submap(d->query_submap);
-  const Submap& candidate = maps_.at(d->candidate_agent).submap(d->candidate_submap);
   const SubmapAlignment a = cloud_aligner_->Align(query, candidate);
   if (a.success) {
     LoopVerification v;
@@ -438,14 +455,14 @@ void MapServer::VerifyOnClouds(DetectedLoop* d) {
 }
 
 void MapServer::RefineOnClouds(DetectedLoop* d, LoopRecord* rec) {
-  if (d->verification.from_clouds) return;
-  const KeyframeEntry* q = detector_->database().Find(d->query_agent, d->query_submap);
-  const KeyframeEntry* c = detector_->database().Find(d->candidate_agent, d->candidate_submap);
-  if (q == nullptr || c == nullptr || !q->features || !c->features) return;
+  LoopEnds ends;
+  if (d->verification.from_clouds || !FindLoopEnds(*d, &ends)) return;
+  const KeyframeEntry* q = ends.query_keyframe;
+  const KeyframeEntry* c = ends.candidate_keyframe;
+  const Submap& query = *ends.query;
+  const Submap& candidate = *ends.candidate;
   Timer t;
   report_.icp_tried++;
-  const Submap& query = maps_.at(d->query_agent).submap(d->query_submap);
-  const Submap& candidate = maps_.at(d->candidate_agent).submap(d->candidate_submap);
   const Sim3d& initial = d->verification.query_submap_from_candidate_submap;
   const SubmapAlignment a = RefineAlignmentIcp(query, candidate, initial, options_.icp_refine);
   if (a.success) {
@@ -468,6 +485,7 @@ void MapServer::RefineOnClouds(DetectedLoop* d, LoopRecord* rec) {
 
 void MapServer::RevalidateLinks() {
   for (const ProvisionalLink& p : linker_.ProvisionalLinks()) {
+    if (p.loops >= options_.revalidate_below_loops) continue;
     const int submaps = static_cast<int>(p.fixed_nodes.size() + p.moved_nodes.size());
     auto [it, fresh] = link_checked_submaps_.try_emplace(p.index, submaps);
     if (fresh || submaps - it->second < options_.revalidate_links_every) continue;
@@ -495,20 +513,7 @@ void MapServer::RevalidateLinks() {
       r.rejected = true;
       r.failure = reason;
     }
-    for (const PoseGraphEdge& e : d.removed) {
-      changed_nodes_.push_back(e.target);
-      changed_nodes_.push_back(e.source);
-    }
-    for (LoopRecord& r : report_.loops) {
-      if (!r.in_graph) continue;
-      const int q = node_of_.at({r.query_agent, r.query_submap}), c = node_of_.at({r.candidate_agent, r.candidate_submap});
-      if (std::any_of(d.removed.begin(), d.removed.end(), [&](const PoseGraphEdge& e) {
-            return (e.target == q && e.source == c) || (e.target == c && e.source == q);
-          })) {
-        r.in_graph = false;
-        r.failure = reason;
-      }
-    }
+    TakeOutOfGraph(d.removed, reason);
     MAGIST3R_LOG(INFO) << "map server: link of " << nodes_[p.fixed_node].agent << "/" << nodes_[p.fixed_node].submap
                        << " and " << nodes_[p.moved_node].agent << "/" << nodes_[p.moved_node].submap
                        << " undone: " << reason << " (" << d.removed.size() << " edges out of the graph)";

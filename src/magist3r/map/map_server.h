@@ -122,8 +122,13 @@ struct MapServerOptions {
   // at its last check; refused, it is undone (the sides part, the loops
   // between them are rejected; map/component_linker.h). A look-alike link
   // made early, when few views could contradict it, meets the views that
-  // can later. 0: off.
+  // can later. 0: off. Only links made on fewer than revalidate_below_loops
+  // consistent loops are re-checked: true links of drifting agents also
+  // contradict more views as the sides grow (the tuning split's apartment
+  // lost 2 true two-loop links so), and a single loop is what look-alike
+  // places produce early (docs/benchmarks.md, "Re-checking links").
   int revalidate_links_every = 0;
+  int revalidate_below_loops = 2;
   IcpRefineOptions icp_refine;
   // The inbox and the order submaps are served in (map/submap_scheduler.h:
   // a logical clock, a silent agent's wait bound, back-pressure, replay).
@@ -285,6 +290,18 @@ class MapServer {
   void Process(SubmapMessage message);
   // Cloud verification of a failed candidate (see MapServerOptions): on
   // success d->verification is replaced, else its failure says why.
+  // A loop's two keyframes (with features) and submaps; false when either
+  // keyframe or its features are missing.
+  struct LoopEnds {
+    const KeyframeEntry* query_keyframe = nullptr;
+    const KeyframeEntry* candidate_keyframe = nullptr;
+    const Submap* query = nullptr;
+    const Submap* candidate = nullptr;
+  };
+  bool FindLoopEnds(const DetectedLoop& d, LoopEnds* e) const;
+  // Edges a linker decision took out: their loop records leave the graph
+  // (with `reason`) and their nodes count as changed.
+  void TakeOutOfGraph(const std::vector<PoseGraphEdge>& removed, const std::string& reason);
   void VerifyOnClouds(DetectedLoop* d);
   // loop_icp_refine: refines d's verified estimate on the clouds (see the options).
   void RefineOnClouds(DetectedLoop* d, LoopRecord* rec);

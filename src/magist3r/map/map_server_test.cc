@@ -238,12 +238,13 @@ TEST(MapServer, TwoAgentsInOneRoomEndInOneWorldFrame) {
   EXPECT_GT(server.WorldCloud(0.02).size(), 1000u);
 }
 
-// --revalidate-links 1: the link is checked again after every submap of its
-// sides; a true one survives every check and the map is the same as without.
+// --revalidate-links 1 (every link, whatever its loops): the link is checked
+// again after every submap of its sides; a true one survives every check.
 TEST(MapServer, ATrueLinkSurvivesItsFreeSpaceRechecks) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
   o.revalidate_links_every = 1;
+  o.revalidate_below_loops = 1000;
   MapServer server(o);
   RunAgents(server, seqs);
   const MapServerReport& r = server.report();
@@ -253,6 +254,9 @@ TEST(MapServer, ATrueLinkSurvivesItsFreeSpaceRechecks) {
   const double ate = JointAte(server, seqs);
   EXPECT_LT(ate, 0.05) << "joint ATE " << ate << " m";
   o.revalidate_links_every = -1;
+  EXPECT_THROW(MapServer bad(o), Error);
+  o.revalidate_links_every = 1;
+  o.revalidate_below_loops = 0;
   EXPECT_THROW(MapServer bad(o), Error);
 }
 
