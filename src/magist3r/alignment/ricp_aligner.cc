@@ -38,7 +38,7 @@ void IcpRefineOptions::Check() const {
                    min_correspondences);
   MAGIST3R_REQUIRE(min_fitness >= 0 && min_fitness <= 1, "IcpRefineOptions.min_fitness must be in [0, 1], got ",
                    min_fitness);
-  MAGIST3R_REQUIRE(max_rotation_deg > 0 && max_scale_ratio > 0 && max_translation_relative > 0,
+  MAGIST3R_REQUIRE(max_rotation_deg > 0 && max_translation_relative > 0,
                    "IcpRefineOptions: the gates must be > 0");
   MAGIST3R_REQUIRE(information_effective_points >= 1,
                    "IcpRefineOptions.information_effective_points must be >= 1, got ", information_effective_points);
@@ -56,7 +56,7 @@ SubmapAlignment RefineAlignmentIcp(const Submap& target, const Submap& source, c
   const double ref = target.median_depth > 0 ? target.median_depth : 1.0;
   const bool metric = target.metric_scale && source.metric_scale;
   // The source cloud in the target's frame under the initial estimate: ICP
-  // estimates the correction delta, target_from_source = delta * initial.
+  // estimates the rigid correction delta, target_from_source = delta * initial.
   auto tgt_all = ToOpen3d(target.points, 1.0);
   auto src_all = std::make_shared<open3d::geometry::PointCloud>();
   src_all->points_.reserve(source.points.size());
@@ -73,15 +73,10 @@ SubmapAlignment RefineAlignmentIcp(const Submap& target, const Submap& source, c
       result.failure = "ICP refinement: too few points after voxel downsampling";
       return result;
     }
-    const reg::ICPConvergenceCriteria criteria(1e-6, 1e-6, options.max_iterations);
-    if (options.point_to_plane) {
-      tgt_v->EstimateNormals(open3d::geometry::KDTreeSearchParamHybrid(3 * vv, 30));
-      fine = reg::RegistrationICP(*src, *tgt_v, options.distance_factor * vv, delta,
-                                  reg::TransformationEstimationPointToPlane(), criteria);
-    } else {
-      fine = reg::RegistrationICP(*src, *tgt_v, options.distance_factor * vv, delta,
-                                  reg::TransformationEstimationPointToPoint(!metric), criteria);
-    }
+    tgt_v->EstimateNormals(open3d::geometry::KDTreeSearchParamHybrid(3 * vv, 30));
+    fine = reg::RegistrationICP(*src, *tgt_v, options.distance_factor * vv, delta,
+                                reg::TransformationEstimationPointToPlane(),
+                                reg::ICPConvergenceCriteria(1e-6, 1e-6, options.max_iterations));
     delta = fine.transformation_;
     if (vv <= options.final_voxel_relative * ref * 1.0001) break;
   }
@@ -102,10 +97,9 @@ SubmapAlignment RefineAlignmentIcp(const Submap& target, const Submap& source, c
   centroid /= n;
   const double rotation = RotationAngle(d.rotation, Eigen::Quaterniond::Identity()) * 180 / M_PI;
   const double moved = (d * centroid - centroid).norm() / ref;
-  if (rotation > options.max_rotation_deg || std::abs(std::log(d.scale)) > options.max_scale_ratio ||
-      moved > options.max_translation_relative) {
-    result.failure = StrCat("ICP refinement moved the estimate too far (", rotation, " deg, scale ", d.scale, ", ",
-                            moved, " of the median depth)");
+  if (rotation > options.max_rotation_deg || moved > options.max_translation_relative) {
+    result.failure = StrCat("ICP refinement moved the estimate too far (", rotation, " deg, ", moved,
+                            " of the median depth)");
     return result;
   }
   result.target_from_source = d * initial;

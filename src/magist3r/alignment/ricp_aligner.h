@@ -12,11 +12,13 @@
 namespace magist3r {
 
 // Local refinement of an estimate that is already close (a verified loop's
-// Sim(3) from a few dozen feature matches): ICP on the two submaps' clouds,
-// starting from `initial` (target_from_source), coarse to fine, with scale
-// unless both submaps are metric. The refined estimate is kept only when it
-// stays near the initial one (the gates below) and enough of the source's
-// cloud finds a partner; otherwise the result fails and names the gate.
+// Sim(3) from a few dozen feature matches): point-to-plane ICP on the two
+// submaps' clouds, coarse to fine, rigid on the source moved by `initial`
+// (target_from_source), so the initial scale is kept (point-to-point ICP with
+// scale shrinks towards the overlap when the clouds overlap in part). The
+// refined estimate is kept only when it stays near the initial one (the gates
+// below) and enough of the source's cloud finds a partner; otherwise the
+// result fails and names the gate.
 struct IcpRefineOptions {
   // Voxel of the first ICP pass relative to the target's median depth, halved
   // each pass down to final_voxel_relative.
@@ -25,19 +27,14 @@ struct IcpRefineOptions {
   // Correspondences within distance_factor voxels.
   double distance_factor = 2.0;
   int max_iterations = 30;  // per pass
-  // Point-to-plane ICP, rigid on the source moved by the initial estimate
-  // (the initial scale kept); false: point-to-point with scale (Umeyama),
-  // which shrinks towards the overlap when the clouds overlap in part.
-  bool point_to_plane = true;
   // Fewer ICP correspondences than this (at the final voxel), or than
   // min_fitness of the source's downsampled points, is a failure.
   int min_correspondences = 200;
   double min_fitness = 0.1;
-  // The refinement may move the estimate at most this far: rotation, |log
-  // scale|, and the displacement of the source's overlapping points relative
-  // to the target's median depth.
+  // The refinement may move the estimate at most this far: rotation, and the
+  // displacement of the source's overlapping points relative to the target's
+  // median depth.
   double max_rotation_deg = 5.0;
-  double max_scale_ratio = 0.1;
   double max_translation_relative = 0.15;
   int information_effective_points = 200;
 

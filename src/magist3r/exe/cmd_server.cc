@@ -51,7 +51,6 @@ struct ServerArgs {
   bool no_pgo = false;
   bool cloud_verification = false;
   bool loop_icp_refine = MapServerOptions{}.loop_icp_refine;
-  int revalidate_links = MapServerOptions{}.revalidate_links_every;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   int free_space_depth_width = LinkValidatorOptions{}.depth_width;
@@ -95,7 +94,6 @@ void ServerCommand(const ServerArgs& a) {
   so.optimize = !a.no_pgo;
   so.cloud_verification = a.cloud_verification;
   so.loop_icp_refine = a.loop_icp_refine;
-  so.revalidate_links_every = a.revalidate_links;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
   so.free_space.depth_width = a.free_space_depth_width;
@@ -334,10 +332,6 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--loop-icp-refine", a->loop_icp_refine,
                   "Loops: refine each verified loop's feature estimate by ICP on the two submaps' clouds, kept "
                   "when it moves the estimate little and passes the dense check (true or false)")
-      ->capture_default_str();
-  cmd->add_option("--revalidate-links", a->revalidate_links,
-                  "Linking: check a link again by the free-space check each time its two sides have this many more "
-                  "submaps (while no third side joined); refused, it is undone (0: never)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

@@ -307,14 +307,17 @@ int MapServer::AgentIndex(const std::string& agent) const {
   return static_cast<int>(it - server_agents_.begin());
 }
 
+LinkView MapServer::ViewOf(int node) const {
+  return {&maps_.at(nodes_[node].agent).submap(nodes_[node].submap), graph_.WorldFromNode(node)};
+}
+
 LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
                                   int moved_node) const {
   std::vector<LinkView> fixed, moved;
   for (int n = 0; n < graph_.NumNodes(); ++n) {
     const int r = linker_.Find(n);
     if (r != fixed_root && r != moved_root) continue;
-    LinkView v{&maps_.at(nodes_[n].agent).submap(nodes_[n].submap), graph_.WorldFromNode(n)};
-    (r == fixed_root ? fixed : moved).push_back(v);
+    (r == fixed_root ? fixed : moved).push_back(ViewOf(n));
   }
   const LinkValidation v = validator_.Validate(fixed, moved, T, graph_.WorldFromNode(fixed_node).translation,
                                                graph_.WorldFromNode(moved_node).translation);
@@ -425,15 +428,11 @@ bool MapServer::FindLoopEnds(const DetectedLoop& d, LoopEnds* e) const {
 }
 
 void MapServer::VerifyOnClouds(DetectedLoop* d) {
-  LoopEnds ends;
-  if (!FindLoopEnds(*d, &ends)) return;
-  const KeyframeEntry* q = ends.query_keyframe;
-  const KeyframeEntry* c = ends.candidate_keyframe;
-  const Submap& query = *ends.query;
-  const Submap& candidate = *ends.candidate;
+  LoopEnds e;
+  if (!FindLoopEnds(*d, &e)) return;
   Timer t;
   report_.cloud_tried++;
-  const SubmapAlignment a = cloud_aligner_->Align(query, candidate);
+  const SubmapAlignment a = cloud_aligner_->Align(*e.query, *e.candidate);
   if (a.success) {
     LoopVerification v;
     v.query_submap_from_candidate_submap = a.target_from_source;
@@ -442,7 +441,8 @@ void MapServer::VerifyOnClouds(DetectedLoop* d) {
     v.num_inliers = a.num_inliers;
     v.rms = a.rms;
     v.relative_rms = a.relative_rms;
-    if (CheckLoopDenseConsistency(*q->features, *c->features, options_.loop.verification, &v)) {
+    if (CheckLoopDenseConsistency(*e.query_keyframe->features, *e.candidate_keyframe->features,
+                                  options_.loop.verification, &v)) {
       d->verification = v;
       report_.cloud_verified++;
     } else {
@@ -455,21 +455,18 @@ void MapServer::VerifyOnClouds(DetectedLoop* d) {
 }
 
 void MapServer::RefineOnClouds(DetectedLoop* d, LoopRecord* rec) {
-  LoopEnds ends;
-  if (d->verification.from_clouds || !FindLoopEnds(*d, &ends)) return;
-  const KeyframeEntry* q = ends.query_keyframe;
-  const KeyframeEntry* c = ends.candidate_keyframe;
-  const Submap& query = *ends.query;
-  const Submap& candidate = *ends.candidate;
+  LoopEnds e;
+  if (d->verification.from_clouds || !FindLoopEnds(*d, &e)) return;
   Timer t;
   report_.icp_tried++;
-  const Sim3d& initial = d->verification.query_submap_from_candidate_submap;
-  const SubmapAlignment a = RefineAlignmentIcp(query, candidate, initial, options_.icp_refine);
+  const Sim3d initial = d->verification.query_submap_from_candidate_submap;
+  const SubmapAlignment a = RefineAlignmentIcp(*e.query, *e.candidate, initial, options_.icp_refine);
   if (a.success) {
     LoopVerification v = d->verification;
     v.query_submap_from_candidate_submap = a.target_from_source;
     v.information = a.information;
-    if (CheckLoopDenseConsistency(*q->features, *c->features, options_.loop.verification, &v)) {
+    if (CheckLoopDenseConsistency(*e.query_keyframe->features, *e.candidate_keyframe->features,
+                                  options_.loop.verification, &v)) {
       rec->icp_correction_deg = RotationAngle(a.target_from_source.rotation, initial.rotation) * 180 / M_PI;
       rec->icp_refined = true;
       d->verification = v;
@@ -491,10 +488,8 @@ void MapServer::RevalidateLinks() {
     if (fresh || submaps - it->second < options_.revalidate_links_every) continue;
     it->second = submaps;
     std::vector<LinkView> fixed, moved;
-    for (int n : p.fixed_nodes)
-      fixed.push_back({&maps_.at(nodes_[n].agent).submap(nodes_[n].submap), graph_.WorldFromNode(n)});
-    for (int n : p.moved_nodes)
-      moved.push_back({&maps_.at(nodes_[n].agent).submap(nodes_[n].submap), graph_.WorldFromNode(n)});
+    for (int n : p.fixed_nodes) fixed.push_back(ViewOf(n));
+    for (int n : p.moved_nodes) moved.push_back(ViewOf(n));
     // Both sides are in the world frame already: the link's transform is the identity.
     const LinkValidation v = validator_.Validate(fixed, moved, Sim3d(), graph_.WorldFromNode(p.fixed_node).translation,
                                                  graph_.WorldFromNode(p.moved_node).translation);

@@ -299,6 +299,8 @@ class MapServer {
     const Submap* candidate = nullptr;
   };
   bool FindLoopEnds(const DetectedLoop& d, LoopEnds* e) const;
+  // A node's submap where the graph puts it, as the free-space check takes it.
+  LinkView ViewOf(int node) const;
   // Edges a linker decision took out: their loop records leave the graph
   // (with `reason`) and their nodes count as changed.
   void TakeOutOfGraph(const std::vector<PoseGraphEdge>& removed, const std::string& reason);
