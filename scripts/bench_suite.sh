@@ -188,6 +188,15 @@ try:
         # Per pair of agents with a true loop: [true loops, found].
         row["loop_pairs"] = [[p["true_loops"], p["true_positives"]] for p in loops.get("by_agent_pair", [])
                              if p["true_loops"] > 0]
+    # The same with a pair of submaps a true loop when any frames of their
+    # windows (first, key, last) overlap: loops found on views other than the
+    # keyframes (--loop-views) count as true here.
+    wloops = (m.get("loops") or {}).get("inter_agent_windows")
+    if wloops:
+        row["loop_precision_windows"] = wloops["precision"]
+        row["loop_recall_windows"] = wloops["recall"]
+        row["loop_pairs_windows"] = [[p["true_loops"], p["true_positives"]] for p in wloops.get("by_agent_pair", [])
+                                     if p["true_loops"] > 0]
 except Exception as e:  # a failed or timed-out run: nothing in the world frame
     row["coverage"] = 0.0
     row["error"] = str(e)[:200]

@@ -100,6 +100,7 @@ void EvaluateRunLoops(const Dataset& gt, const std::string& run_dir, const EvalO
   const std::string path = (fs::path(run_dir) / "run.json").string();
   std::vector<LoopGroundTruthKeyframe> keyframes;
   std::set<std::string> listed;
+  bool have_ends = !run->window_ends.empty();
   for (const auto& [name, frames] : run->keyframes) {
     const AgentSequence* agent = nullptr;
     for (const auto& a : gt.agents)
@@ -114,28 +115,42 @@ void EvaluateRunLoops(const Dataset& gt, const std::string& run_dir, const EvalO
       return;
     }
     const PinholeCamera camera = agent->Camera();
-    for (std::size_t s = 0; s < frames.size(); ++s) {
-      const int f = frames[s];
-      MAGIST3R_REQUIRE(f < agent->NumFrames(), path, ": server.keyframes.", name, "[", s, "] is frame ", f,
+    const auto ends = run->window_ends.find(name);
+    if (ends == run->window_ends.end() || ends->second.size() != frames.size()) have_ends = false;
+    // One frame's ground truth; false (with result.loops_note) when it has none.
+    auto ground_truth = [&](int f, const std::string& what, std::size_t s, LoopGroundTruthKeyframe* k) {
+      MAGIST3R_REQUIRE(f < agent->NumFrames(), path, ": server.", what, ".", name, "[", s, "] is frame ", f,
                        ", but the ground truth of agent '", name, "' has ", agent->NumFrames(),
                        " frames (a run of another dataset?)");
       const std::optional<Rigid3d> pose = agent->GroundTruthWorldFromCam(f);
       if (!pose) {
-        result.loops_note = StrCat("no ground-truth pose for keyframe ", f, " of agent '", name, "'");
-        return;
+        result.loops_note = StrCat("no ground-truth pose for frame ", f, " of agent '", name, "'");
+        return false;
       }
-      LoopGroundTruthKeyframe k;
-      k.agent = name;
-      k.submap_id = static_cast<int>(s);
-      k.camera = camera;
-      k.world_from_cam = *pose;
+      k->agent = name;
+      k->submap_id = static_cast<int>(s);
+      k->camera = camera;
+      k->world_from_cam = *pose;
       if (agent->HasDepth()) {
         try {
-          k.depth = agent->ReadDepth(f);
+          k->depth = agent->ReadDepth(f);
         } catch (const Error& e) {  // unreadable here as in the run: say so, do not stop
           result.loops_note = StrCat("loops not scored: ", e.what());
           MAGIST3R_LOG(WARNING) << result.loops_note;
-          return;
+          return false;
+        }
+      }
+      return true;
+    };
+    for (std::size_t s = 0; s < frames.size(); ++s) {
+      LoopGroundTruthKeyframe k;
+      if (!ground_truth(frames[s], "keyframes", s, &k)) return;
+      if (have_ends) {
+        for (int f : {ends->second[s].first, ends->second[s].second}) {
+          if (f == frames[s]) continue;
+          LoopGroundTruthKeyframe v;
+          if (!ground_truth(f, "window_ends", s, &v)) return;
+          k.other_views.push_back(std::move(v));
         }
       }
       keyframes.push_back(std::move(k));
@@ -146,6 +161,10 @@ void EvaluateRunLoops(const Dataset& gt, const std::string& run_dir, const EvalO
   for (const LoopPair& p : run->accepted)
     if (listed.count(p.agent_a) && listed.count(p.agent_b)) detected.push_back(p);
   LoopEvaluationOptions o = options.loops;
+  o.inter_agent_only = true;
+  if (have_ends) result.inter_agent_window_loops = EvaluateLoops(keyframes, detected, o);
+  // The keyframes alone for the other two.
+  for (LoopGroundTruthKeyframe& k : keyframes) k.other_views.clear();
   o.inter_agent_only = false;
   result.loops = EvaluateLoops(keyframes, detected, o);
   o.inter_agent_only = true;
@@ -196,6 +215,30 @@ std::optional<RunLoops> ReadRunLoops(const std::string& run_dir) {
                        path, ": server.keyframes.", agent, "[", s, "] must be a frame index (an integer >= 0), got ",
                        frames[s].dump());
       out.push_back(frames[s].get<int>());
+    }
+  }
+  const auto ends = server->find("window_ends");
+  if (ends != server->end()) {
+    MAGIST3R_REQUIRE(ends->is_object(), path,
+                     ": server.window_ends must be an object (agent -> [first, last] frame per submap), got ",
+                     ends->type_name());
+    for (const auto& [agent, list] : ends->items()) {
+      const auto k = r.keyframes.find(agent);
+      MAGIST3R_REQUIRE(k != r.keyframes.end() && list.is_array() && list.size() == k->second.size(), path,
+                       ": server.window_ends.", agent, " must list one [first, last] per submap of server.keyframes.",
+                       agent);
+      auto& out = r.window_ends[agent];
+      for (std::size_t s = 0; s < list.size(); ++s) {
+        const nlohmann::json& e = list[s];
+        auto frame = [&](int i) {
+          return e[i].is_number_integer() && e[i].get<long long>() >= 0 &&
+                 e[i].get<long long>() <= std::numeric_limits<int>::max();
+        };
+        MAGIST3R_REQUIRE(e.is_array() && e.size() == 2 && frame(0) && frame(1) && e[0].get<int>() <= e[1].get<int>(),
+                         path, ": server.window_ends.", agent, "[", s,
+                         "] must be [first, last] frame indices (integers, 0 <= first <= last), got ", e.dump());
+        out.emplace_back(e[0].get<int>(), e[1].get<int>());
+      }
     }
   }
   const auto loops = server->find("loops");

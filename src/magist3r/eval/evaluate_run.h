@@ -158,12 +158,21 @@ struct EvalResult {
   // (e.g. runs with --no-fusion), or a keyframe without ground truth.
   std::optional<LoopEvaluation> loops;
   std::optional<LoopEvaluation> inter_agent_loops;
+  // The inter-agent loops again, a pair of submaps being a true loop when any
+  // of their windows' first, key and last frames overlap (run.json's
+  // server.window_ends): loops verified on views other than the keyframes
+  // (--loop-views) are true here and may be false above. nullopt without
+  // window ends.
+  std::optional<LoopEvaluation> inter_agent_window_loops;
   std::string loops_note;  // why loops were not evaluated ("" when they were)
 };
 
 // The keyframes and accepted loops of RUN_DIR/run.json's server section.
 struct RunLoops {
   std::map<std::string, std::vector<int>> keyframes;  // agent -> frame of submap s
+  // agent -> first and last frame of submap s's window (server.window_ends;
+  // empty for runs that did not write it).
+  std::map<std::string, std::vector<std::pair<int, int>>> window_ends;
   std::vector<LoopPair> accepted;
 };
 // Reads them; nullopt when run.json or its server.keyframes is absent. Throws

@@ -521,6 +521,28 @@ TEST(EvaluateRun, LoopPrecisionAndRecallFromRunJson) {
   EXPECT_NE(md.find("| inter-agent | 12 | 3 | 2 | 1 | 1 | 50.0% | 33.3% |"), std::string::npos) << md;
   EXPECT_NE(ReadText(out / "report.html").find("<h2>Loops</h2>"), std::string::npos);
 
+  EXPECT_FALSE(r.inter_agent_window_loops.has_value()) << "no server.window_ends, no window scoring";
+  EXPECT_FALSE(j["loops"].contains("inter_agent_windows"));
+
+  // With the windows' ends: agent_a's submap 1 spans frames 2-4 (x = 20 to
+  // 40), agent_b's submap 2 frames 1-2 (x = 40.1 to 60), so a1-b1, a1-b2
+  // and a2-b2 become true loops too, and the accepted a1-b2 a true positive.
+  run["server"]["window_ends"] = {{"agent_a", {{0, 0}, {2, 4}, {4, 4}, {0, 0}}},
+                                  {"agent_b", {{0, 0}, {1, 1}, {1, 2}}}};
+  WriteRunJson(fx.run, run.dump(2));
+  const EvalResult w = EvaluateRun(*dataset, fx.run.string(), LoopOptions());
+  ASSERT_TRUE(w.inter_agent_window_loops.has_value()) << w.loops_note;
+  EXPECT_EQ(w.inter_agent_window_loops->true_loops, 6);
+  EXPECT_EQ(w.inter_agent_window_loops->true_positives, 2);
+  EXPECT_EQ(w.inter_agent_window_loops->false_positives, 0);
+  // The keyframe scoring is unchanged by them.
+  EXPECT_EQ(w.inter_agent_loops->true_loops, 3);
+  EXPECT_EQ(w.inter_agent_loops->false_positives, 1);
+  EXPECT_EQ(w.loops->true_loops, 4);
+  EXPECT_EQ(MetricsToJson(w)["loops"]["inter_agent_windows"]["true_loops"], 6);
+  run["server"].erase("window_ends");
+  WriteRunJson(fx.run, run.dump(2));
+
   // A stricter overlap threshold keeps the near-identical views as loops.
   EvalOptions strict = LoopOptions();
   strict.loops.min_overlap = 0.8;
@@ -578,6 +600,16 @@ TEST(EvaluateRun, MalformedRunJsonNamesTheFile) {
   m = message(nlohmann::json{{"server", server}}.dump());
   EXPECT_NE(m.find(path), std::string::npos) << m;
   EXPECT_NE(m.find("server.keyframes must be an object"), std::string::npos) << m;
+
+  server = ServerWithLoops();
+  server["window_ends"] = {{"agent_a", {{0, 0}, {2, 1}, {4, 4}, {0, 0}}}, {"agent_b", {{0, 0}, {1, 2}, {2, 2}}}};
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find(path), std::string::npos) << m;
+  EXPECT_NE(m.find("server.window_ends.agent_a[1]"), std::string::npos) << m;
+  server["window_ends"]["agent_a"] = {{0, 0}, {2, 4}, {4, 4}, {0, 0}};
+  server["window_ends"]["agent_b"] = {{0, 0}};
+  m = message(nlohmann::json{{"server", server}}.dump());
+  EXPECT_NE(m.find("server.window_ends.agent_b must list one [first, last] per submap"), std::string::npos) << m;
 
   server = ServerWithLoops();
   server["loops"][2]["candidate"] = {"agent_b", 7};

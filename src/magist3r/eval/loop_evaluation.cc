@@ -72,6 +72,23 @@ std::string LoopEvaluation::Summary() const {
                 ", FP ", false_positives, "), precision ", precision, ", recall ", recall);
 }
 
+namespace {
+
+// The largest overlap over every pair of views of a and b.
+double WindowOverlap(const LoopGroundTruthKeyframe& a, const LoopGroundTruthKeyframe& b,
+                     const LoopEvaluationOptions& options) {
+  double best = ViewOverlap(a, b, options);
+  const std::size_t na = a.other_views.size() + 1, nb = b.other_views.size() + 1;
+  for (std::size_t i = 0; i < na; ++i)
+    for (std::size_t j = 0; j < nb; ++j) {
+      if (i == 0 && j == 0) continue;
+      best = std::max(best, ViewOverlap(i == 0 ? a : a.other_views[i - 1], j == 0 ? b : b.other_views[j - 1], options));
+    }
+  return best;
+}
+
+}  // namespace
+
 LoopEvaluation EvaluateLoops(const std::vector<LoopGroundTruthKeyframe>& keyframes,
                              const std::vector<LoopPair>& detected, const LoopEvaluationOptions& options) {
   options.Check();
@@ -90,7 +107,7 @@ LoopEvaluation EvaluateLoops(const std::vector<LoopGroundTruthKeyframe>& keyfram
     for (int j = i + 1; j < n; ++j) {
       if (excluded(i, j)) continue;
       ++e.num_pairs;
-      overlap[i][j] = overlap[j][i] = ViewOverlap(keyframes[i], keyframes[j], options);
+      overlap[i][j] = overlap[j][i] = WindowOverlap(keyframes[i], keyframes[j], options);
       e.true_loops += overlap[i][j] >= options.min_overlap;
     }
   std::set<std::pair<int, int>> seen;

@@ -27,6 +27,12 @@ struct LoopGroundTruthKeyframe {
   PinholeCamera camera;
   Rigid3d world_from_cam;  // ground truth, metres
   DepthImage depth;        // ground-truth z-depth (metres) at `camera`'s size; may be empty
+  // Other frames of the submap's window (its first and last, with no other
+  // views of their own). When any keyframe has them, a pair's overlap is the
+  // largest over every pair of their views: the pair is a true loop when
+  // any frames of the two windows see the same place (what verification
+  // over several views per submap can find).
+  std::vector<LoopGroundTruthKeyframe> other_views;
 };
 
 struct LoopEvaluationOptions {
@@ -47,7 +53,8 @@ struct LoopEvaluationOptions {
   void Check() const;
 };
 
-// The smaller of the two directional overlaps, in [0, 1].
+// The smaller of the two directional overlaps, in [0, 1] (of a and b
+// themselves; their other_views are not looked at).
 double ViewOverlap(const LoopGroundTruthKeyframe& a, const LoopGroundTruthKeyframe& b,
                    const LoopEvaluationOptions& options);
 

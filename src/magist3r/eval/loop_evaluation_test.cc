@@ -144,6 +144,29 @@ TEST(EvaluateLoops, RecallByPairOfAgents) {
   EXPECT_EQ(sum, e.true_loops);
 }
 
+// Keyframes that look away from each other, but whose windows end where the
+// other's begins: a true loop by the windows' frames, not by the keyframes.
+TEST(EvaluateLoops, OtherViewsOfTheWindowsMakeATrueLoop) {
+  LoopGroundTruthKeyframe a = Keyframe("a", 0, 0, 90, true);
+  LoopGroundTruthKeyframe b = Keyframe("b", 0, 0.1, -90, true);
+  const std::vector<LoopPair> detected = {{"a", 0, "b", 0}};
+  LoopEvaluationOptions o;
+  o.inter_agent_only = true;
+  const LoopEvaluation keyframes = EvaluateLoops({a, b}, detected, o);
+  EXPECT_EQ(keyframes.true_loops, 0);
+  EXPECT_EQ(keyframes.false_positives, 1);
+  a.other_views = {Keyframe("a", 0, 0, 0, true), Keyframe("a", 0, 0, 180, true)};
+  b.other_views = {Keyframe("b", 0, -5, 0, true), Keyframe("b", 0, 0.1, 0, true)};
+  const LoopEvaluation windows = EvaluateLoops({a, b}, detected, o);
+  EXPECT_EQ(windows.true_loops, 1);
+  EXPECT_EQ(windows.true_positives, 1);
+  EXPECT_EQ(windows.false_positives, 0);
+  // Windows that share no view stay apart.
+  b.other_views = {Keyframe("b", 0, -5, 0, true)};
+  a.other_views = {Keyframe("a", 0, 0, 180, true)};
+  EXPECT_EQ(EvaluateLoops({a, b}, detected, o).true_loops, 0);
+}
+
 TEST(EvaluateLoops, UnknownKeyframeIsAnError) {
   std::vector<LoopGroundTruthKeyframe> k = {Keyframe("a", 0, 0, 0, true)};
   EXPECT_THROW(EvaluateLoops(k, {{"a", 0, "c", 3}}, LoopEvaluationOptions()), Error);

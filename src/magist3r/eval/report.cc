@@ -116,6 +116,8 @@ std::vector<std::pair<std::string, const LoopEvaluation*>> LoopRows(const EvalRe
   std::vector<std::pair<std::string, const LoopEvaluation*>> rows;
   if (r.loops) rows.emplace_back("all (intra + inter)", &*r.loops);
   if (r.inter_agent_loops) rows.emplace_back("inter-agent", &*r.inter_agent_loops);
+  if (r.inter_agent_window_loops)
+    rows.emplace_back("inter-agent, any frames of the windows", &*r.inter_agent_window_loops);
   return rows;
 }
 
@@ -329,6 +331,9 @@ nlohmann::ordered_json MetricsToJson(const EvalResult& r) {
     const double min_overlap = r.options.loops.min_overlap;
     j["loops"] = nlohmann::ordered_json{{"all", LoopJson(*r.loops, min_overlap)},
                                         {"inter_agent", LoopJson(*r.inter_agent_loops, min_overlap)}};
+    // True loops by any of the windows' first, key and last frames.
+    if (r.inter_agent_window_loops)
+      j["loops"]["inter_agent_windows"] = LoopJson(*r.inter_agent_window_loops, min_overlap);
   } else {
     j["loops"] = nullptr;
   }

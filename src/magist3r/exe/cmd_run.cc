@@ -251,6 +251,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"loop_inliers", opt.server.loop.verification.min_inliers},
       {"loop_guided_min_inliers", opt.server.loop.verification.guided_min_inliers},
       {"orb_features", opt.server.loop.orb.max_features},
+      {"loop_views", opt.server.loop.orb.views},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
@@ -487,6 +488,11 @@ void AddRunCommand(CLI::App& app) {
                   "Link two components on a single loop when the free-space check compared at least this many "
                   "submaps on each side (0: never; a link needs --min-link-loops)")
       ->capture_default_str();
+  cmd->add_option("--link-min-views", o.server.linker.link_min_views,
+                  "Link two components on loops that include one verified on views other than the keyframes "
+                  "(--loop-views) only when the free-space check compared at least this many submaps on each side; "
+                  "with fewer the loops wait for the next one (0: at the first check)")
+      ->capture_default_str();
   cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
                   "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "
                   "while no third side has joined (true or false; off by default, see docs/benchmarks.md)")
@@ -551,6 +557,10 @@ void AddRunCommand(CLI::App& app) {
                   "near RANSAC's model and count again (0: off)")
       ->capture_default_str();
   cmd->add_option("--orb-features", o.server.loop.orb.max_features, "ORB features per keyframe")
+      ->capture_default_str();
+  cmd->add_option("--loop-views", o.server.loop.orb.views,
+                  "Loops: views per submap with features (the keyframe and the frames shared with the neighbouring "
+                  "windows); verification tries every pair of views when the keyframes fail (1: keyframes only)")
       ->capture_default_str();
   cmd->add_option("--http", args->http,
                   "Serve the live 3D view on HOST:PORT while the agents run (e.g. 127.0.0.1:8080; port 0: any)");

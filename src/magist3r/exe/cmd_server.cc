@@ -51,6 +51,8 @@ struct ServerArgs {
   bool no_pgo = false;
   bool cloud_verification = false;
   bool loop_icp_refine = MapServerOptions{}.loop_icp_refine;
+  int loop_views = OrbOptions{}.views;
+  int link_min_views = ComponentLinkerOptions{}.link_min_views;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   int free_space_depth_width = LinkValidatorOptions{}.depth_width;
@@ -94,6 +96,8 @@ void ServerCommand(const ServerArgs& a) {
   so.optimize = !a.no_pgo;
   so.cloud_verification = a.cloud_verification;
   so.loop_icp_refine = a.loop_icp_refine;
+  so.loop.orb.views = a.loop_views;  // the agents extract as many views (MessageNeeds)
+  so.linker.link_min_views = a.link_min_views;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
   so.free_space.depth_width = a.free_space_depth_width;
@@ -332,6 +336,15 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--loop-icp-refine", a->loop_icp_refine,
                   "Loops: refine each verified loop's feature estimate by ICP on the two submaps' clouds, kept "
                   "when it moves the estimate little and passes the dense check (true or false)")
+      ->capture_default_str();
+  cmd->add_option("--loop-views", a->loop_views,
+                  "Loops: views per submap the agents send features of (the keyframe and the frames shared with "
+                  "the neighbouring windows); verification tries every pair when the keyframes fail")
+      ->capture_default_str();
+  cmd->add_option("--link-min-views", a->link_min_views,
+                  "Link two components on loops that include one verified on views other than the keyframes "
+                  "(--loop-views) only when the free-space check compared at least this many submaps on each side; "
+                  "with fewer the loops wait for the next one (0: at the first check)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

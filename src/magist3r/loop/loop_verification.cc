@@ -143,10 +143,13 @@ DepthConsistency DenseConsistency(const KeyframeFeatures& from, const KeyframeFe
 
 }  // namespace
 
-LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
-                            const LoopVerificationOptions& options) {
-  options.Check();
+namespace {
+
+// Steps 1-5 on one view of each submap.
+LoopVerification VerifyViewPair(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                                const LoopVerificationOptions& options) {
   LoopVerification r;
+  r.view_pairs_tried = 1;
   MAGIST3R_CHECK(query.points.size() == query.orb.keypoints.size() &&
                      candidate.points.size() == candidate.orb.keypoints.size(),
                  "KeyframeFeatures: one point per keypoint");
@@ -283,6 +286,59 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
 
   CheckLoopDenseConsistency(query, candidate, options, &r);
   return r;
+}
+
+}  // namespace
+
+LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                            const LoopVerificationOptions& options) {
+  options.Check();
+  LoopVerification best = VerifyViewPair(query, candidate, options);
+  const int nq = query.NumViews(), nc = candidate.NumViews();
+  if (best.verified || nq * nc == 1) return best;
+  // The keyframes failed: every other pair of views, the most inliers winning.
+  const LoopVerification keyframes = best;
+  int tried = 1;
+  for (int i = 0; i < nq; ++i)
+    for (int j = 0; j < nc; ++j) {
+      if (i == 0 && j == 0) continue;
+      LoopVerification r = VerifyViewPair(query.View(i), candidate.View(j), options);
+      ++tried;
+      if (!r.verified || (best.verified && r.num_inliers <= best.num_inliers)) continue;
+      r.query_view = i;
+      r.candidate_view = j;
+      best = r;
+    }
+  if (!best.verified) {
+    best = keyframes;
+    best.view_pairs_tried = tried;
+    best.failure += StrCat(" (the keyframes; no other of ", tried - 1, " view pairs verified either)");
+    return best;
+  }
+  best.view_pairs_tried = tried;
+  if (!options.check_all_view_pairs) return best;
+  // The winner's estimate against the other pairs of views that overlap,
+  // pooled (weighted by the pixels compared): one pair's depth edges and
+  // noise may fall under the limit on a true loop, a look-alike place
+  // contradicts most of them.
+  double agree = 0, compared = 0;
+  for (int i = 0; i < nq; ++i)
+    for (int j = 0; j < nc; ++j) {
+      if (i == best.query_view && j == best.candidate_view) continue;
+      LoopVerification c = best;
+      CheckLoopDenseConsistency(query.View(i), candidate.View(j), options, &c);
+      if (c.overlap_pixels < options.min_overlap_pixels) continue;  // these views do not overlap
+      ++best.view_pairs_checked;
+      agree += c.depth_consistency * c.overlap_pixels;
+      compared += c.overlap_pixels;
+    }
+  if (compared > 0 && agree / compared < options.min_depth_consistency) {
+    best.verified = false;
+    best.failure = StrCat("views ", best.query_view, "-", best.candidate_view, " verified, but the other ",
+                          best.view_pairs_checked, " pairs of views that overlap contradict the estimate: consistency ",
+                          agree / compared, " below ", options.min_depth_consistency);
+  }
+  return best;
 }
 
 bool CheckLoopDenseConsistency(const KeyframeFeatures& query, const KeyframeFeatures& candidate,

@@ -75,6 +75,13 @@ struct LoopVerificationOptions {
   int guided_min_inliers = 6;
   double guided_radius_relative = 0.05;
   int guided_max_hamming = 100;
+  // With several views per submap (OrbOptions::views): the keyframes are
+  // tried first, and a verified pair of keyframes is the result, as with one
+  // view. When they fail, every other pair of views is tried, the verified
+  // pair with the most inliers winning; its estimate must then also pass the
+  // dense check pooled over every other pair of views that overlaps on at
+  // least min_overlap_pixels (a look-alike place contradicts somewhere).
+  bool check_all_view_pairs = true;
 
   // Throws magist3r::Error naming the bad field.
   void Check() const;
@@ -88,6 +95,13 @@ struct LoopVerification {
   // The estimate came from a registration of the two submaps' clouds (the
   // map server's cloud verification), not from feature matches.
   bool from_clouds = false;
+  // The views the estimate came from (KeyframeFeatures::View; 0 0: the
+  // keyframes), how many view pairs were tried, and how many pairs the
+  // all-pairs dense check compared.
+  int query_view = 0;
+  int candidate_view = 0;
+  int view_pairs_tried = 0;
+  int view_pairs_checked = 0;
   int num_matches = 0;  // after the ratio test
   int num_lifted = 0;   // with a valid 3D point on both sides
   int num_inliers = 0;
@@ -119,6 +133,7 @@ bool CheckLoopDenseConsistency(const KeyframeFeatures& query, const KeyframeFeat
                                const LoopVerificationOptions& options, LoopVerification* r);
 
 // Failures are results, not exceptions (options are checked and throw).
+// With several views a side, see LoopVerificationOptions::check_all_view_pairs.
 LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
                             const LoopVerificationOptions& options);
 

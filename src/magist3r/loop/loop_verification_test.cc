@@ -155,6 +155,109 @@ TEST(VerifyLoop, DifferentPlacesAreNotVerified) {
   EXPECT_FALSE(r.failure.empty());
 }
 
+// Two agents in the box room as above, walking 90 frames (three windows of 7
+// frames 5 apart): a submap's keyframe and its ends are 15 frames (about 43
+// degrees of the walk) apart. agent_1's submap 0 ends where agent_0's submap
+// 1 begins (frame 30, 15 cm apart, looking the same way), while their
+// keyframes (frames 15 and 45) look about 86 degrees apart.
+struct EndsAgents {
+  std::unique_ptr<AgentSequence> seq_a, seq_b;
+  std::vector<Submap> a, b;
+};
+
+const EndsAgents& BoxRoomAgentsWithEnds() {
+  static const EndsAgents* agents = [] {
+    auto* e = new EndsAgents;
+    testing::BoxRoomOptions bo;
+    bo.width = 320;
+    bo.height = 240;
+    bo.num_frames = 91;
+    bo.arc = 4.5;
+    bo.name = "agent_0";
+    e->seq_a = testing::MakeBoxRoomSequence(bo);
+    bo.radius = 0.45;
+    bo.name = "agent_1";
+    e->seq_b = testing::MakeBoxRoomSequence(bo);
+    WindowOptions wo = Windows();
+    wo.window_size = 7;
+    e->a = testing::BuildSimulatedSubmaps(*e->seq_a, wo, Source(1), 0, -1, true);
+    e->b = testing::BuildSimulatedSubmaps(*e->seq_b, wo, Source(2), 0, -1, true);
+    return e;
+  }();
+  return *agents;
+}
+
+TEST(VerifyLoop, OtherViewsOfTheSubmapsVerifyWhereTheKeyframesDoNot) {
+  const EndsAgents& e = BoxRoomAgentsWithEnds();
+  ASSERT_GE(e.a.size(), 3u);
+  OrbOptions one, three;
+  three.views = 3;
+  const Submap& qs = e.b[0];
+  const Submap& cs = e.a[1];
+  ASSERT_EQ(qs.frames.back().frame, 30);
+  ASSERT_EQ(cs.frames.front().frame, 30);
+  const KeyframeFeatures q1 = ExtractKeyframeFeatures(qs, one), c1 = ExtractKeyframeFeatures(cs, one);
+  EXPECT_EQ(q1.NumViews(), 1);
+  const LoopVerification keyframes = VerifyLoop(q1, c1, LoopVerificationOptions());
+  ASSERT_FALSE(keyframes.verified) << "the keyframes verify: the test checks nothing";
+  EXPECT_EQ(keyframes.view_pairs_tried, 1);
+
+  const KeyframeFeatures q3 = ExtractKeyframeFeatures(qs, three), c3 = ExtractKeyframeFeatures(cs, three);
+  ASSERT_EQ(q3.NumViews(), 3);
+  ASSERT_EQ(c3.NumViews(), 3);
+  // The ends, farthest from the keyframe first (ties: the earlier frame).
+  EXPECT_TRUE(q3.View(1).submap_from_cam.translation.isApprox(qs.frames.front().submap_from_cam.translation));
+  EXPECT_TRUE(q3.View(2).submap_from_cam.translation.isApprox(qs.frames.back().submap_from_cam.translation));
+  const LoopVerification r = VerifyLoop(q3, c3, LoopVerificationOptions());
+  ASSERT_TRUE(r.verified) << r.failure;
+  EXPECT_EQ(r.view_pairs_tried, 9);
+  // The views that share frame 30.
+  EXPECT_EQ(r.query_view, 2);
+  EXPECT_EQ(r.candidate_view, 1);
+  EXPECT_GE(r.view_pairs_checked, 1) << "no other pair of views overlapped: the all-pairs check checked nothing";
+  const Sim3d truth = TrueQueryFromCandidate(qs, *e.seq_b, cs, *e.seq_a);
+  const Sim3d& est = r.query_submap_from_candidate_submap;
+  EXPECT_NEAR(est.scale / truth.scale, 1.0, 0.05);
+  EXPECT_LT(RotationAngle(est.rotation, truth.rotation), 2.0 * M_PI / 180);
+  EXPECT_LT((est.translation - truth.translation).norm() / q3.median_depth, 0.07);
+
+  // Submaps that saw different walls (frames 0-30 and 60-90) verify on no
+  // pair of views.
+  const LoopVerification apart = VerifyLoop(q3, ExtractKeyframeFeatures(e.a[2], three), LoopVerificationOptions());
+  EXPECT_FALSE(apart.verified);
+  EXPECT_NE(apart.failure.find("no other of 8 view pairs"), std::string::npos) << apart.failure;
+}
+
+// The estimate of the winning pair must agree with the other pairs of views
+// that overlap: a candidate whose other views saw different depths there
+// (as a look-alike place would) is refused.
+TEST(VerifyLoop, TheWinningViewsEstimateMustAgreeWithEveryOverlappingPair) {
+  const EndsAgents& e = BoxRoomAgentsWithEnds();
+  OrbOptions three;
+  three.views = 3;
+  const KeyframeFeatures q = ExtractKeyframeFeatures(e.b[0], three);
+  KeyframeFeatures c = ExtractKeyframeFeatures(e.a[1], three);
+  const LoopVerification honest = VerifyLoop(q, c, LoopVerificationOptions());
+  ASSERT_TRUE(honest.verified) << honest.failure;
+  for (int i = 0; i < c.NumViews(); ++i) {
+    if (i == honest.candidate_view) continue;
+    // Stripes nearer and farther: each view then contradicts the query's
+    // surfaces both ways (a uniform scale would only occlude one way).
+    KeyframeFeatures& v = i == 0 ? c : c.other_views[i - 1];
+    for (int y = 0; y < v.coarse_depth.height; ++y)
+      for (int x = 0; x < v.coarse_depth.width; ++x) v.coarse_depth.at(x, y) *= (x / 4) % 2 ? 1.4f : 0.7f;
+  }
+  const LoopVerification r = VerifyLoop(q, c, LoopVerificationOptions());
+  EXPECT_FALSE(r.verified);
+  EXPECT_NE(r.failure.find("contradict the estimate"), std::string::npos) << r.failure;
+  EXPECT_GE(r.view_pairs_checked, 1);
+  LoopVerificationOptions winner_only;
+  winner_only.check_all_view_pairs = false;
+  const LoopVerification w = VerifyLoop(q, c, winner_only);
+  EXPECT_TRUE(w.verified) << w.failure;
+  EXPECT_EQ(w.view_pairs_checked, 0);
+}
+
 TEST(LoopDetector, RetrievesAndVerifiesTheOtherAgentsSubmaps) {
   const TwoAgents& t = BoxRoomAgents();
   LoopDetectorOptions o;

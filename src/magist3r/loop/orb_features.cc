@@ -25,6 +25,7 @@ void OrbOptions::Check() const {
                    "OrbOptions.edge_threshold must be in [3, 64], got ", edge_threshold);
   MAGIST3R_REQUIRE(coarse_depth_width >= 4, "OrbOptions.coarse_depth_width must be >= 4, got ",
                    coarse_depth_width);
+  MAGIST3R_REQUIRE(views >= 1 && views <= 8, "--loop-views must be in [1, 8], got ", views);
 }
 
 OrbFeatures ExtractOrb(const RgbImage& image, const OrbOptions& options) {
@@ -67,16 +68,10 @@ int KeyframeFeatures::NumValidPoints() const {
   return n;
 }
 
-KeyframeFeatures ExtractKeyframeFeatures(const Submap& submap, const OrbOptions& options) {
-  options.Check();
-  MAGIST3R_REQUIRE(!submap.frames.empty(), "submap ", submap.id, " of agent '", submap.agent,
-                   "' has no frames");
-  const DenseFrame* dense = submap.Dense(submap.Keyframe().frame);
-  MAGIST3R_REQUIRE(dense != nullptr, "submap ", submap.id, " of agent '", submap.agent,
-                   "' keeps no dense data for its keyframe (frame ", submap.Keyframe().frame,
-                   "): loop detection needs it");
-  MAGIST3R_REQUIRE(!dense->rgb.empty(), "submap ", submap.id, " of agent '", submap.agent,
-                   "': the keyframe has no RGB image");
+namespace {
+
+// One view's features: ORB on its RGB, lifted through its point map.
+KeyframeFeatures ExtractViewFeatures(const Submap& submap, const DenseFrame* dense, const OrbOptions& options) {
   KeyframeFeatures f;
   f.camera = dense->camera;
   f.submap_from_cam = dense->submap_from_cam;
@@ -138,6 +133,38 @@ KeyframeFeatures ExtractKeyframeFeatures(const Submap& submap, const OrbOptions&
   c.width = cw;
   c.height = ch;
   f.coarse_camera = c;
+  return f;
+}
+
+}  // namespace
+
+KeyframeFeatures ExtractKeyframeFeatures(const Submap& submap, const OrbOptions& options) {
+  options.Check();
+  MAGIST3R_REQUIRE(!submap.frames.empty(), "submap ", submap.id, " of agent '", submap.agent,
+                   "' has no frames");
+  const int key = submap.Keyframe().frame;
+  const DenseFrame* dense = submap.Dense(key);
+  MAGIST3R_REQUIRE(dense != nullptr, "submap ", submap.id, " of agent '", submap.agent,
+                   "' keeps no dense data for its keyframe (frame ", key, "): loop detection needs it");
+  MAGIST3R_REQUIRE(!dense->rgb.empty(), "submap ", submap.id, " of agent '", submap.agent,
+                   "': the keyframe has no RGB image");
+  KeyframeFeatures f = ExtractViewFeatures(submap, dense, options);
+  if (options.views > 1) {
+    // The other dense frames with RGB, farthest from the keyframe first (the
+    // most different viewpoints), ties to the earlier frame.
+    std::vector<const DenseFrame*> others;
+    for (const DenseFrame& d : submap.dense)
+      if (d.frame != key && !d.rgb.empty() && !d.depth.empty()) others.push_back(&d);
+    std::stable_sort(others.begin(), others.end(), [key](const DenseFrame* a, const DenseFrame* b) {
+      const int da = std::abs(a->frame - key), db = std::abs(b->frame - key);
+      return da != db ? da > db : a->frame < b->frame;
+    });
+    if (static_cast<int>(others.size()) > options.views - 1) others.resize(options.views - 1);
+    for (const DenseFrame* d : others) {
+      KeyframeFeatures v = ExtractViewFeatures(submap, d, options);
+      if (v.median_depth > 0) f.other_views.push_back(std::move(v));
+    }
+  }
   return f;
 }
 

@@ -39,6 +39,14 @@ struct OrbOptions {
   // The coarse depth map kept for dense consistency checks is the keyframe's
   // depth subsampled to about this width (pixels).
   int coarse_depth_width = 64;
+  // Views per submap whose features are extracted (--loop-views): the
+  // keyframe and up to views - 1 other frames that keep dense data when the
+  // submap enters its agent's map (the frames it shares with the previous and
+  // the next window, farthest from the keyframe first). Loop verification
+  // then tries every pair of views of the two submaps, so that two submaps
+  // that saw the same place from different ends of their windows still
+  // match. 1: the keyframe alone.
+  int views = 1;
 
   // Throws magist3r::Error naming the bad field.
   void Check() const;
@@ -68,12 +76,20 @@ struct KeyframeFeatures {
   DepthImage coarse_depth;
   PinholeCamera coarse_camera;
   bool metric_scale = false;
+  // The submap's other views (OrbOptions::views), each in the same submap
+  // frame and with no other views of its own. Empty: the keyframe alone.
+  std::vector<KeyframeFeatures> other_views;
 
+  int NumViews() const { return 1 + static_cast<int>(other_views.size()); }
+  // View 0 is this keyframe, view i > 0 other_views[i - 1].
+  const KeyframeFeatures& View(int i) const { return i == 0 ? *this : other_views.at(i - 1); }
   int NumValidPoints() const;
 };
 
 // Extracts ORB from the keyframe's RGB and lifts it through the keyframe's
-// point map. Throws magist3r::Error if the submap has no dense keyframe.
+// point map, and the same for up to options.views - 1 other frames with
+// dense data and RGB. Throws magist3r::Error if the submap has no dense
+// keyframe.
 KeyframeFeatures ExtractKeyframeFeatures(const Submap& submap, const OrbOptions& options);
 
 }  // namespace magist3r

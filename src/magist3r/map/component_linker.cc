@@ -12,6 +12,7 @@ namespace magist3r {
 void ComponentLinkerOptions::Check() const {
   MAGIST3R_REQUIRE(min_link_loops >= 1, "--min-link-loops must be >= 1, got ", min_link_loops);
   MAGIST3R_REQUIRE(single_loop_min_views >= 0, "--single-loop-min-views must be >= 0, got ", single_loop_min_views);
+  MAGIST3R_REQUIRE(link_min_views >= 0, "--link-min-views must be >= 0, got ", link_min_views);
   MAGIST3R_REQUIRE(max_rotation_deg > 0, "--link-max-rotation must be > 0, got ",
                    max_rotation_deg);
   MAGIST3R_REQUIRE(max_scale_ratio > 0, "--link-max-scale must be > 0, got ",
@@ -354,6 +355,18 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
       d.reason = StrCat("PCM: ", d.clique, " consistent loop; a single-loop link needs ",
                         options_.single_loop_min_views, " submaps a side in the free-space check, it had ",
                         d.check.views_fixed, " and ", d.check.views_moved);
+      return d;
+    }
+    bool other_views = false;
+    for (std::uint64_t c = with; c != 0; c &= c - 1)
+      other_views = other_views || loops_[set[std::countr_zero(c)]].loop.from_other_views;
+    if (!single && validate && d.check.ok && options_.link_min_views > 0 && other_views &&
+        std::min(d.check.views_fixed, d.check.views_moved) < options_.link_min_views) {
+      d.outcome = LinkOutcome::kPending;
+      d.reason = StrCat("PCM: ", d.clique, " consistent loops, some on views other than the keyframes; a link needs ",
+                        options_.link_min_views,
+                        " submaps a side in the free-space check, it had ", d.check.views_fixed, " and ",
+                        d.check.views_moved);
       return d;
     }
     if (!d.check.ok) {

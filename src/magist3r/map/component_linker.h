@@ -66,6 +66,16 @@ struct ComponentLinkerOptions {
   // the walks a look-alike loop passes a free-space check that has few views
   // to contradict it (docs/benchmarks.md, "Single-loop links").
   int single_loop_min_views = 0;
+  // A link (on min_link_loops or more) whose loops include one verified on
+  // views other than the keyframes (InterAgentLoop::from_other_views): only
+  // when the free-space check compared at least this many submaps on each
+  // side; with fewer the loops wait, and the link is proposed again with the
+  // next loop between the two components. Links on keyframe loops alone
+  // are not held back. 0: link on the first check. The loops of several
+  // views per submap let look-alike places form a clique early in the walks,
+  // before either side has the views that contradict it (docs/benchmarks.md,
+  // "Several views per submap").
+  int link_min_views = 0;
   // Links re-checked as their sides grow (the map server's
   // revalidate_links_every): a link made on few views can be refuted later.
   // Competing cliques (see the header): undo a provisional link that as many
@@ -87,6 +97,9 @@ struct InterAgentLoop {
   int target_agent = 0, source_agent = 0;  // the caller's agent indices
   double reference_depth = 1;  // the query submap's median depth (its units)
   int id = -1;                 // the caller's id (e.g. the loop record)
+  // Verified on views other than the two keyframes (OrbOptions::views): see
+  // ComponentLinkerOptions::link_min_views.
+  bool from_other_views = false;
 };
 
 enum class LinkOutcome {

@@ -238,6 +238,50 @@ TEST(ComponentLinker, ARefusedLinkLeavesTheComponentsApart) {
   EXPECT_EQ(linker.NumPending(), 0) << "the refused clique does not come back";
 }
 
+// --link-min-views: consistent loops, one of them verified on views other
+// than the keyframes, link only when the free-space check compared enough
+// submaps on each side; with fewer they wait, and the next loop between the
+// components proposes the link again. Keyframe loops alone link at once.
+TEST(ComponentLinker, ALinkOnOtherViewsWaitsForEnoughViewsOnEachSide) {
+  ComponentLinkerOptions o;
+  o.link_min_views = 4;
+  auto check = [](int fixed, int moved) {
+    return [=](int, int, const Sim3d&, int, int) {
+      LinkCheck c;
+      c.ok = true;
+      c.views_fixed = fixed;
+      c.views_moved = moved;
+      return c;
+    };
+  };
+  TwoAgents s;
+  ComponentLinker linker(o, &s.graph);
+  linker.SetWorldNode(0);
+  AddNodes(linker);
+  InterAgentLoop from_ends = s.Loop(1, 1, Sim3d(), 1);
+  from_ends.from_other_views = true;
+  LinkDecision d = linker.AddLoop(from_ends, check(2, 2));
+  EXPECT_EQ(d.outcome, LinkOutcome::kPending);
+  d = linker.AddLoop(s.Loop(3, 2, Sim3d(), 2), check(5, 3));
+  EXPECT_EQ(d.outcome, LinkOutcome::kPending) << d.reason;
+  EXPECT_NE(d.reason.find("a link needs 4 submaps a side in the free-space check, it had 5 and 3"),
+            std::string::npos)
+      << d.reason;
+  EXPECT_FALSE(linker.SameComponent(0, TwoAgents::kPerAgent));
+  d = linker.AddLoop(s.Loop(4, 4, Sim3d(), 3), check(5, 4));
+  EXPECT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
+  EXPECT_EQ(d.clique, 3);
+  EXPECT_TRUE(linker.SameComponent(0, TwoAgents::kPerAgent));
+
+  TwoAgents k;
+  ComponentLinker keyframes(o, &k.graph);
+  keyframes.SetWorldNode(0);
+  AddNodes(keyframes);
+  EXPECT_EQ(keyframes.AddLoop(k.Loop(1, 1, Sim3d(), 1), check(2, 2)).outcome, LinkOutcome::kPending);
+  d = keyframes.AddLoop(k.Loop(3, 2, Sim3d(), 2), check(2, 2));
+  EXPECT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
+}
+
 // --single-loop-min-views: one loop links two components only when the
 // free-space check compared enough submaps on each side; with fewer it waits
 // for a second loop; a refused check refuses it as for two loops.

@@ -165,10 +165,18 @@ void MapServer::CheckMessage(const SubmapMessage& message) const {
                    "map server: submap ", id, " of agent '", a, "': field submap.keyframe ",
                    message.submap.keyframe, " is not one of its ", message.submap.frames.size(), " frames");
   if (message.features) {
-    const KeyframeFeatures& f = *message.features;
-    MAGIST3R_REQUIRE(f.orb.descriptors.size() == f.orb.keypoints.size() && f.points.size() == f.orb.keypoints.size(),
-                     "map server: submap ", id, " of agent '", a, "': field features has ", f.orb.keypoints.size(),
-                     " keypoints but ", f.orb.descriptors.size(), " descriptors and ", f.points.size(), " points");
+    MAGIST3R_REQUIRE(message.features->other_views.size() <= 7, "map server: submap ", id, " of agent '", a,
+                     "': field features.other_views has ", message.features->other_views.size(),
+                     " views, at most 7");
+    for (int v = 0; v < message.features->NumViews(); ++v) {
+      const KeyframeFeatures& f = message.features->View(v);
+      const std::string field = v == 0 ? "features" : StrCat("features.other_views[", v - 1, "]");
+      MAGIST3R_REQUIRE(f.orb.descriptors.size() == f.orb.keypoints.size() && f.points.size() == f.orb.keypoints.size(),
+                       "map server: submap ", id, " of agent '", a, "': field ", field, " has ", f.orb.keypoints.size(),
+                       " keypoints but ", f.orb.descriptors.size(), " descriptors and ", f.points.size(), " points");
+      MAGIST3R_REQUIRE(v == 0 || f.other_views.empty(), "map server: submap ", id, " of agent '", a, "': field ",
+                       field, " has other views of its own");
+    }
     MAGIST3R_REQUIRE(message.descriptor.dimension == detector_->descriptor().dimension() &&
                          (message.descriptor.indices.empty() ||
                           message.descriptor.indices.size() == message.descriptor.values.size()),
@@ -339,6 +347,7 @@ bool MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
   loop.source_agent = AgentIndex(rec.candidate_agent);
   loop.reference_depth = reference_depth;
   loop.id = record;
+  loop.from_other_views = rec.query_view != 0 || rec.candidate_view != 0;
   const LinkDecision d = linker_.AddLoop(
       loop, [this](int f, int m, const Sim3d& T, int fn, int mn) { return ValidateLink(f, m, T, fn, mn); });
   rec.free_space_violation = d.check.violation;
@@ -465,7 +474,9 @@ void MapServer::RefineOnClouds(DetectedLoop* d, LoopRecord* rec) {
     LoopVerification v = d->verification;
     v.query_submap_from_candidate_submap = a.target_from_source;
     v.information = a.information;
-    if (CheckLoopDenseConsistency(*e.query_keyframe->features, *e.candidate_keyframe->features,
+    // The dense check of the views the feature estimate came from.
+    if (CheckLoopDenseConsistency(e.query_keyframe->features->View(v.query_view),
+                                  e.candidate_keyframe->features->View(v.candidate_view),
                                   options_.loop.verification, &v)) {
       rec->icp_correction_deg = RotationAngle(a.target_from_source.rotation, initial.rotation) * 180 / M_PI;
       rec->icp_refined = true;
@@ -579,6 +590,8 @@ void MapServer::Process(SubmapMessage message) {
     rec.verified = d.verification.verified;
     rec.failure = d.verification.failure;
     rec.inliers = d.verification.num_inliers;
+    rec.query_view = d.verification.query_view;
+    rec.candidate_view = d.verification.candidate_view;
     rec.cloud_verified = d.verification.verified && d.verification.from_clouds;
     if (rec.verified) report_.verified++;
     const int record = static_cast<int>(report_.loops.size());

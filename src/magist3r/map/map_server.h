@@ -152,6 +152,9 @@ struct LoopRecord {
   std::string failure;
   Sim3d query_from_candidate;
   int inliers = 0;
+  // The views of the two submaps the estimate came from (0 0: the keyframes;
+  // see OrbOptions::views).
+  int query_view = 0, candidate_view = 0;
   bool cloud_verified = false;  // verified by cloud verification (see the options)
   // ICP refinement (loop_icp_refine): whether it replaced the feature
   // estimate, the rotation it changed (degrees; -1: not run), or why not.

@@ -363,6 +363,20 @@ TEST(MapServer, BadRemoteInputIsRefusedWithTheFieldNamedAndNothingAcceptedIsLost
   bad = m[1];
   bad.agent = bad.submap.agent = "stranger";
   ExpectRefused(server, bad, "unregistered agent 'stranger'");
+  {
+    // Another view (--loop-views) with a point missing, or with views of its own.
+    bad = m[1];
+    KeyframeFeatures f = ExtractKeyframeFeatures(bad.submap, OrbOptions());
+    bad.descriptor = CreateGlobalDescriptor({})->Compute(bad.submap, f);
+    f.other_views = {f, f};
+    f.other_views[1].points.pop_back();
+    bad.features = std::make_shared<const KeyframeFeatures>(f);
+    ExpectRefused(server, bad, "field features.other_views[1] has");
+    f.other_views[1] = f.other_views[0];
+    f.other_views[0].other_views = {f.other_views[1]};
+    bad.features = std::make_shared<const KeyframeFeatures>(f);
+    ExpectRefused(server, bad, "field features.other_views[0] has other views of its own");
+  }
   EXPECT_THROW(server.RegisterAgent("agent_0"), Error);
   for (std::size_t i = 1; i < m.size(); ++i) server.Submit(m[i]);
   server.FinishAgent("agent_0");

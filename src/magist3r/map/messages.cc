@@ -13,12 +13,14 @@ SubmapMessage MakeSubmapMessage(const AgentMap& map, int index, const MessageOpt
   // Only what the server uses travels: the keyframe's dense data, not every
   // frame's; with the features computed here, only the keyframe's depth.
   m.submap = map.submap(index);
-  m.submap.DropDenseExceptKeyframe();
   if (options.descriptor) {
+    // Before the other frames' dense data goes: the features of its other
+    // views (OrbOptions::views) come from them.
     auto features = std::make_shared<const KeyframeFeatures>(ExtractKeyframeFeatures(m.submap, options.orb));
     m.descriptor = options.descriptor->Compute(m.submap, *features);
     m.features = std::move(features);
   }
+  m.submap.DropDenseExceptKeyframe();
   if (!options.keyframe_dense && m.features) {
     m.submap.KeepKeyframeDepthOnly();
     const int w = options.keyframe_depth_width;
@@ -43,9 +45,11 @@ std::size_t MessageBytes(const SubmapMessage& m) {
   std::size_t bytes = m.submap.MemoryBytes() + sizeof(SubmapMessage);
   bytes += m.descriptor.indices.size() * sizeof(std::uint32_t) + m.descriptor.values.size() * sizeof(float);
   if (m.features) {
-    const KeyframeFeatures& f = *m.features;
-    bytes += f.orb.keypoints.size() * (sizeof(Eigen::Vector2f) + sizeof(float) + sizeof(OrbDescriptor)) +
-             f.points.size() * sizeof(Eigen::Vector3f) + f.coarse_depth.data.size() * sizeof(float);
+    for (int i = 0; i < m.features->NumViews(); ++i) {
+      const KeyframeFeatures& f = m.features->View(i);
+      bytes += f.orb.keypoints.size() * (sizeof(Eigen::Vector2f) + sizeof(float) + sizeof(OrbDescriptor)) +
+               f.points.size() * sizeof(Eigen::Vector3f) + f.coarse_depth.data.size() * sizeof(float);
+    }
   }
   return bytes;
 }

@@ -279,12 +279,20 @@ nlohmann::json ServerJson(const MapServer& server) {
   const MapServerReport& r = server.report();
   // Per agent, the keyframe (sequence frame index) of each submap: what the
   // loops' submap ids refer to (magist3r eval scores the loops with it).
-  nlohmann::json keyframes = nlohmann::json::object();
+  // And the first and last frame of each submap's window (magist3r eval also
+  // scores loops by any views of the two windows).
+  nlohmann::json keyframes = nlohmann::json::object(), window_ends = nlohmann::json::object();
   for (const std::string& agent : server.agents()) {
     const AgentMap& map = server.agent_map(agent);
     nlohmann::json k = nlohmann::json::array();
-    for (int s = 0; s < map.NumSubmaps(); ++s) k.push_back(map.submap(s).Keyframe().frame);
+    nlohmann::json w = nlohmann::json::array();
+    for (int s = 0; s < map.NumSubmaps(); ++s) {
+      const Submap& submap = map.submap(s);
+      k.push_back(submap.Keyframe().frame);
+      w.push_back({submap.frames.front().frame, submap.frames.back().frame});
+    }
     keyframes[agent] = k;
+    window_ends[agent] = w;
   }
   // Where each submap's keyframe camera is (world frame for the world
   // component, the component's own frame otherwise) and its component: the
@@ -313,6 +321,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"free_space_violation", l.free_space_violation},
                      {"free_space_worst_view", l.free_space_worst_view},
                      {"inliers", l.inliers},
+                     {"views", {l.query_view, l.candidate_view}},
                      {"cloud_verified", l.cloud_verified},
                      {"icp_refined", l.icp_refined},
                      {"icp_correction_deg", l.icp_correction_deg},
@@ -390,6 +399,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"last_optimization", r.optimizations > 0 ? r.last_optimization.BriefReport() : ""},
           {"components", r.components},
           {"keyframes", keyframes},
+          {"window_ends", window_ends},
           {"loops", loops}};
 }
 

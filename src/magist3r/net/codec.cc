@@ -405,6 +405,7 @@ void EncodeFeatures(const KeyframeFeatures& f, v1::KeyframeFeatures* out) {
   EncodeImage(f.coarse_depth, out->mutable_coarse_depth());
   EncodeCamera(f.coarse_camera, out->mutable_coarse_camera());
   out->set_metric_scale(f.metric_scale);
+  for (const KeyframeFeatures& v : f.other_views) EncodeFeatures(v, out->add_other_views());
 }
 
 KeyframeFeatures DecodeFeatures(const v1::KeyframeFeatures& in, const DecodeLimits& limits) {
@@ -445,6 +446,19 @@ KeyframeFeatures DecodeFeatures(const v1::KeyframeFeatures& in, const DecodeLimi
       MAGIST3R_REQUIRE(std::isfinite(v) && v >= 0, "features.coarse_depth: values must be finite and >= 0, got ", v);
   }
   f.metric_scale = in.metric_scale();
+  MAGIST3R_REQUIRE(in.other_views_size() <= 7, "features.other_views: at most 7 (8 views a submap), got ",
+                   in.other_views_size());
+  for (int i = 0; i < in.other_views_size(); ++i) {
+    const v1::KeyframeFeatures& v = in.other_views(i);
+    MAGIST3R_REQUIRE(v.other_views_size() == 0, "features.other_views[", i, "]: a view has no other views of its own");
+    MAGIST3R_REQUIRE(v.metric_scale() == in.metric_scale(), "features.other_views[", i,
+                     "].metric_scale: must equal the keyframe's");
+    try {
+      f.other_views.push_back(DecodeFeatures(v, limits));
+    } catch (const Error& e) {
+      throw Error(StrCat("features.other_views[", i, "]: ", e.what()));
+    }
+  }
   return f;
 }
 
@@ -674,6 +688,7 @@ void EncodeOrbOptions(const OrbOptions& o, v1::OrbOptions* out) {
   out->set_fast_threshold(o.fast_threshold);
   out->set_edge_threshold(o.edge_threshold);
   out->set_coarse_depth_width(o.coarse_depth_width);
+  out->set_views(o.views);
 }
 
 OrbOptions DecodeOrbOptions(const v1::OrbOptions& in) {
@@ -684,6 +699,7 @@ OrbOptions DecodeOrbOptions(const v1::OrbOptions& in) {
   o.fast_threshold = in.fast_threshold();
   o.edge_threshold = in.edge_threshold();
   o.coarse_depth_width = in.coarse_depth_width();
+  o.views = in.views() == 0 ? 1 : in.views();
   return o;
 }
 

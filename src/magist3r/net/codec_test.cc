@@ -16,10 +16,11 @@ namespace magist3r::net {
 namespace {
 
 // The messages of one box-room agent, features computed on the agent's side.
-std::vector<SubmapMessage> Messages(bool keyframe_dense) {
+std::vector<SubmapMessage> Messages(bool keyframe_dense, int views = 1) {
   MessageOptions mo;
   mo.descriptor = CreateGlobalDescriptor({});
   mo.keyframe_dense = keyframe_dense;
+  mo.orb.views = views;
   return testing::BoxRoomAgentMessages(1, 24, mo)[0];
 }
 
@@ -152,7 +153,8 @@ TEST(Codec, BadSequenceDescriptionsAndFrameRepliesAreNamed) {
 
 TEST(Codec, SubmapMessagesSurviveTheWireUnchanged) {
   for (bool dense : {false, true}) {
-    const std::vector<SubmapMessage> messages = Messages(dense);
+    // Features of 3 views a submap (--loop-views 3) with the keyframe's depth alone.
+    const std::vector<SubmapMessage> messages = Messages(dense, dense ? 1 : 3);
     ASSERT_GE(messages.size(), 3u);
     for (const SubmapMessage& m : messages) {
       const SubmapMessage r = RoundTrip(m);
@@ -194,6 +196,15 @@ TEST(Codec, SubmapMessagesSurviveTheWireUnchanged) {
       EXPECT_EQ(r.features->orb.descriptors, m.features->orb.descriptors);
       EXPECT_EQ(r.features->coarse_depth.data, m.features->coarse_depth.data);
       EXPECT_EQ(r.features->points.size(), m.features->points.size());
+      ASSERT_EQ(r.features->NumViews(), m.features->NumViews());
+      if (!dense) EXPECT_GE(m.features->NumViews(), 2) << "submap " << m.submap.id;
+      for (int v = 1; v < m.features->NumViews(); ++v) {
+        EXPECT_EQ(r.features->View(v).orb.descriptors, m.features->View(v).orb.descriptors);
+        EXPECT_EQ(r.features->View(v).coarse_depth.data, m.features->View(v).coarse_depth.data);
+        EXPECT_LT((r.features->View(v).submap_from_cam.translation - m.features->View(v).submap_from_cam.translation)
+                      .norm(),
+                  1e-12);
+      }
       EXPECT_EQ(MessageBytes(r), MessageBytes(m));
     }
   }
@@ -201,10 +212,11 @@ TEST(Codec, SubmapMessagesSurviveTheWireUnchanged) {
 
 // Each corruption a remote agent could send, and the field the error names.
 TEST(Codec, EveryBadFieldIsNamed) {
-  const std::vector<SubmapMessage> messages = Messages(true);
+  const std::vector<SubmapMessage> messages = Messages(true, 3);
   v1::SubmitRequest good;
   EncodeSubmapMessage(messages[1], &good);
   ASSERT_NO_THROW(DecodeSubmapMessage(good));
+  ASSERT_GE(good.features().other_views_size(), 1);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   struct Case {
     const char* field;
@@ -232,6 +244,15 @@ TEST(Codec, EveryBadFieldIsNamed) {
       {"features.sizes", [](v1::SubmitRequest& r) { r.mutable_features()->mutable_sizes()->RemoveLast(); }},
       {"features.descriptors", [](v1::SubmitRequest& r) { r.mutable_features()->add_descriptors(7); }},
       {"features.coarse_depth", [](v1::SubmitRequest& r) { r.mutable_features()->mutable_coarse_depth()->set_data(0, -1.0f); }},
+      {"features.other_views[0]: features.sizes",
+       [](v1::SubmitRequest& r) { r.mutable_features()->mutable_other_views(0)->mutable_sizes()->RemoveLast(); }},
+      {"features.other_views[0]: a view has no other views",
+       [](v1::SubmitRequest& r) {
+         auto* f = r.mutable_features();
+         *f->mutable_other_views(0)->add_other_views() = f->other_views(0);
+       }},
+      {"features.other_views[0].metric_scale",
+       [](v1::SubmitRequest& r) { r.mutable_features()->mutable_other_views(0)->set_metric_scale(!r.features().metric_scale()); }},
   };
   for (const Case& c : cases) {
     v1::SubmitRequest bad = good;
@@ -243,6 +264,25 @@ TEST(Codec, EveryBadFieldIsNamed) {
       EXPECT_NE(std::string(e.what()).find(c.field), std::string::npos) << c.field << " not in: " << e.what();
     }
   }
+}
+
+// What the server tells its agents to extract (hello): every ORB option and
+// the views per submap; a server that predates views sends 0, read as 1.
+TEST(Codec, OrbOptionsOfTheHelloRoundTrip) {
+  OrbOptions o;
+  o.max_features = 1500;
+  o.fast_threshold = 7;
+  o.coarse_depth_width = 48;
+  o.views = 3;
+  v1::OrbOptions p;
+  EncodeOrbOptions(o, &p);
+  const OrbOptions r = DecodeOrbOptions(p);
+  EXPECT_EQ(r.max_features, 1500);
+  EXPECT_EQ(r.fast_threshold, 7);
+  EXPECT_EQ(r.coarse_depth_width, 48);
+  EXPECT_EQ(r.views, 3);
+  p.clear_views();
+  EXPECT_EQ(DecodeOrbOptions(p).views, 1);
 }
 
 TEST(Codec, PoseUpdatesRoundTripAndMismatchedFlagsAreRefused) {

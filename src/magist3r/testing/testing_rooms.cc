@@ -108,7 +108,8 @@ std::vector<Rigid3d> CircleTrajectory(const Eigen::Vector3d& centre, double radi
 }
 
 std::vector<Submap> BuildSimulatedSubmaps(const AgentSequence& seq, const WindowOptions& wo,
-                                          const SimulatedSourceOptions& so, int first_id, int max_submaps) {
+                                          const SimulatedSourceOptions& so, int first_id, int max_submaps,
+                                          bool keep_window_ends) {
   const auto windows = PlanWindows(seq.NumFrames(), wo);
   SimulatedSource source(so);
   std::vector<Submap> out;
@@ -122,7 +123,11 @@ std::vector<Submap> BuildSimulatedSubmaps(const AgentSequence& seq, const Window
       in.rgb.push_back(seq.ReadRgb(f));
       in.depth.push_back(seq.ReadDepth(f));
     }
-    out.push_back(BuildSubmap(source.Predict(in), w, seq, {}, SubmapOptions(), first_id + w.index));
+    // The ends are what a pipeline keeps densely (the frames shared with the
+    // neighbouring windows) when the submap enters its agent's map.
+    std::vector<int> keep;
+    if (keep_window_ends) keep = {w.frames.front(), w.frames.back()};
+    out.push_back(BuildSubmap(source.Predict(in), w, seq, keep, SubmapOptions(), first_id + w.index));
   }
   return out;
 }

@@ -49,10 +49,11 @@ std::vector<Rigid3d> CircleTrajectory(const Eigen::Vector3d& centre, double radi
                                       double arc, int num_frames, double yaw_offset = 0.9);
 
 // Cuts `seq` into windows and predicts each with the simulated source.
-// Submap ids are first_id, first_id + 1, ...; only keyframes keep dense data.
+// Submap ids are first_id, first_id + 1, ...; only keyframes keep dense data
+// (keep_window_ends: each window's first and last frame too).
 std::vector<Submap> BuildSimulatedSubmaps(const AgentSequence& seq, const WindowOptions& windows,
                                           const SimulatedSourceOptions& source, int first_id = 0,
-                                          int max_submaps = -1);
+                                          int max_submaps = -1, bool keep_window_ends = false);
 
 // Ground truth world_from_submap of a simulated submap: the window's first
 // camera, with the submap's scale recovered from its keyframe depth.
