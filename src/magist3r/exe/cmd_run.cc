@@ -525,6 +525,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--free-space-depth-width", o.server.free_space.depth_width,
                   "Link validation: keyframe depth maps travel and are compared at most this wide (0 = as predicted)")
       ->capture_default_str();
+  cmd->add_option("--free-space-other-views", o.server.free_space.use_other_views,
+                  "Link validation: also compare in the other views of each submap (--loop-views; their coarse "
+                  "depth), true or false")
+      ->capture_default_str();
   cmd->add_option("--free-space-min-confidence-quantile", o.server.free_space.min_confidence_quantile,
                   "Link validation: only points at or above this quantile of their submap's confidence (0 = all)")
       ->capture_default_str();

@@ -395,6 +395,39 @@ TEST(LinkValidator, RefusesALinkThatPutsPointsInFreeSpace) {
   EXPECT_NE(bad.failure.find("contradict"), std::string::npos);
 }
 
+// --loop-views: a submap's other views (their coarse depth in its features)
+// are views of the free-space check too. The moved wall sits 1 m in front of
+// the fixed keyframe's wall: refused either way. With the keyframe's depth
+// gone, only the other view (the same wall, seen from 0.5 m to the side)
+// can refuse it, and does so only when the other views take part.
+TEST(LinkValidator, OtherViewsOfASubmapTakePart) {
+  Submap wall = Wall();
+  const Submap moved_wall = Wall();
+  KeyframeFeatures f;
+  f.submap_from_cam = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.5, 0, 0));
+  KeyframeFeatures side = f;
+  side.coarse_camera = wall.frames[0].camera;
+  side.coarse_depth = DepthImage(32, 24, 1, 2.0f);
+  f.other_views = {side};
+  const Sim3d closer(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, -1));
+  const std::vector<LinkView> moved{{&moved_wall, Sim3d()}};
+  LinkValidatorOptions on, off;
+  off.use_other_views = false;
+  const LinkValidation both = LinkValidator(on).Validate({{&wall, Sim3d(), &f}}, moved, closer, Eigen::Vector3d::Zero(),
+                                                          Eigen::Vector3d::Zero());
+  EXPECT_FALSE(both.ok);
+  EXPECT_EQ(both.other_views, 1);
+  wall.dense[0].depth = DepthImage();  // the keyframe's depth did not travel
+  const LinkValidation only_other = LinkValidator(on).Validate({{&wall, Sim3d(), &f}}, moved, closer,
+                                                                Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  EXPECT_FALSE(only_other.ok);
+  EXPECT_GT(only_other.violation, 0.2);
+  const LinkValidation without = LinkValidator(off).Validate({{&wall, Sim3d(), &f}}, moved, closer,
+                                                             Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero());
+  EXPECT_EQ(without.other_views, 0);
+  EXPECT_LT(without.violation, only_other.violation);
+}
+
 TEST(LinkValidator, CostIsBoundedByTheViewsNearestTheLoop) {
   const Submap wall = Wall();
   LinkValidatorOptions o;

@@ -52,7 +52,7 @@ std::vector<LinkView> Nearest(const std::vector<LinkView>& views, const Eigen::V
     std::sort(order.begin(), order.end());
   }
   std::vector<LinkView> out;
-  for (int i : order) out.push_back({views[i].submap, T * views[i].world_from_submap});
+  for (int i : order) out.push_back({views[i].submap, T * views[i].world_from_submap, views[i].features});
   return out;
 }
 
@@ -68,14 +68,17 @@ float ConfidenceFloor(const PointCloud& cloud, double quantile) {
 
 // Every point of `points` against every view of `views`: one count per view,
 // appended to `per_view`.
+// (With other_views, also into each view's other views; their count is
+// added to *other_views.)
 void Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views, double tolerance,
-             int max_points, double quantile, std::vector<DepthConsistency>* per_view) {
+             int max_points, double quantile, bool other_views, std::vector<DepthConsistency>* per_view,
+             int* num_other_views) {
   std::vector<float> floors;
   for (const LinkView& p : points) floors.push_back(ConfidenceFloor(p.submap->points, quantile));
-  for (const LinkView& v : views) {
-    const DenseFrame* kf = v.submap->Dense(v.submap->Keyframe().frame);
-    if (kf == nullptr || kf->depth.empty()) continue;
-    const Sim3d cam_from_world = (v.world_from_submap * Sim3d(kf->submap_from_cam)).Inverse();
+  // One depth map (camera, its pose in the view's submap) against every point.
+  auto project = [&](const LinkView& v, const PinholeCamera& camera, const Rigid3d& submap_from_cam,
+                     const DepthImage& depth) {
+    const Sim3d cam_from_world = (v.world_from_submap * Sim3d(submap_from_cam)).Inverse();
     DepthConsistency view;
     for (std::size_t j = 0; j < points.size(); ++j) {
       const PointCloud& cloud = points[j].submap->points;
@@ -84,10 +87,20 @@ void Project(const std::vector<LinkView>& points, const std::vector<LinkView>& v
       const std::size_t step = std::max<std::size_t>(1, cloud.size() / max_points);
       for (std::size_t i = 0; i < cloud.size(); i += step) {
         if (filter && cloud.confidence[i] < floors[j]) continue;
-        view.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), kf->camera, kf->depth, tolerance));
+        view.Add(CompareWithDepth(to_cam * cloud.points[i].cast<double>(), camera, depth, tolerance));
       }
     }
     per_view->push_back(view);
+  };
+  for (const LinkView& v : views) {
+    const DenseFrame* kf = v.submap->Dense(v.submap->Keyframe().frame);
+    if (kf != nullptr && !kf->depth.empty()) project(v, kf->camera, kf->submap_from_cam, kf->depth);
+    if (!other_views || v.features == nullptr) continue;
+    for (const KeyframeFeatures& o : v.features->other_views) {
+      if (o.coarse_depth.empty()) continue;
+      project(v, o.coarse_camera, o.submap_from_cam, o.coarse_depth);
+      ++*num_other_views;
+    }
   }
 }
 
@@ -100,13 +113,15 @@ LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const
   const std::vector<LinkView> m = Nearest(moved, moved_anchor, options_.max_views, T);
   const double q = options_.min_confidence_quantile;
   std::vector<DepthConsistency> per_view;
-  Project(m, f, options_.tolerance, options_.max_points_per_submap, q, &per_view);
-  Project(f, m, options_.tolerance, options_.max_points_per_submap, q, &per_view);
+  int other = 0;
+  Project(m, f, options_.tolerance, options_.max_points_per_submap, q, options_.use_other_views, &per_view, &other);
+  Project(f, m, options_.tolerance, options_.max_points_per_submap, q, options_.use_other_views, &per_view, &other);
   DepthConsistency c;  // pooled
   for (const DepthConsistency& v : per_view) c.Add(v);
   LinkValidation out;
   out.views_fixed = static_cast<int>(f.size());
   out.views_moved = static_cast<int>(m.size());
+  out.other_views = other;
   out.comparable = c.Comparable();
   out.violation = c.ViolationRatio();
   for (const DepthConsistency& v : per_view)

@@ -19,6 +19,7 @@
 
 #include "magist3r/frontend/submap.h"
 #include "magist3r/geometry/sim3d.h"
+#include "magist3r/loop/orb_features.h"
 
 namespace magist3r {
 
@@ -54,6 +55,11 @@ struct LinkValidatorOptions {
   // comparison's 3x3 neighbourhood still spans a few centimetres at room
   // depths, and a 518 x 388 keyframe's depth costs a quarter of the bytes.
   int depth_width = 256;
+  // Also project into the other views of each submap (LinkView::features,
+  // their coarse depth maps; several views per submap, OrbOptions::views):
+  // a look-alike place has more chances to contradict itself early, when
+  // each side has few submaps.
+  bool use_other_views = true;
   void Check() const;
 };
 
@@ -61,6 +67,9 @@ struct LinkValidatorOptions {
 struct LinkView {
   const Submap* submap = nullptr;
   Sim3d world_from_submap;
+  // The submap's loop features, when their other views (coarse depth in the
+  // submap frame) should take part as views too; may be null.
+  const KeyframeFeatures* features = nullptr;
 };
 
 struct LinkValidation {
@@ -70,6 +79,7 @@ struct LinkValidation {
   // The largest share of one view (with min_view_points comparable points).
   double worst_view_violation = 0;
   int views_fixed = 0, views_moved = 0;  // submaps that took part per side
+  int other_views = 0;  // other views (LinkValidatorOptions::use_other_views) that took part
   std::string failure;
 };
 

@@ -316,7 +316,11 @@ int MapServer::AgentIndex(const std::string& agent) const {
 }
 
 LinkView MapServer::ViewOf(int node) const {
-  return {&maps_.at(nodes_[node].agent).submap(nodes_[node].submap), graph_.WorldFromNode(node)};
+  LinkView v{&maps_.at(nodes_[node].agent).submap(nodes_[node].submap), graph_.WorldFromNode(node)};
+  // The other views of its loop features (--loop-views) take part too.
+  const KeyframeEntry* e = detector_->database().Find(nodes_[node].agent, nodes_[node].submap);
+  if (e != nullptr && e->features) v.features = e->features.get();
+  return v;
 }
 
 LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
