@@ -238,6 +238,20 @@ TEST(ComponentLinker, ARefusedLinkLeavesTheComponentsApart) {
   EXPECT_EQ(linker.NumPending(), 0) << "the refused clique does not come back";
 }
 
+// A link validator whose check compared `fixed` and `moved` submaps a side
+// and accepts (ok) or refuses.
+std::function<LinkCheck(int, int, const Sim3d&, int, int)> ViewsCheck(int fixed, int moved, bool ok = true) {
+  return [=](int, int, const Sim3d&, int, int) {
+    LinkCheck c;
+    c.ok = ok;
+    c.violation = ok ? 0.01 : 0.6;
+    c.failure = ok ? "" : "free space";
+    c.views_fixed = fixed;
+    c.views_moved = moved;
+    return c;
+  };
+}
+
 // --link-min-views: consistent loops, one of them verified on views other
 // than the keyframes, link only when the free-space check compared enough
 // submaps on each side; with fewer they wait, and the next loop between the
@@ -245,15 +259,7 @@ TEST(ComponentLinker, ARefusedLinkLeavesTheComponentsApart) {
 TEST(ComponentLinker, ALinkOnOtherViewsWaitsForEnoughViewsOnEachSide) {
   ComponentLinkerOptions o;
   o.link_min_views = 4;
-  auto check = [](int fixed, int moved) {
-    return [=](int, int, const Sim3d&, int, int) {
-      LinkCheck c;
-      c.ok = true;
-      c.views_fixed = fixed;
-      c.views_moved = moved;
-      return c;
-    };
-  };
+  const auto check = [](int fixed, int moved) { return ViewsCheck(fixed, moved); };
   TwoAgents s;
   ComponentLinker linker(o, &s.graph);
   linker.SetWorldNode(0);
@@ -288,17 +294,7 @@ TEST(ComponentLinker, ALinkOnOtherViewsWaitsForEnoughViewsOnEachSide) {
 TEST(ComponentLinker, ASingleLoopLinksOnlyWithEnoughEvidence) {
   ComponentLinkerOptions o;
   o.single_loop_min_views = 3;
-  auto check = [](int fixed, int moved, bool ok = true) {
-    return [=](int, int, const Sim3d&, int, int) {
-      LinkCheck c;
-      c.ok = ok;
-      c.violation = ok ? 0.01 : 0.6;
-      c.failure = ok ? "" : "free space";
-      c.views_fixed = fixed;
-      c.views_moved = moved;
-      return c;
-    };
-  };
+  const auto check = [](int fixed, int moved, bool ok = true) { return ViewsCheck(fixed, moved, ok); };
   {
     TwoAgents s;
     ComponentLinker linker(o, &s.graph);
