@@ -527,7 +527,7 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--free-space-other-views", o.server.free_space.use_other_views,
                   "Link validation: also compare in the other views of each submap (--loop-views; their coarse "
-                  "depth), true or false")
+                  "depth), true or false (off by default: docs/benchmarks.md, \"Several views per submap\")")
       ->capture_default_str();
   cmd->add_option("--free-space-min-confidence-quantile", o.server.free_space.min_confidence_quantile,
                   "Link validation: only points at or above this quantile of their submap's confidence (0 = all)")

@@ -408,7 +408,7 @@ TEST(LinkValidator, OtherViewsOfASubmapTakePart) {
   const Sim3d closer(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, -1));
   const std::vector<LinkView> moved{{&moved_wall, Sim3d()}};
   LinkValidatorOptions on, off;
-  off.use_other_views = false;
+  on.use_other_views = true;
   const LinkValidation both = LinkValidator(on).Validate({{&wall, Sim3d(), &f}}, moved, closer, Eigen::Vector3d::Zero(),
                                                           Eigen::Vector3d::Zero());
   EXPECT_FALSE(both.ok);

@@ -56,10 +56,12 @@ struct LinkValidatorOptions {
   // depths, and a 518 x 388 keyframe's depth costs a quarter of the bytes.
   int depth_width = 256;
   // Also project into the other views of each submap (LinkView::features,
-  // their coarse depth maps; several views per submap, OrbOptions::views):
-  // a look-alike place has more chances to contradict itself early, when
-  // each side has few submaps.
-  bool use_other_views = true;
+  // their coarse depth maps; several views per submap, OrbOptions::views),
+  // so that a look-alike place has more chances to contradict itself early,
+  // when each side has few submaps. Off: on the tuning split (--loop-views
+  // 3) it refused one true apartment link and none of the look-alike links
+  // it was meant for (docs/benchmarks.md, "Several views per submap").
+  bool use_other_views = false;
   void Check() const;
 };
 
