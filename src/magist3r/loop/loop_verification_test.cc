@@ -231,7 +231,7 @@ TEST(VerifyLoop, OtherViewsOfTheSubmapsVerifyWhereTheKeyframesDoNot) {
 // The estimate of the winning pair must agree with the other pairs of views
 // that overlap: a candidate whose other views saw different depths there
 // (as a look-alike place would) is refused.
-TEST(VerifyLoop, TheWinningViewsEstimateMustAgreeWithEveryOverlappingPair) {
+TEST(VerifyLoop, TheWinningViewsEstimateMustAgreeWithTheOtherOverlappingPairs) {
   const EndsAgents& e = BoxRoomAgentsWithEnds();
   OrbOptions three;
   three.views = 3;
