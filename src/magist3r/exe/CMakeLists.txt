@@ -46,7 +46,7 @@ if(MAGIST3R_BUILD_TESTS)
     magist3r_test(${t} SOURCES ${t}.cc DEPS magist3r_cli_test_util nlohmann_json::nlohmann_json)
     add_dependencies(${t} magist3r)
   endforeach()
-  magist3r_test(net_cli_test SOURCES net_cli_test.cc DEPS magist3r_cli_test_util magist3r_store magist3r_io nlohmann_json::nlohmann_json)
+  magist3r_test(net_cli_test SOURCES net_cli_test.cc DEPS magist3r_cli_test_util magist3r_store magist3r_net magist3r_io nlohmann_json::nlohmann_json)
   add_dependencies(net_cli_test magist3r)
   magist3r_test(viewer_browser_test SOURCES viewer_browser_test.cc
     DEPS magist3r_cli_test_util magist3r_io nlohmann_json::nlohmann_json ${OpenCV_LIBS})

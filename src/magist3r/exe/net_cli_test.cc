@@ -12,6 +12,7 @@
 
 #include "magist3r/exe/cli_test_util.h"
 #include "magist3r/io/trajectory.h"
+#include "magist3r/net/magist3r.pb.h"
 #include "magist3r/store/map_store.h"
 
 namespace magist3r::clitest {
@@ -34,7 +35,7 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   const std::string store = dir / "map.db", port_file = dir / "port";
   auto server = std::make_unique<BackgroundMagist3r>(
       std::vector<std::string>{"server", "--listen", "127.0.0.1:0", "--port-file", port_file, "--store", store, "--out",
-                               dir / "out", "--agents", "2", "--world-agent", "agent_0", "--quiet"},
+                               dir / "out", "--agents", "2", "--world-agent", "agent_0", "--loop-views", "3", "--quiet"},
       dir / "server1.log");
   ASSERT_TRUE(WaitForFile(port_file, 60)) << ReadFile(dir / "server1.log");
   const std::string port = ReadPortFile(port_file);
@@ -64,7 +65,7 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the agents meet a dead server
   server = std::make_unique<BackgroundMagist3r>(
       std::vector<std::string>{"server", "--listen", "127.0.0.1:" + port, "--store", store, "--out", dir / "out",
-                               "--agents", "2", "--quiet"},
+                               "--agents", "2", "--loop-views", "3", "--quiet"},
       dir / "server2.log");
   agents[1] = std::make_unique<BackgroundMagist3r>(
       std::vector<std::string>{"agent", "--server", "127.0.0.1:" + port, "--dataset", dir / "scene", "--agent",
@@ -92,6 +93,24 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   // --world-agent: agent_0 defines the world frame whoever connects first.
   EXPECT_TRUE(run["agents"]["agent_0"]["in_world"].get<bool>());
   EXPECT_TRUE(std::filesystem::exists(dir / "out/agent_0.tum"));
+  // --loop-views 3 reached the agents in the hello: every stored message
+  // holds the features of its window's other views (the first submap of an
+  // agent has no earlier window to share a frame with, but still its last
+  // frame), and they came back from the store after the restart.
+  int stored = 0, with_views = 0;
+  {
+    MapStore s(store);
+    s.ForEachSubmap([&](const std::string&, int, const std::string& bytes) {
+      v1::SubmitRequest r;
+      ASSERT_TRUE(r.ParseFromString(bytes));
+      ++stored;
+      with_views += r.features().other_views_size() >= 1;
+    });
+  }
+  EXPECT_EQ(stored, made);
+  EXPECT_EQ(with_views, stored);
+  ASSERT_TRUE(run["server"]["window_ends"].is_object()) << run["server"].dump();
+  for (const auto& l : run["server"]["loops"]) EXPECT_EQ(l["views"].size(), 2u) << l.dump();
 }
 
 TEST(NetworkCli, BadOptionsAndBadPeersAreNamed) {
