@@ -252,6 +252,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"loop_guided_min_inliers", opt.server.loop.verification.guided_min_inliers},
       {"orb_features", opt.server.loop.orb.max_features},
       {"loop_views", opt.server.loop.orb.views},
+      {"link_min_views", opt.server.linker.link_min_views},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};

@@ -251,6 +251,7 @@ void ServerCommand(const ServerArgs& a) {
                                        {"server_max_wait", a.max_wait}, {"inbox_capacity", a.inbox_capacity},
                                        {"dataset", a.dataset}, {"world_agent", a.world_agent},
                                        {"agent_order", a.agent_order}, {"descriptor", a.descriptor},
+                                       {"loop_views", a.loop_views}, {"link_min_views", a.link_min_views},
                                        {"salad_weights", a.salad_weights},
                                        {"max_submits_per_second", a.max_submits_per_second},
                                        {"rate_limited_calls", service.rate_limited_calls()},

@@ -109,6 +109,7 @@ TEST(NetworkCli, AServerKilledMidRunTakesUpItsStoreAndTheAgentsFinish) {
   }
   EXPECT_EQ(stored, made);
   EXPECT_EQ(with_views, stored);
+  EXPECT_EQ(run["options"]["loop_views"], 3);
   ASSERT_TRUE(run["server"]["window_ends"].is_object()) << run["server"].dump();
   for (const auto& l : run["server"]["loops"]) EXPECT_EQ(l["views"].size(), 2u) << l.dump();
 }
