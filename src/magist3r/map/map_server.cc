@@ -317,7 +317,9 @@ int MapServer::AgentIndex(const std::string& agent) const {
 
 LinkView MapServer::ViewOf(int node) const {
   LinkView v{&maps_.at(nodes_[node].agent).submap(nodes_[node].submap), graph_.WorldFromNode(node)};
-  // The other views of its loop features (--loop-views) take part too.
+  // The other views of its loop features (--loop-views) take part when the
+  // check is asked to use them; otherwise the database is not looked up.
+  if (!options_.free_space.use_other_views) return v;
   const KeyframeEntry* e = detector_->database().Find(nodes_[node].agent, nodes_[node].submap);
   if (e != nullptr && e->features) v.features = e->features.get();
   return v;
