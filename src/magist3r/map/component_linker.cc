@@ -253,6 +253,42 @@ LinkDecision ComponentLinker::UndoRefutedLink(int index) {
 LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validator& validate) {
   MAGIST3R_CHECK(loop.edge.target < static_cast<int>(parent_.size()) &&
                  loop.edge.source < static_cast<int>(parent_.size()));
+  loops_.push_back({loop, Status::kPending});
+  return Decide(static_cast<int>(loops_.size()) - 1, validate, /*final=*/false);
+}
+
+int ComponentLinker::ComponentSize(int root) const {
+  int n = 0;
+  for (int i = 0; i < static_cast<int>(parent_.size()); ++i) n += Find(i) == root;
+  return n;
+}
+
+std::vector<std::pair<int, LinkDecision>> ComponentLinker::RetryDeferred(const Validator& validate, bool final) {
+  std::vector<std::pair<int, LinkDecision>> out;
+  for (int i = 0; i < static_cast<int>(loops_.size()); ++i) {
+    if (loops_[i].deferred_views < 0 || loops_[i].status != Status::kPending) continue;
+    const int rt = Find(loops_[i].loop.edge.target), rs = Find(loops_[i].loop.edge.source);
+    if (rt == rs) {
+      // Linked meanwhile by other loops: it waits as any pending loop of a
+      // linked pair (the next loop of its two agents reconsiders it).
+      loops_[i].deferred_views = -1;
+      continue;
+    }
+    if (!final && std::min(ComponentSize(rt), ComponentSize(rs)) <= loops_[i].deferred_views) continue;
+    LinkDecision d = Decide(i, validate, final);
+    out.emplace_back(loops_[i].loop.id, std::move(d));
+  }
+  return out;
+}
+
+int ComponentLinker::NumDeferred() const {
+  int n = 0;
+  for (const Stored& s : loops_) n += s.deferred_views >= 0 && s.status == Status::kPending;
+  return n;
+}
+
+LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool final) {
+  const InterAgentLoop loop = loops_[index].loop;
   LinkDecision d;
   const int rt = Find(loop.edge.target), rs = Find(loop.edge.source);
   const bool linked = rt == rs;
@@ -262,7 +298,7 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
   for (int i = static_cast<int>(loops_.size()) - 1;
        i >= 0 && static_cast<int>(set.size()) + 1 < options_.max_loops_per_pair; --i) {
     const Stored& s = loops_[i];
-    if (s.status == Status::kRejected) continue;
+    if (i == index || s.status == Status::kRejected) continue;
     const int t = Find(s.loop.edge.target), u = Find(s.loop.edge.source);
     bool same;
     if (!linked)
@@ -274,8 +310,7 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
     if (same) set.push_back(i);
   }
   std::reverse(set.begin(), set.end());
-  loops_.push_back({loop, Status::kPending});
-  set.push_back(static_cast<int>(loops_.size()) - 1);
+  set.push_back(index);
   const int n = static_cast<int>(set.size());
   const int self = n - 1;
   std::vector<std::uint64_t> adj(n, 0);
@@ -291,7 +326,8 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
   const std::uint64_t without = MaximumClique(adj, all & ~self_bit);
   d.clique = std::popcount(with);
   d.contradicted = std::popcount(without);
-  Stored& mine = loops_.back();
+  Stored& mine = loops_[index];
+  mine.deferred_views = -1;
   auto enter_clique = [&] {
     for (std::uint64_t c = with; c != 0; c &= c - 1) {
       Stored& s = loops_[set[std::countr_zero(c)]];
@@ -349,8 +385,11 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
     // The loop's hypothesis moves the source's component onto the target's.
     d.check = validate ? validate(rt, rs, Hypothesis(loop.edge), loop.edge.target, loop.edge.source)
                        : LinkCheck{};
-    if (single && d.check.ok &&
-        std::min(d.check.views_fixed, d.check.views_moved) < options_.single_loop_min_views) {
+    // (At the end of the run every side holds all the views it will have:
+    // the minimum views no longer hold a link back.)
+    const int views = std::min(d.check.views_fixed, d.check.views_moved);
+    if (single && d.check.ok && !final && views < options_.single_loop_min_views) {
+      mine.deferred_views = views;
       d.outcome = LinkOutcome::kPending;
       d.reason = StrCat("PCM: ", d.clique, " consistent loop; a single-loop link needs ",
                         options_.single_loop_min_views, " submaps a side in the free-space check, it had ",
@@ -360,8 +399,9 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
     bool other_views = false;
     for (std::uint64_t c = with; c != 0; c &= c - 1)
       other_views = other_views || loops_[set[std::countr_zero(c)]].loop.from_other_views;
-    if (!single && validate && d.check.ok && options_.link_min_views > 0 && other_views &&
-        std::min(d.check.views_fixed, d.check.views_moved) < options_.link_min_views) {
+    if (!single && validate && d.check.ok && options_.link_min_views > 0 && other_views && !final &&
+        views < options_.link_min_views) {
+      mine.deferred_views = views;
       d.outcome = LinkOutcome::kPending;
       d.reason = StrCat("PCM: ", d.clique, " consistent loops, some on views other than the keyframes; a link needs ",
                         options_.link_min_views,

@@ -169,6 +169,18 @@ class ComponentLinker {
   // Decides about a verified, merged inter-agent loop (see the header).
   LinkDecision AddLoop(const InterAgentLoop& loop, const Validator& validate);
 
+  // Links held back for evidence (single_loop_min_views, link_min_views:
+  // the free-space check had too few submaps on a side) are proposed again
+  // once both sides have grown past the submaps that check compared, and,
+  // with `final` (the end of the run: no more views will come), on the views
+  // there are, without the minimum. Without this a deferred link waited for
+  // a new loop between the same two components, which a short visit never
+  // gives. Returns each retried loop's id (InterAgentLoop::id) with its new
+  // decision.
+  std::vector<std::pair<int, LinkDecision>> RetryDeferred(const Validator& validate, bool final);
+  // Loops whose link is held back for evidence (see RetryDeferred).
+  int NumDeferred() const;
+
   // Pairwise consistency of two loops under the graph's current poses.
   bool Consistent(const InterAgentLoop& a, const InterAgentLoop& b) const;
   // Whether the loop agrees with the current map (its two ends already in
@@ -193,7 +205,13 @@ class ComponentLinker {
   struct Stored {
     InterAgentLoop loop;
     Status status = Status::kPending;
+    // Its link was held back for evidence: the submaps a side the free-space
+    // check compared then (-1: not held back).
+    int deferred_views = -1;
   };
+  // Decides about loops_[index] (AddLoop, RetryDeferred).
+  LinkDecision Decide(int index, const Validator& validate, bool final);
+  int ComponentSize(int root) const;
   // A link, by the first nodes of the agent segments on each side when it
   // was made (a later submap belongs to the side of its segment).
   struct LinkRecord {

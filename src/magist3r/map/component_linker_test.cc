@@ -288,6 +288,65 @@ TEST(ComponentLinker, ALinkOnOtherViewsWaitsForEnoughViewsOnEachSide) {
   EXPECT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
 }
 
+// A link held back for evidence is proposed again without a new loop: once
+// its sides have more submaps than the free-space check compared (and
+// decided then on what the check says), and at the end of the run on the
+// views there are, without the minimum. While the sides have not grown it
+// is not checked again.
+TEST(ComponentLinker, AHeldBackLinkIsProposedAgainAsItsSidesGrowAndAtTheEnd) {
+  ComponentLinkerOptions o;
+  o.single_loop_min_views = 3;
+  const auto check = [](int fixed, int moved, bool ok = true) { return ViewsCheck(fixed, moved, ok); };
+  {
+    TwoAgents s;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 7), check(2, 5)).outcome, LinkOutcome::kPending);
+    EXPECT_EQ(linker.NumDeferred(), 1);
+    // Each side holds 6 submaps, more than the 2 compared: proposed again.
+    const auto retried = linker.RetryDeferred(check(4, 4), /*final=*/false);
+    ASSERT_EQ(retried.size(), 1u);
+    EXPECT_EQ(retried[0].first, 7);
+    EXPECT_EQ(retried[0].second.outcome, LinkOutcome::kLinked) << retried[0].second.reason;
+    EXPECT_TRUE(linker.SameComponent(0, TwoAgents::kPerAgent));
+    EXPECT_EQ(linker.NumDeferred(), 0);
+    EXPECT_TRUE(linker.RetryDeferred(check(4, 4), false).empty());
+  }
+  {
+    // Proposed again, the check refuses: the loop is out for good.
+    TwoAgents s;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, kLookAlike, 1), check(1, 1)).outcome, LinkOutcome::kPending);
+    const auto retried = linker.RetryDeferred(check(6, 6, false), false);
+    ASSERT_EQ(retried.size(), 1u);
+    EXPECT_EQ(retried[0].second.outcome, LinkOutcome::kRefused);
+    EXPECT_FALSE(linker.SameComponent(0, TwoAgents::kPerAgent));
+    EXPECT_EQ(linker.NumDeferred(), 0);
+    EXPECT_EQ(linker.NumPending(), 0);
+    EXPECT_TRUE(linker.RetryDeferred(check(6, 6), true).empty());
+  }
+  {
+    // Sides that cannot grow past what was compared: no retry until the end,
+    // where the minimum no longer applies.
+    o.single_loop_min_views = 10;
+    TwoAgents s;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    const int all = TwoAgents::kPerAgent;
+    ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 1), check(all, all)).outcome, LinkOutcome::kPending);
+    EXPECT_TRUE(linker.RetryDeferred(check(all, all), false).empty());
+    EXPECT_FALSE(linker.SameComponent(0, TwoAgents::kPerAgent));
+    const auto retried = linker.RetryDeferred(check(all, all), /*final=*/true);
+    ASSERT_EQ(retried.size(), 1u);
+    EXPECT_EQ(retried[0].second.outcome, LinkOutcome::kLinked) << retried[0].second.reason;
+    EXPECT_TRUE(linker.SameComponent(0, TwoAgents::kPerAgent));
+  }
+}
+
 // --single-loop-min-views: one loop links two components only when the
 // free-space check compared enough submaps on each side; with fewer it waits
 // for a second loop; a refused check refuses it as for two loops.

@@ -259,6 +259,8 @@ void MapServer::Finish() {
     thread_.join();
   }
   if (error_) std::rethrow_exception(error_);
+  // Links still held back for evidence are decided on every view there is.
+  RetryDeferredLinks(/*final=*/true);
   // The final optimisation, with the calibration report (each edge type's
   // variance factor) and, when asked, the informations recalibrated.
   if (options_.optimize && graph_.NumEdges() > 0) Optimize(/*final=*/true);
@@ -354,8 +356,30 @@ bool MapServer::HandleLinkingLoop(const PoseGraphEdge& edge, double reference_de
   loop.reference_depth = reference_depth;
   loop.id = record;
   loop.from_other_views = rec.query_view != 0 || rec.candidate_view != 0;
-  const LinkDecision d = linker_.AddLoop(
-      loop, [this](int f, int m, const Sim3d& T, int fn, int mn) { return ValidateLink(f, m, T, fn, mn); });
+  return ApplyLinkDecision(linker_.AddLoop(loop, LinkValidatorFn()), record);
+}
+
+ComponentLinker::Validator MapServer::LinkValidatorFn() const {
+  return [this](int f, int m, const Sim3d& T, int fn, int mn) { return ValidateLink(f, m, T, fn, mn); };
+}
+
+bool MapServer::RetryDeferredLinks(bool final) {
+  if (linker_.NumDeferred() == 0) return false;
+  bool entered = false;
+  for (const auto& [id, d] : linker_.RetryDeferred(LinkValidatorFn(), final)) {
+    const LoopRecord& r = report_.loops[id];
+    MAGIST3R_LOG(INFO) << "map server: held-back link of loop " << r.query_agent << "/" << r.query_submap << " <-> "
+                       << r.candidate_agent << "/" << r.candidate_submap << " proposed again"
+                       << (final ? " at the end" : "") << ": " << LinkOutcomeName(d.outcome)
+                       << (d.reason.empty() ? "" : " (" + d.reason + ")");
+    report_.link_retries++;
+    if (ApplyLinkDecision(d, id)) entered = true;
+  }
+  return entered;
+}
+
+bool MapServer::ApplyLinkDecision(const LinkDecision& d, int record) {
+  LoopRecord& rec = report_.loops[record];
   rec.free_space_violation = d.check.violation;
   rec.free_space_worst_view = d.check.worst_view_violation;
   for (int id : d.entered) {
@@ -641,6 +665,8 @@ void MapServer::Process(SubmapMessage message) {
   report_.magma_merges = ms.magma_merges;
   report_.magma_seconds = ms.magma_seconds;
 
+  // Links held back for evidence, once their sides have grown.
+  if (RetryDeferredLinks(/*final=*/false)) new_loop = true;
   if (options_.revalidate_links_every > 0) RevalidateLinks();
 
   // 5. Optimise.

@@ -178,6 +178,10 @@ struct MapServerReport {
   int icp_tried = 0, icp_refined = 0;  // ICP refinement of verified loops
   double icp_seconds = 0;
   int rejected_loops = 0; // inter-agent loops PCM rejected
+  // Links held back for evidence (the linker's single_loop_min_views,
+  // link_min_views) proposed again as their sides grew or at the end
+  // (ComponentLinker::RetryDeferred).
+  int link_retries = 0;
   // What the agents sent (Submap::MemoryBytes of each accepted message: the
   // size a transport has to move, before any compression).
   std::int64_t bytes_received = 0;
@@ -316,6 +320,13 @@ class MapServer {
   // linker (PCM, links).
   // Returns whether the graph changed (the loop entered it, or a link was undone).
   bool HandleLinkingLoop(const PoseGraphEdge& edge, double reference_depth, int record);
+  // Records a linker decision about report_.loops[record] (graph edges, the
+  // record's state, the log); true when loops entered the graph.
+  bool ApplyLinkDecision(const LinkDecision& d, int record);
+  // ComponentLinker::RetryDeferred with the free-space check; true when
+  // loops entered the graph.
+  bool RetryDeferredLinks(bool final);
+  ComponentLinker::Validator LinkValidatorFn() const;
   LinkCheck ValidateLink(int fixed_root, int moved_root, const Sim3d& T, int fixed_node,
                          int moved_node) const;
   void Optimize(bool final = false);
