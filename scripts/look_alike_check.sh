@@ -5,7 +5,8 @@
 # quoted list of `magist3r run` options) runs scene seeds 11, 1, 2, 3, 8 under the
 # mild and vggt-like sources and prints per run whether agent_1 was linked and
 # at which joint ATE (a link above 15 cm is a false one), the verified
-# inter-agent loops and the links the free-space check refused.
+# inter-agent loops and the links the free-space check refused. First, per
+# seed, whether the ground truth tells the two rooms apart at all.
 #
 #   bash scripts/look_alike_check.sh [--work DIR] [--seeds "11 1 2 3 8"] [VARIANT ...]
 set -euo pipefail
@@ -26,6 +27,22 @@ for seed in $SEEDS; do
   scene="$W/scenes/look_alike_$seed"
   [ -f "$scene/gt_points.ply" ] || "$BIN" simulate --scene apartment --rooms 2 --agents 2 --frames 450 --overlap 0 \
     --look-alike --seed "$seed" --width 320 --height 180 --quiet --out "$scene" >"$scene.sim.log" 2>&1
+done
+# Whether the walks could tell the two rooms apart at all (overlap.json
+# "look_alike", from the ground truth: synthetic/covisibility.h). A link on a
+# scene that is not distinguishable is no fault of the linking.
+for seed in $SEEDS; do
+  python3 - "$W/scenes/look_alike_$seed/overlap.json" "$seed" <<'PY'
+import json, sys
+la = json.load(open(sys.argv[1])).get("look_alike")
+if not la:
+    print(f"seed {sys.argv[2]:>2}: ground-truth contrast not in overlap.json (simulated by an older binary)")
+else:
+    p = la["pairs"][0]
+    print(f"seed {sys.argv[2]:>2}: the ground truth tells the rooms apart: {'yes' if p['distinguishable'] else 'NO'} "
+          f"(worst frame {100 * p['worst_view']:.0f} %, pooled {100 * p['contradiction']:.1f} % of the samples "
+          f"contradict the false hypothesis)")
+PY
 done
 i=0
 for v in "${VARIANTS[@]}"; do

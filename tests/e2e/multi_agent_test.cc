@@ -174,6 +174,15 @@ TEST(MultiAgent, LookAlikeRoomsDoNotProduceAFalseMerge) {
   const std::string scene =
       e2e::GeneratedScene("look_alike", 2, 2, 450, 0.0, 11, 320, 180, /*look_alike=*/true);
   const double overlap = GroundTruthOverlap(scene);
+  {
+    // The walks do see where the rooms differ: a false link here is the
+    // linking's fault (overlap.json "look_alike", from the ground truth).
+    std::ifstream in(scene + "/overlap.json");
+    nlohmann::json j;
+    in >> j;
+    ASSERT_TRUE(j.contains("look_alike")) << j.dump().substr(0, 300);
+    EXPECT_TRUE(j["look_alike"]["distinguishable"].get<bool>()) << j["look_alike"].dump();
+  }
   const MultiOutcome o = RunFusion(scene, true, "look_alike");
   if (o.all_in_world) {
     EXPECT_LT(o.joint_ate_cm, 15.0) << "a merge between look-alike rooms that is wrong";

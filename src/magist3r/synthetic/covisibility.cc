@@ -116,6 +116,49 @@ bool SeesEnough(const View& a, const View& b, const PinholeCamera& cam, int need
   return seen >= need;
 }
 
+// The measured views (every frame_stride-th frame) of every agent on the
+// coarse grid camera `cam`.
+std::vector<std::vector<View>> MeasureViews(const Renderer& renderer, const PinholeCamera& cam,
+                                            const std::vector<std::vector<Rigid3d>>& poses,
+                                            const CovisibilityOptions& o) {
+  const int n = static_cast<int>(poses.size());
+  const int gw = cam.width, gh = cam.height;
+  std::vector<std::vector<View>> views(n);
+  for (int a = 0; a < n; ++a) {
+    for (std::size_t f = 0; f < poses[a].size(); f += o.frame_stride) {
+      View v;
+      const Eigen::Matrix3d R = poses[a][f].RotationMatrix();
+      const Vector3d t = poses[a][f].translation;
+      v.cam_from_world = R.transpose();
+      v.cam_t = -(R.transpose() * t);
+      v.center_cam = t;
+      v.depth.assign(static_cast<std::size_t>(gw) * gh, 0.0f);
+      const int half = o.sample_step / 2;
+      for (int y = 0; y < gh; ++y)
+        for (int x = 0; x < gw; ++x) {
+          const Vector3d dir = R * cam.Ray(Eigen::Vector2d(x, y));
+          RayHit hit;
+          if (!renderer.Intersect(t.cast<float>(), dir.cast<float>(), &hit, 1e-3f,
+                                  static_cast<float>(o.max_depth)))
+            continue;
+          v.depth[y * gw + x] = hit.t;  // the ray has unit z: t is the z-depth
+          if (x % o.sample_step == half && y % o.sample_step == half) {
+            v.samples.push_back(t + static_cast<double>(hit.t) * dir);
+            v.normals.push_back(hit.normal.cast<double>());
+          }
+        }
+      if (!v.samples.empty()) {
+        for (const Vector3d& p : v.samples) v.center += p;
+        v.center /= static_cast<double>(v.samples.size());
+        for (const Vector3d& p : v.samples) v.radius = std::max(v.radius, (p - v.center).norm());
+      }
+      views[a].push_back(std::move(v));
+    }
+  }
+
+  return views;
+}
+
 }  // namespace
 
 void FinishCovisibilityGraph(CovisibilityReport* r) {
@@ -158,42 +201,9 @@ CovisibilityReport ComputeCovisibility(const Renderer& renderer, const PinholeCa
   const Frustum frustum = MakeFrustum(cam);
   const int n = static_cast<int>(poses.size());
 
-  // The measured views.
-  std::vector<std::vector<View>> views(n);
-  for (int a = 0; a < n; ++a) {
-    for (std::size_t f = 0; f < poses[a].size(); f += o.frame_stride) {
-      View v;
-      const Eigen::Matrix3d R = poses[a][f].RotationMatrix();
-      const Vector3d t = poses[a][f].translation;
-      v.cam_from_world = R.transpose();
-      v.cam_t = -(R.transpose() * t);
-      v.center_cam = t;
-      v.depth.assign(static_cast<std::size_t>(gw) * gh, 0.0f);
-      const int half = o.sample_step / 2;
-      for (int y = 0; y < gh; ++y)
-        for (int x = 0; x < gw; ++x) {
-          const Vector3d dir = R * cam.Ray(Eigen::Vector2d(x, y));
-          RayHit hit;
-          if (!renderer.Intersect(t.cast<float>(), dir.cast<float>(), &hit, 1e-3f,
-                                  static_cast<float>(o.max_depth)))
-            continue;
-          v.depth[y * gw + x] = hit.t;  // the ray has unit z: t is the z-depth
-          if (x % o.sample_step == half && y % o.sample_step == half) {
-            v.samples.push_back(t + static_cast<double>(hit.t) * dir);
-            v.normals.push_back(hit.normal.cast<double>());
-          }
-        }
-      if (!v.samples.empty()) {
-        for (const Vector3d& p : v.samples) v.center += p;
-        v.center /= static_cast<double>(v.samples.size());
-        for (const Vector3d& p : v.samples) v.radius = std::max(v.radius, (p - v.center).norm());
-      }
-      views[a].push_back(std::move(v));
-    }
-  }
+  const std::vector<std::vector<View>> views = MeasureViews(renderer, cam, poses, o);
 
-  CovisibilityReport r;
-  r.num_agents = n;
+  CovisibilityReport r;  r.num_agents = n;
   r.frame_stride = o.frame_stride;
   r.pairs.assign(n, std::vector<long long>(n, 0));
   r.pair_share.assign(n, std::vector<double>(n, 0.0));
@@ -239,6 +249,97 @@ CovisibilityReport ComputeCovisibility(const Renderer& renderer, const PinholeCa
   }
   FinishCovisibilityGraph(&r);
   return r;
+}
+
+void LookAlikeOptions::Check() const {
+  MAGIST3R_REQUIRE(tolerance > 0 && tolerance < 1, "look_alike.tolerance: expected (0, 1), got ", tolerance);
+  MAGIST3R_REQUIRE(min_view_share > 0 && min_view_share <= 1, "look_alike.min_view_share: expected (0, 1], got ",
+                   min_view_share);
+  MAGIST3R_REQUIRE(min_view_samples >= 1, "look_alike.min_view_samples: expected >= 1, got ", min_view_samples);
+}
+
+namespace {
+
+// Samples of `from` (world points, moved by `shift`) against the views of
+// `to`: per view of `to`, the samples that agree with its depth and those in
+// its free space.
+void Contrast(const std::vector<View>& from, const std::vector<View>& to, const Vector3d& shift,
+              const PinholeCamera& cam, const Frustum& frustum, double max_depth, double tolerance,
+              std::vector<long long>* agree, std::vector<long long>* contradict) {
+  agree->assign(to.size(), 0);
+  contradict->assign(to.size(), 0);
+  for (std::size_t l = 0; l < to.size(); ++l) {
+    const View& b = to[l];
+    for (const View& a0 : from) {
+      if (a0.samples.empty()) continue;
+      View moved_sphere;  // only centre and radius matter for MayReach
+      moved_sphere.center = a0.center + shift;
+      moved_sphere.radius = a0.radius;
+      if (!MayReach(moved_sphere, b, frustum)) continue;
+      for (const Vector3d& p0 : a0.samples) {
+        const Vector3d q = b.cam_from_world * (p0 + shift) + b.cam_t;
+        if (q.z() < kNear) continue;
+        const double u = cam.fx * q.x() / q.z() + cam.cx, v = cam.fy * q.y() / q.z() + cam.cy;
+        if (!(u >= -0.5 && v >= -0.5 && u < cam.width - 0.5 && v < cam.height - 0.5)) continue;
+        const int x = std::clamp(static_cast<int>(std::lround(u)), 0, cam.width - 1);
+        const int y = std::clamp(static_cast<int>(std::lround(v)), 0, cam.height - 1);
+        const float d = b.depth[y * cam.width + x];
+        const double seen = d > 0 ? static_cast<double>(d) : max_depth;
+        if (q.z() < seen * (1 - tolerance)) ++(*contradict)[l];
+        else if (q.z() <= seen * (1 + tolerance)) ++(*agree)[l];
+      }
+    }
+  }
+}
+
+}  // namespace
+
+std::vector<LookAlikeContrast> ComputeLookAlikeContrast(const Renderer& renderer, const PinholeCamera& camera,
+                                                        const std::vector<std::vector<Rigid3d>>& poses,
+                                                        const std::vector<Eigen::Vector3d>& offsets,
+                                                        const CovisibilityOptions& o, const LookAlikeOptions& la) {
+  o.Check();
+  la.Check();
+  std::vector<LookAlikeContrast> out;
+  if (offsets.empty()) return out;
+  const int gw = o.grid_width;
+  const int gh = std::max(2, static_cast<int>(std::lround(1.0 * gw * camera.height / camera.width)));
+  const PinholeCamera cam = camera.Scaled(gw, gh);
+  const Frustum frustum = MakeFrustum(cam);
+  const std::vector<std::vector<View>> views = MeasureViews(renderer, cam, poses, o);
+  const int n = static_cast<int>(poses.size());
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) {
+      LookAlikeContrast best;
+      bool have = false;
+      for (const Vector3d& offset : offsets)
+        for (const double sign : {1.0, -1.0}) {
+          LookAlikeContrast c;
+          c.agent_i = i;
+          c.agent_j = j;
+          c.shift = sign * offset;
+          // j's samples moved onto i's views, and i's moved back onto j's.
+          std::vector<long long> a1, c1, a2, c2;
+          Contrast(views[j], views[i], c.shift, cam, frustum, o.max_depth, la.tolerance, &a1, &c1);
+          Contrast(views[i], views[j], -c.shift, cam, frustum, o.max_depth, la.tolerance, &a2, &c2);
+          a1.insert(a1.end(), a2.begin(), a2.end());
+          c1.insert(c1.end(), c2.begin(), c2.end());
+          for (std::size_t k = 0; k < a1.size(); ++k) {
+            c.agree += a1[k];
+            c.contradict += c1[k];
+            const long long comparable = a1[k] + c1[k];
+            if (comparable >= la.min_view_samples)
+              c.worst_view = std::max(c.worst_view, static_cast<double>(c1[k]) / comparable);
+          }
+          const long long total = c.agree + c.contradict;
+          c.contradiction = total > 0 ? static_cast<double>(c.contradict) / total : 0.0;
+          c.distinguishable = c.worst_view >= la.min_view_share;
+          if (!have || c.agree > best.agree) best = c;
+          have = true;
+        }
+      out.push_back(best);
+    }
+  return out;
 }
 
 }  // namespace magist3r::synthetic

@@ -102,6 +102,48 @@ CovisibilityReport ComputeCovisibility(const Renderer& renderer, const PinholeCa
                                        const std::vector<std::vector<Rigid3d>>& world_from_cam,
                                        const CovisibilityOptions& options);
 
+// Look-alike rooms (SceneOptions::look_alike: one room repeats another's
+// size, furniture and textures at another origin) and whether the agents'
+// walks could tell them apart, from the ground truth. The false hypothesis
+// of a pair of agents i < j moves agent j's world by `offset` (the copy's
+// origin minus the original's) or its opposite, whichever makes more of
+// what j saw agree with what i saw: exactly what a false link would do.
+// Under it, the samples of every measured frame of each agent (the
+// co-visibility grid's) are projected into every measured frame of the
+// other and compared with its ground-truth depth: within `tolerance` of the
+// depth they agree; nearer than that they lie in the free space that frame
+// saw (a contradiction); farther they are hidden. On noise-free depth a
+// contradiction is real: the walks saw a part of the rooms that differs (a
+// door, a wall behind the other room's door). The pair is distinguishable
+// when some measured frame has at least min_view_share of at least
+// min_view_samples comparable samples contradicting the hypothesis; when it
+// is not, no check of geometry or appearance can refuse a link between the
+// two rooms, and a link there is not evidence of a fault (the look-alike
+// benchmark reports such scenes apart: scripts/look_alike_check.sh).
+struct LookAlikeOptions {
+  double tolerance = 0.2;
+  double min_view_share = 0.1;
+  int min_view_samples = 20;
+  void Check() const;
+};
+
+struct LookAlikeContrast {
+  int agent_i = 0, agent_j = 0;
+  Eigen::Vector3d shift = Eigen::Vector3d::Zero();  // applied to agent j's world
+  long long agree = 0, contradict = 0;  // samples, both directions pooled
+  double contradiction = 0;  // contradict / (agree + contradict)
+  double worst_view = 0;     // the largest share in one measured frame (enough samples)
+  bool distinguishable = false;
+};
+
+// Every pair of agents against the look-alike offsets (one per pair of
+// look-alike rooms; none: empty). Deterministic.
+std::vector<LookAlikeContrast> ComputeLookAlikeContrast(const Renderer& renderer, const PinholeCamera& camera,
+                                                        const std::vector<std::vector<Rigid3d>>& world_from_cam,
+                                                        const std::vector<Eigen::Vector3d>& offsets,
+                                                        const CovisibilityOptions& covisibility,
+                                                        const LookAlikeOptions& options);
+
 // Graph figures (edges, components, connected, linked_to_first) of a report
 // whose num_agents and pairs are set.
 void FinishCovisibilityGraph(CovisibilityReport* report);

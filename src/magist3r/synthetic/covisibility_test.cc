@@ -28,6 +28,69 @@ std::vector<std::vector<Rigid3d>> Poses(const std::vector<AgentTrajectory>& t) {
   return p;
 }
 
+// Look-alike rooms told apart from the ground truth: two agents at the same
+// place of the two copies, looking along the wall between the rooms, see the
+// same thing (a link there cannot be refused: not distinguishable); looking
+// at that wall, one sees the door into the other room where the other sees
+// a solid wall (distinguishable). The shift chosen is the copy's offset.
+TEST(Covisibility, LookAlikeRoomsAreToldApartOnlyWhereTheirViewsDiffer) {
+  SceneOptions so;
+  so.num_rooms = 2;
+  so.corridors = false;
+  so.look_alike = true;
+  so.seed = 3;
+  const Scene scene = GenerateScene(so);
+  const Renderer renderer(scene);
+  int copy = -1;
+  for (int r = 0; r < static_cast<int>(scene.regions.size()); ++r)
+    if (scene.regions[r].look_alike_of >= 0) copy = r;
+  ASSERT_GE(copy, 0);
+  const Region& a = scene.regions[scene.regions[copy].look_alike_of];
+  const Region& b = scene.regions[copy];
+  const Eigen::Vector2d d = b.box.min() - a.box.min();
+  const Eigen::Vector3d offset(d.x(), d.y(), 0);
+  ASSERT_GT(d.norm(), 1.0);
+  // The door is on the wall between the rooms, across the direction of d.
+  ASSERT_EQ(scene.doors.size(), 1u);
+  const Eigen::Vector2d door = 0.5 * (scene.doors[0].a + scene.doors[0].b);
+  const double towards = std::atan2(d.y(), d.x());  // from room a towards room b
+  const double along = towards + M_PI / 2;
+  // Standing 1.6 m from the door inside room a (and the same place in b).
+  const Eigen::Vector2d in_a = door - 1.6 * d.normalized();
+  auto pose = [](const Eigen::Vector2d& c, double yaw) {
+    return CameraPose(Eigen::Vector3d(c.x(), c.y(), 1.4), yaw, -0.05, 0.0);
+  };
+  CovisibilityOptions o;
+  o.frame_stride = 1;
+  LookAlikeOptions lo;
+  const std::vector<Eigen::Vector3d> offsets{offset};
+  auto contrast = [&](double yaw_a, double yaw_b) {
+    const std::vector<std::vector<Rigid3d>> poses = {{pose(in_a, yaw_a)}, {pose(in_a + d, yaw_b)}};
+    const auto c = ComputeLookAlikeContrast(renderer, kCamera, poses, offsets, o, lo);
+    EXPECT_EQ(c.size(), 1u);
+    return c.empty() ? LookAlikeContrast{} : c[0];
+  };
+  // Both look along the wall (away from the door's side of the room is the
+  // same in both copies, furniture included).
+  const LookAlikeContrast same = contrast(along, along);
+  EXPECT_GT(same.agree, 200);
+  EXPECT_NEAR((same.shift + offset).norm(), 0.0, 1e-9) << "agent_1's world moved onto room a";
+  EXPECT_LT(same.contradiction, 0.02);
+  EXPECT_LT(same.worst_view, lo.min_view_share);
+  EXPECT_FALSE(same.distinguishable) << same.contradiction << " " << same.worst_view;
+  // Both look at the wall between the rooms: agent_0 through the door into
+  // room b, agent_1 at room b's far wall, solid where a's door is.
+  const LookAlikeContrast door_view = contrast(towards, towards);
+  EXPECT_GT(door_view.agree, 100);
+  EXPECT_GT(door_view.worst_view, lo.min_view_share);
+  EXPECT_TRUE(door_view.distinguishable) << door_view.contradiction << " " << door_view.worst_view;
+  // No look-alike rooms: nothing to report.
+  EXPECT_TRUE(ComputeLookAlikeContrast(renderer, kCamera, {{pose(in_a, along)}, {pose(in_a, along)}}, {}, o, lo)
+                  .empty());
+  lo.min_view_share = 0;
+  EXPECT_THROW(ComputeLookAlikeContrast(renderer, kCamera, {{pose(in_a, along)}}, offsets, o, lo), Error);
+}
+
 // Constructed views in a two-room apartment: the same view is co-visible, the
 // opposite view and a view of the other room (through a wall) are not.
 TEST(Covisibility, DefinitionOnConstructedViews) {

@@ -618,6 +618,48 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   ov["voxels"] = summary.overlap.voxels;
   ov["covisibility"] = CovisibilityToJson(covis, o.trajectory);
   summary.covisibility = covis;
+  // Look-alike rooms: could the walks tell them apart (covisibility.h)?
+  std::vector<Eigen::Vector3d> offsets;
+  json rooms = json::array();
+  for (const Region& r : scene.regions)
+    if (r.look_alike_of >= 0) {
+      const Region& original = scene.regions[r.look_alike_of];
+      const Eigen::Vector2d d = r.box.min() - original.box.min();
+      offsets.emplace_back(d.x(), d.y(), 0.0);
+      rooms.push_back({original.name, r.name});
+    }
+  if (!offsets.empty()) {
+    std::vector<std::vector<Rigid3d>> poses;
+    for (const AgentTrajectory& t : trajs) poses.push_back(t.world_from_cam);
+    const LookAlikeOptions lo;
+    summary.look_alike =
+        ComputeLookAlikeContrast(renderer, cam, poses, offsets, o.trajectory.covisibility, lo);
+    json pairs = json::array();
+    bool any = false;
+    for (const LookAlikeContrast& c : summary.look_alike) {
+      any = any || c.distinguishable;
+      pairs.push_back({{"agents", {AgentName(c.agent_i), AgentName(c.agent_j)}},
+                       {"shift", {c.shift.x(), c.shift.y(), c.shift.z()}},
+                       {"agree", c.agree},
+                       {"contradict", c.contradict},
+                       {"contradiction", c.contradiction},
+                       {"worst_view", c.worst_view},
+                       {"distinguishable", c.distinguishable}});
+    }
+    ov["look_alike"] = {
+        {"definition",
+         "under the false hypothesis (agent j's world moved by the look-alike room's offset, the sign that makes "
+         "more samples agree), the samples of each agent's co-visibility frames against the other's ground-truth "
+         "depth: agree within the tolerance, contradict when in front of it (in the free space it saw); "
+         "distinguishable: some frame with at least min_view_samples comparable samples has at least "
+         "min_view_share of them contradicting (synthetic/covisibility.h)"},
+        {"tolerance", lo.tolerance},
+        {"min_view_share", lo.min_view_share},
+        {"min_view_samples", lo.min_view_samples},
+        {"rooms", rooms},
+        {"pairs", pairs},
+        {"distinguishable", any}};
+  }
   WriteText(dir / "overlap.json", ov.dump(2) + "\n");
 
   WriteMap(renderer, trajs, dir / "map.png", o.render.num_threads);

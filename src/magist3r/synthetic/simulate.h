@@ -124,6 +124,9 @@ struct SimulateSummary {
   double total_seconds = 0;
   OverlapReport overlap;
   CovisibilityReport covisibility;
+  // Look-alike scenes: each pair of agents against the false hypothesis
+  // (covisibility.h); empty without look-alike rooms.
+  std::vector<LookAlikeContrast> look_alike;
 };
 
 // Checks `out_dir` (see CheckOutputFolder), generates the scene and the
