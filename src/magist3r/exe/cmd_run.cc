@@ -487,12 +487,14 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--single-loop-min-views", o.server.linker.single_loop_min_views,
                   "Link two components on a single loop when the free-space check compared at least this many "
-                  "submaps on each side (0: never; a link needs --min-link-loops)")
+                  "submaps on each side (0: never; a link needs --min-link-loops); with fewer it is proposed again as "
+                  "the sides grow, and at the end of the run on the views there are")
       ->capture_default_str();
   cmd->add_option("--link-min-views", o.server.linker.link_min_views,
                   "Link two components on loops that include one verified on views other than the keyframes "
                   "(--loop-views) only when the free-space check compared at least this many submaps on each side; "
-                  "with fewer the loops wait for the next one (0: at the first check)")
+                  "with fewer the link is proposed again as the sides grow, and at the end of the run on the views "
+                  "there are (0: at the first check)")
       ->capture_default_str();
   cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
                   "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "

@@ -345,7 +345,8 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--link-min-views", a->link_min_views,
                   "Link two components on loops that include one verified on views other than the keyframes "
                   "(--loop-views) only when the free-space check compared at least this many submaps on each side; "
-                  "with fewer the loops wait for the next one (0: at the first check)")
+                  "with fewer the link is proposed again as the sides grow, and at the end on the views there are "
+                  "(0: at the first check)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

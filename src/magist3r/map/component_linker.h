@@ -62,7 +62,8 @@ struct ComponentLinkerOptions {
   int max_loops_per_pair = 48;
   // A link on a single loop (fewer than min_link_loops): allowed when the
   // link validator compared at least this many submaps on each side and
-  // accepted; with fewer the loop waits for a second one. 0: never. Early in
+  // accepted; with fewer the loop waits for a second one or for the sides
+  // to grow (RetryDeferred). 0: never. Early in
   // the walks a look-alike loop passes a free-space check that has few views
   // to contradict it (docs/benchmarks.md, "Single-loop links").
   int single_loop_min_views = 0;
@@ -70,7 +71,8 @@ struct ComponentLinkerOptions {
   // views other than the keyframes (InterAgentLoop::from_other_views): only
   // when the free-space check compared at least this many submaps on each
   // side; with fewer the loops wait, and the link is proposed again with the
-  // next loop between the two components. Links on keyframe loops alone
+  // next loop between the two components or once the sides have grown
+  // (RetryDeferred). Links on keyframe loops alone
   // are not held back. 0: link on the first check. The loops of several
   // views per submap let look-alike places form a clique early in the walks,
   // before either side has the views that contradict it (docs/benchmarks.md,
