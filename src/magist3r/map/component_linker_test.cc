@@ -288,6 +288,16 @@ TEST(ComponentLinker, ALinkOnOtherViewsWaitsForEnoughViewsOnEachSide) {
   EXPECT_EQ(d.outcome, LinkOutcome::kLinked) << d.reason;
 }
 
+// Two agents' nodes in a linker whose world is agent_0's first submap.
+struct LinkerOnTwoAgents {
+  TwoAgents s;
+  ComponentLinker linker;
+  explicit LinkerOnTwoAgents(const ComponentLinkerOptions& o) : linker(o, &s.graph) {
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+  }
+};
+
 // A link held back for evidence is proposed again without a new loop: once
 // its sides have more submaps than the free-space check compared (and
 // decided then on what the check says), and at the end of the run on the
@@ -298,10 +308,9 @@ TEST(ComponentLinker, AHeldBackLinkIsProposedAgainAsItsSidesGrowAndAtTheEnd) {
   o.single_loop_min_views = 3;
   const auto check = [](int fixed, int moved, bool ok = true) { return ViewsCheck(fixed, moved, ok); };
   {
-    TwoAgents s;
-    ComponentLinker linker(o, &s.graph);
-    linker.SetWorldNode(0);
-    AddNodes(linker);
+    LinkerOnTwoAgents l(o);
+    TwoAgents& s = l.s;
+    ComponentLinker& linker = l.linker;
     ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 7), check(2, 5)).outcome, LinkOutcome::kPending);
     EXPECT_EQ(linker.NumDeferred(), 1);
     // Each side holds 6 submaps, more than the 2 compared: proposed again.
@@ -315,10 +324,9 @@ TEST(ComponentLinker, AHeldBackLinkIsProposedAgainAsItsSidesGrowAndAtTheEnd) {
   }
   {
     // Proposed again, the check refuses: the loop is out for good.
-    TwoAgents s;
-    ComponentLinker linker(o, &s.graph);
-    linker.SetWorldNode(0);
-    AddNodes(linker);
+    LinkerOnTwoAgents l(o);
+    TwoAgents& s = l.s;
+    ComponentLinker& linker = l.linker;
     ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, kLookAlike, 1), check(1, 1)).outcome, LinkOutcome::kPending);
     const auto retried = linker.RetryDeferred(check(6, 6, false), false);
     ASSERT_EQ(retried.size(), 1u);
@@ -332,10 +340,9 @@ TEST(ComponentLinker, AHeldBackLinkIsProposedAgainAsItsSidesGrowAndAtTheEnd) {
     // Sides that cannot grow past what was compared: no retry until the end,
     // where the minimum no longer applies.
     o.single_loop_min_views = 10;
-    TwoAgents s;
-    ComponentLinker linker(o, &s.graph);
-    linker.SetWorldNode(0);
-    AddNodes(linker);
+    LinkerOnTwoAgents l(o);
+    TwoAgents& s = l.s;
+    ComponentLinker& linker = l.linker;
     const int all = TwoAgents::kPerAgent;
     ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 1), check(all, all)).outcome, LinkOutcome::kPending);
     EXPECT_TRUE(linker.RetryDeferred(check(all, all), false).empty());
