@@ -80,12 +80,12 @@ MultiOutcome RunFusion(const std::string& scene, bool pgo, const std::string& na
   return o;
 }
 
-// Share of agent 0's observed surface that agent 1 observed too (overlap.json).
-double GroundTruthOverlap(const std::string& scene) {
+// A generated scene's overlap.json (the ground truth's overlap figures).
+nlohmann::json OverlapJson(const std::string& scene) {
   std::ifstream in(scene + "/overlap.json");
   nlohmann::json j;
   in >> j;
-  return j["pairwise"][0][1].get<double>();
+  return j;
 }
 
 // Two agents walking 20 s each through a two-room apartment, the second
@@ -173,16 +173,13 @@ TEST(MultiAgent, FinalRicpBaselineLinksTheAgentsOnWholeMaps) {
 TEST(MultiAgent, LookAlikeRoomsDoNotProduceAFalseMerge) {
   const std::string scene =
       e2e::GeneratedScene("look_alike", 2, 2, 450, 0.0, 11, 320, 180, /*look_alike=*/true);
-  const double overlap = GroundTruthOverlap(scene);
-  {
-    // The walks do see where the rooms differ: a false link here is the
-    // linking's fault (overlap.json "look_alike", from the ground truth).
-    std::ifstream in(scene + "/overlap.json");
-    nlohmann::json j;
-    in >> j;
-    ASSERT_TRUE(j.contains("look_alike")) << j.dump().substr(0, 300);
-    EXPECT_TRUE(j["look_alike"]["distinguishable"].get<bool>()) << j["look_alike"].dump();
-  }
+  const nlohmann::json ground_truth = OverlapJson(scene);
+  // Share of agent 0's observed surface that agent 1 observed too.
+  const double overlap = ground_truth["pairwise"][0][1].get<double>();
+  // The walks do see where the rooms differ: a false link here is the
+  // linking's fault (overlap.json "look_alike", from the ground truth).
+  ASSERT_TRUE(ground_truth.contains("look_alike")) << ground_truth.dump().substr(0, 300);
+  EXPECT_TRUE(ground_truth["look_alike"]["distinguishable"].get<bool>()) << ground_truth["look_alike"].dump();
   const MultiOutcome o = RunFusion(scene, true, "look_alike");
   if (o.all_in_world) {
     EXPECT_LT(o.joint_ate_cm, 15.0) << "a merge between look-alike rooms that is wrong";

@@ -257,14 +257,17 @@ LinkDecision ComponentLinker::AddLoop(const InterAgentLoop& loop, const Validato
   return Decide(static_cast<int>(loops_.size()) - 1, validate, /*final=*/false);
 }
 
-int ComponentLinker::ComponentSize(int root) const {
-  int n = 0;
-  for (int i = 0; i < static_cast<int>(parent_.size()); ++i) n += Find(i) == root;
-  return n;
+std::vector<int> ComponentLinker::ComponentSizes() const {
+  std::vector<int> size(parent_.size(), 0);
+  for (int i = 0; i < static_cast<int>(parent_.size()); ++i) ++size[Find(i)];
+  return size;
 }
 
 std::vector<std::pair<int, LinkDecision>> ComponentLinker::RetryDeferred(const Validator& validate, bool final) {
   std::vector<std::pair<int, LinkDecision>> out;
+  if (NumDeferred() == 0) return out;
+  // By root, counted once (a decision that links or unlinks changes them).
+  std::vector<int> size = ComponentSizes();
   for (int i = 0; i < static_cast<int>(loops_.size()); ++i) {
     if (loops_[i].deferred_views < 0 || loops_[i].status != Status::kPending) continue;
     const int rt = Find(loops_[i].loop.edge.target), rs = Find(loops_[i].loop.edge.source);
@@ -274,8 +277,9 @@ std::vector<std::pair<int, LinkDecision>> ComponentLinker::RetryDeferred(const V
       loops_[i].deferred_views = -1;
       continue;
     }
-    if (!final && std::min(ComponentSize(rt), ComponentSize(rs)) <= loops_[i].deferred_views) continue;
+    if (!final && std::min(size[rt], size[rs]) <= loops_[i].deferred_views) continue;
     LinkDecision d = Decide(i, validate, final);
+    if (d.outcome == LinkOutcome::kLinked || d.outcome == LinkOutcome::kUnlinked) size = ComponentSizes();
     out.emplace_back(loops_[i].loop.id, std::move(d));
   }
   return out;

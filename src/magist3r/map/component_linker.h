@@ -213,7 +213,8 @@ class ComponentLinker {
   };
   // Decides about loops_[index] (AddLoop, RetryDeferred).
   LinkDecision Decide(int index, const Validator& validate, bool final);
-  int ComponentSize(int root) const;
+  // Nodes per component, by root node (0 for nodes that are no root).
+  std::vector<int> ComponentSizes() const;
   // A link, by the first nodes of the agent segments on each side when it
   // was made (a later submap belongs to the side of its segment).
   struct LinkRecord {

@@ -364,7 +364,6 @@ ComponentLinker::Validator MapServer::LinkValidatorFn() const {
 }
 
 bool MapServer::RetryDeferredLinks(bool final) {
-  if (linker_.NumDeferred() == 0) return false;
   bool entered = false;
   for (const auto& [id, d] : linker_.RetryDeferred(LinkValidatorFn(), final)) {
     const LoopRecord& r = report_.loops[id];

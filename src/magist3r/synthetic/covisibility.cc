@@ -116,6 +116,14 @@ bool SeesEnough(const View& a, const View& b, const PinholeCamera& cam, int need
   return seen >= need;
 }
 
+// The dataset camera scaled down to the coarse grid (grid_width columns, the
+// same field of view and aspect ratio).
+PinholeCamera GridCamera(const PinholeCamera& camera, const CovisibilityOptions& o) {
+  const int gw = o.grid_width;
+  const int gh = std::max(2, static_cast<int>(std::lround(1.0 * gw * camera.height / camera.width)));
+  return camera.Scaled(gw, gh);
+}
+
 // The measured views (every frame_stride-th frame) of every agent on the
 // coarse grid camera `cam`.
 std::vector<std::vector<View>> MeasureViews(const Renderer& renderer, const PinholeCamera& cam,
@@ -155,7 +163,6 @@ std::vector<std::vector<View>> MeasureViews(const Renderer& renderer, const Pinh
       views[a].push_back(std::move(v));
     }
   }
-
   return views;
 }
 
@@ -195,15 +202,13 @@ CovisibilityReport ComputeCovisibility(const Renderer& renderer, const PinholeCa
                                        const CovisibilityOptions& o) {
   o.Check();
   camera.Check("covisibility camera");
-  const int gw = o.grid_width;
-  const int gh = std::max(2, static_cast<int>(std::lround(1.0 * gw * camera.height / camera.width)));
-  const PinholeCamera cam = camera.Scaled(gw, gh);
+  const PinholeCamera cam = GridCamera(camera, o);
   const Frustum frustum = MakeFrustum(cam);
   const int n = static_cast<int>(poses.size());
-
   const std::vector<std::vector<View>> views = MeasureViews(renderer, cam, poses, o);
 
-  CovisibilityReport r;  r.num_agents = n;
+  CovisibilityReport r;
+  r.num_agents = n;
   r.frame_stride = o.frame_stride;
   r.pairs.assign(n, std::vector<long long>(n, 0));
   r.pair_share.assign(n, std::vector<double>(n, 0.0));
@@ -302,9 +307,7 @@ std::vector<LookAlikeContrast> ComputeLookAlikeContrast(const Renderer& renderer
   la.Check();
   std::vector<LookAlikeContrast> out;
   if (offsets.empty()) return out;
-  const int gw = o.grid_width;
-  const int gh = std::max(2, static_cast<int>(std::lround(1.0 * gw * camera.height / camera.width)));
-  const PinholeCamera cam = camera.Scaled(gw, gh);
+  const PinholeCamera cam = GridCamera(camera, o);
   const Frustum frustum = MakeFrustum(cam);
   const std::vector<std::vector<View>> views = MeasureViews(renderer, cam, poses, o);
   const int n = static_cast<int>(poses.size());

@@ -118,8 +118,8 @@ CovisibilityReport ComputeCovisibility(const Renderer& renderer, const PinholeCa
 // when some measured frame has at least min_view_share of at least
 // min_view_samples comparable samples contradicting the hypothesis; when it
 // is not, no check of geometry or appearance can refuse a link between the
-// two rooms, and a link there is not evidence of a fault (the look-alike
-// benchmark reports such scenes apart: scripts/look_alike_check.sh).
+// two rooms, and a link there is not evidence of a fault
+// (scripts/look_alike_check.sh prints, per seed, which it is).
 struct LookAlikeOptions {
   double tolerance = 0.2;
   double min_view_share = 0.1;

@@ -502,11 +502,9 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
   const Renderer renderer(scene);
   CovisibilityReport covis;
   const std::vector<AgentTrajectory> trajs = GenerateTrajectories(renderer, o.trajectory, cam, &covis);
-  if (o.trajectory.view_overlap <= 0) {
-    std::vector<std::vector<Rigid3d>> poses;
-    for (const AgentTrajectory& t : trajs) poses.push_back(t.world_from_cam);
-    covis = ComputeCovisibility(renderer, cam, poses, o.trajectory.covisibility);
-  }
+  std::vector<std::vector<Rigid3d>> poses;
+  for (const AgentTrajectory& t : trajs) poses.push_back(t.world_from_cam);
+  if (o.trajectory.view_overlap <= 0) covis = ComputeCovisibility(renderer, cam, poses, o.trajectory.covisibility);
   if (same) {
     MAGIST3R_LOG(INFO) << out_dir << ": same parameters as before; regenerating";
   }
@@ -629,8 +627,6 @@ SimulateSummary SimulateDataset(const SimulateOptions& o, const std::string& out
       rooms.push_back({original.name, r.name});
     }
   if (!offsets.empty()) {
-    std::vector<std::vector<Rigid3d>> poses;
-    for (const AgentTrajectory& t : trajs) poses.push_back(t.world_from_cam);
     const LookAlikeOptions lo;
     summary.look_alike =
         ComputeLookAlikeContrast(renderer, cam, poses, offsets, o.trajectory.covisibility, lo);
