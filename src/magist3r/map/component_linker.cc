@@ -13,6 +13,7 @@ void ComponentLinkerOptions::Check() const {
   MAGIST3R_REQUIRE(min_link_loops >= 1, "--min-link-loops must be >= 1, got ", min_link_loops);
   MAGIST3R_REQUIRE(single_loop_min_views >= 0, "--single-loop-min-views must be >= 0, got ", single_loop_min_views);
   MAGIST3R_REQUIRE(link_min_views >= 0, "--link-min-views must be >= 0, got ", link_min_views);
+  MAGIST3R_REQUIRE(pcm_drift >= 0, "--pcm-drift must be >= 0, got ", pcm_drift);
   MAGIST3R_REQUIRE(max_rotation_deg > 0, "--link-max-rotation must be > 0, got ",
                    max_rotation_deg);
   MAGIST3R_REQUIRE(max_scale_ratio > 0, "--link-max-scale must be > 0, got ",
@@ -77,6 +78,34 @@ std::uint64_t MaximumClique(const std::vector<std::uint64_t>& adjacency, std::ui
   return best;
 }
 
+namespace {
+
+// PCM over n loops, the last the one decided; agree(i, j): are loops i and j
+// consistent? The adjacency, every vertex, the largest clique with the last
+// loop (counting it) and the largest without it.
+struct PcmCliques {
+  std::vector<std::uint64_t> adj;
+  std::uint64_t all = 0, with = 0, without = 0;
+};
+template <class Agree>
+PcmCliques CliquesAroundLast(int n, const Agree& agree) {
+  PcmCliques c;
+  c.adj.assign(n, 0);
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (agree(i, j)) {
+        c.adj[i] |= std::uint64_t{1} << j;
+        c.adj[j] |= std::uint64_t{1} << i;
+      }
+  c.all = n == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n) - 1;
+  const std::uint64_t self_bit = std::uint64_t{1} << (n - 1);
+  c.with = MaximumClique(c.adj, c.adj[n - 1] | self_bit) | self_bit;
+  c.without = MaximumClique(c.adj, c.all & ~self_bit);
+  return c;
+}
+
+}  // namespace
+
 ComponentLinker::ComponentLinker(const ComponentLinkerOptions& options, PoseGraph* graph)
     : options_(options), graph_(graph) {
   options_.Check();
@@ -87,6 +116,7 @@ void ComponentLinker::AddNode(int node, int previous) {
   MAGIST3R_CHECK(node == static_cast<int>(parent_.size()), "nodes are added in order");
   parent_.push_back(node);
   segment_start_.push_back(previous >= 0 ? segment_start_[previous] : node);
+  segment_step_.push_back(previous >= 0 ? segment_step_[previous] + 1 : 0);
   if (previous >= 0) parent_[node] = Find(previous);
 }
 
@@ -129,13 +159,56 @@ bool ComponentLinker::Consistent(const InterAgentLoop& a, const InterAgentLoop& 
     hb = hb.Inverse();
     ref_b *= hb.scale;  // b's query side is a's source side: into a's target frame
   }
-  if (RotationAngle(ha.rotation, hb.rotation) >= options_.max_rotation_deg * M_PI / 180) return false;
-  if (std::abs(std::log(ha.scale / hb.scale)) >= options_.max_scale_ratio) return false;
-  const double tol = options_.max_translation_relative * 0.5 * (ReferenceLength(a) + ref_b);
+  // Inside a linked component, the drift between the loops' ends
+  // (pcm_drift): submaps apart on each of the two agents.
+  double widen = 1.0;
+  if (options_.pcm_drift > 0 && Find(a.edge.target) == Find(a.edge.source))
+    widen += options_.pcm_drift * (StepsApart(a.edge.target, flip ? b.edge.source : b.edge.target) +
+                                   StepsApart(a.edge.source, flip ? b.edge.target : b.edge.source));
   // Where each puts the source-side submaps of both loops.
-  const Eigen::Vector3d pa = graph_->WorldFromNode(a.edge.source).translation;
-  const Eigen::Vector3d pb = graph_->WorldFromNode(flip ? b.edge.target : b.edge.source).translation;
+  return SameCorrection(ha, hb, graph_->WorldFromNode(a.edge.source).translation,
+                        graph_->WorldFromNode(flip ? b.edge.target : b.edge.source).translation,
+                        0.5 * (ReferenceLength(a) + ref_b), widen);
+}
+
+bool ComponentLinker::SameCorrection(const Sim3d& ha, const Sim3d& hb, const Eigen::Vector3d& pa,
+                                     const Eigen::Vector3d& pb, double reference, double widen) const {
+  if (RotationAngle(ha.rotation, hb.rotation) >= widen * options_.max_rotation_deg * M_PI / 180) return false;
+  if (std::abs(std::log(ha.scale / hb.scale)) >= widen * options_.max_scale_ratio) return false;
+  const double tol = widen * options_.max_translation_relative * reference;
   return (ha * pa - hb * pa).norm() < tol && (ha * pb - hb * pb).norm() < tol;
+}
+
+bool ComponentLinker::ConsistentOn(const InterAgentLoop& a, const InterAgentLoop& b, int agent) const {
+  // The correction each loop asks of the agent's submaps (in the world
+  // frame): a source end moves by the hypothesis, a target end by its inverse.
+  auto end = [&](const InterAgentLoop& l) { return l.source_agent == agent ? l.edge.source : l.edge.target; };
+  auto correction = [&](const InterAgentLoop& l) {
+    const Sim3d h = Hypothesis(l.edge);
+    return l.source_agent == agent ? h : h.Inverse();
+  };
+  return SameCorrection(correction(a), correction(b), graph_->WorldFromNode(end(a)).translation,
+                        graph_->WorldFromNode(end(b)).translation, 0.5 * (ReferenceLength(a) + ReferenceLength(b)),
+                        1.0 + options_.pcm_drift * StepsApart(end(a), end(b)));
+}
+
+std::pair<int, int> ComponentLinker::AgentWideCliques(int index, int agent) const {
+  const InterAgentLoop& loop = loops_[index].loop;
+  const int root = Find(loop.edge.target);
+  std::vector<int> set;
+  for (int i = static_cast<int>(loops_.size()) - 1;
+       i >= 0 && static_cast<int>(set.size()) + 1 < options_.max_loops_per_pair; --i) {
+    const Stored& s = loops_[i];
+    if (i == index || (s.status != Status::kInGraph && s.status != Status::kPending) ||
+        Find(s.loop.edge.target) != root || Find(s.loop.edge.source) != root)
+      continue;
+    if (s.loop.target_agent == agent || s.loop.source_agent == agent) set.push_back(i);
+  }
+  set.push_back(index);
+  const PcmCliques c = CliquesAroundLast(static_cast<int>(set.size()), [&](int i, int j) {
+    return ConsistentOn(loops_[set[i]].loop, loops_[set[j]].loop, agent);
+  });
+  return {std::popcount(c.without), std::popcount(c.with)};
 }
 
 bool ComponentLinker::AgreesWithMap(const InterAgentLoop& loop) const {
@@ -316,20 +389,12 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
   std::reverse(set.begin(), set.end());
   set.push_back(index);
   const int n = static_cast<int>(set.size());
-  const int self = n - 1;
-  std::vector<std::uint64_t> adj(n, 0);
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j)
-      if (Consistent(loops_[set[i]].loop, loops_[set[j]].loop)) {
-        adj[i] |= std::uint64_t{1} << j;
-        adj[j] |= std::uint64_t{1} << i;
-      }
-  const std::uint64_t all = n == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n) - 1;
-  const std::uint64_t self_bit = std::uint64_t{1} << self;
-  const std::uint64_t with = MaximumClique(adj, adj[self] | self_bit) | self_bit;
-  const std::uint64_t without = MaximumClique(adj, all & ~self_bit);
+  const PcmCliques cliques = CliquesAroundLast(
+      n, [&](int i, int j) { return Consistent(loops_[set[i]].loop, loops_[set[j]].loop); });
+  const std::vector<std::uint64_t>& adj = cliques.adj;
+  const std::uint64_t all = cliques.all, with = cliques.with;
   d.clique = std::popcount(with);
-  d.contradicted = std::popcount(without);
+  d.contradicted = std::popcount(cliques.without);
   Stored& mine = loops_[index];
   mine.deferred_views = -1;
   auto enter_clique = [&] {
@@ -362,6 +427,19 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
     }
     if (d.clique >= d.contradicted + (agrees ? 0 : 1) &&
         (d.clique >= options_.min_link_loops || agrees)) {
+      if (!agrees && options_.pcm_agent_wide) {
+        for (const int agent : {loop.target_agent, loop.source_agent}) {
+          const auto [against, with_it] = AgentWideCliques(index, agent);
+          if (against >= options_.min_link_loops && against > with_it) {
+            // It waits: loops that agree with it may yet outnumber them.
+            d.outcome = LinkOutcome::kPending;
+            d.contradicted = against;
+            d.reason = StrCat("PCM: waits, ", against, " mutually consistent loops of one of its agents disagree (",
+                              with_it, " agree with it)");
+            return d;
+          }
+        }
+      }
       enter_clique();
       d.outcome = LinkOutcome::kAdded;
     } else if (d.contradicted >= options_.min_link_loops && d.contradicted > d.clique) {

@@ -88,6 +88,27 @@ struct ComponentLinkerOptions {
   // the sides apart (docs/benchmarks.md, "Undoing ambiguous links").
   bool undo_ambiguous_links = false;
   double ambiguity_ratio = 1.0;
+  // Inside a linked component PCM compares a loop with the other loops
+  // between the same two agents only. A pair of consistent loops from two
+  // neighbouring submaps onto a look-alike place outvotes a pair's one true
+  // loop there, though loops of those submaps' agent with every other agent
+  // hold it where it is; one such loop bent an 8-agent office by metres
+  // (docs/benchmarks.md, "Loops that bend a linked map"). With this on, a
+  // loop that does not agree with the map (AgreesWithMap) also faces, for
+  // each of its two agents, the loops of that agent with any agent (in the
+  // graph or waiting), compared by where they put that agent's submaps: it
+  // waits while at least min_link_loops of them agree with each other and
+  // outnumber those that agree with it (counting it), so that a look-alike
+  // pair stays out and true loops that correct drift enter once they are
+  // the larger set.
+  bool pcm_agent_wide = false;
+  // PCM inside a linked component: the tolerances of two loops (rotation,
+  // scale, translation) grow by this share per submap between their ends on
+  // the agent they are compared on, as the drift between them does (PCM's
+  // odometry covariance). 0: fixed tolerances; then the first loops of a
+  // linked pair fix the map's shape, and true loops farther along a drifting
+  // walk are rejected as inconsistent with them.
+  double pcm_drift = 0.0;
 
   void Check() const;
 };
@@ -185,6 +206,9 @@ class ComponentLinker {
 
   // Pairwise consistency of two loops under the graph's current poses.
   bool Consistent(const InterAgentLoop& a, const InterAgentLoop& b) const;
+  // Inside one component: do a and b (both with an end on `agent`) put that
+  // agent's submaps at the same place (pcm_agent_wide)?
+  bool ConsistentOn(const InterAgentLoop& a, const InterAgentLoop& b, int agent) const;
   // Whether the loop agrees with the current map (its two ends already in
   // one component).
   bool AgreesWithMap(const InterAgentLoop& loop) const;
@@ -213,6 +237,19 @@ class ComponentLinker {
   };
   // Decides about loops_[index] (AddLoop, RetryDeferred).
   LinkDecision Decide(int index, const Validator& validate, bool final);
+  // pcm_agent_wide: the largest clique of loops (in the graph or waiting)
+  // with an end on `agent`, inside loops_[index]'s component, that disagrees
+  // with it, and the largest that agrees with it (counting it).
+  std::pair<int, int> AgentWideCliques(int index, int agent) const;
+  // Do two corrections (world-frame Sim(3)s) agree: rotation, scale, and
+  // where they put points pa and pb, within the tolerances times `widen`
+  // (translation relative to `reference`)?
+  bool SameCorrection(const Sim3d& ha, const Sim3d& hb, const Eigen::Vector3d& pa, const Eigen::Vector3d& pb,
+                      double reference, double widen) const;
+  // Submaps between two nodes of one segment (0: different segments).
+  int StepsApart(int a, int b) const {
+    return segment_start_[a] == segment_start_[b] ? std::abs(segment_step_[a] - segment_step_[b]) : 0;
+  }
   // Nodes per component, by root node (0 for nodes that are no root).
   std::vector<int> ComponentSizes() const;
   // A link, by the first nodes of the agent segments on each side when it
@@ -246,6 +283,7 @@ class ComponentLinker {
   PoseGraph* graph_;
   mutable std::vector<int> parent_;
   std::vector<int> segment_start_;  // per node: the first node of its segment
+  std::vector<int> segment_step_;   // per node: its index in its segment
   int world_node_ = -1;
   std::vector<Stored> loops_;
   std::vector<LinkRecord> links_;
