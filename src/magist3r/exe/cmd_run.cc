@@ -253,6 +253,8 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"orb_features", opt.server.loop.orb.max_features},
       {"loop_views", opt.server.loop.orb.views},
       {"link_min_views", opt.server.linker.link_min_views},
+      {"pcm_agent_wide", opt.server.linker.pcm_agent_wide},
+      {"pcm_drift", opt.server.linker.pcm_drift},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
@@ -495,6 +497,15 @@ void AddRunCommand(CLI::App& app) {
                   "(--loop-views) only when the free-space check compared at least this many submaps on each side; "
                   "with fewer the link is proposed again as the sides grow, and at the end of the run on the views "
                   "there are (0: at the first check)")
+      ->capture_default_str();
+  cmd->add_option("--pcm-agent-wide", o.server.linker.pcm_agent_wide,
+                  "Linking: inside a linked map, a loop that does not agree with the map also faces every loop (in "
+                  "the graph or waiting) of each of its two agents, with any agent, not only those between its own "
+                  "two agents")
+      ->capture_default_str();
+  cmd->add_option("--pcm-drift", o.server.linker.pcm_drift,
+                  "Linking: inside a linked map, PCM's tolerances for two loops grow by this share per submap "
+                  "between their ends on an agent (the drift between them; 0: fixed tolerances)")
       ->capture_default_str();
   cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
                   "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "

@@ -53,6 +53,8 @@ struct ServerArgs {
   bool loop_icp_refine = MapServerOptions{}.loop_icp_refine;
   int loop_views = OrbOptions{}.views;
   int link_min_views = ComponentLinkerOptions{}.link_min_views;
+  bool pcm_agent_wide = ComponentLinkerOptions{}.pcm_agent_wide;
+  double pcm_drift = ComponentLinkerOptions{}.pcm_drift;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   int free_space_depth_width = LinkValidatorOptions{}.depth_width;
@@ -98,6 +100,8 @@ void ServerCommand(const ServerArgs& a) {
   so.loop_icp_refine = a.loop_icp_refine;
   so.loop.orb.views = a.loop_views;  // the agents extract as many views (MessageNeeds)
   so.linker.link_min_views = a.link_min_views;
+  so.linker.pcm_agent_wide = a.pcm_agent_wide;
+  so.linker.pcm_drift = a.pcm_drift;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
   so.free_space.depth_width = a.free_space_depth_width;
@@ -252,6 +256,7 @@ void ServerCommand(const ServerArgs& a) {
                                        {"dataset", a.dataset}, {"world_agent", a.world_agent},
                                        {"agent_order", a.agent_order}, {"descriptor", a.descriptor},
                                        {"loop_views", a.loop_views}, {"link_min_views", a.link_min_views},
+                                       {"pcm_agent_wide", a.pcm_agent_wide}, {"pcm_drift", a.pcm_drift},
                                        {"salad_weights", a.salad_weights},
                                        {"max_submits_per_second", a.max_submits_per_second},
                                        {"rate_limited_calls", service.rate_limited_calls()},
@@ -347,6 +352,15 @@ void AddServerCommand(CLI::App& app) {
                   "(--loop-views) only when the free-space check compared at least this many submaps on each side; "
                   "with fewer the link is proposed again as the sides grow, and at the end on the views there are "
                   "(0: at the first check)")
+      ->capture_default_str();
+  cmd->add_option("--pcm-agent-wide", a->pcm_agent_wide,
+                  "Linking: inside a linked map, a loop that does not agree with the map also faces every loop (in "
+                  "the graph or waiting) of each of its two agents, with any agent, not only those between its own "
+                  "two agents")
+      ->capture_default_str();
+  cmd->add_option("--pcm-drift", a->pcm_drift,
+                  "Linking: inside a linked map, PCM's tolerances for two loops grow by this share per submap "
+                  "between their ends on an agent (0: fixed tolerances)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

@@ -96,6 +96,7 @@ const std::vector<Row>& Rows() {
        {"--single-loop-min-views", ">= 0", "got -1"}},
       {"link min views -1", nullptr, {"--link-min-views", "-1", "--out", "OUT"}, 1,
        {"--link-min-views", ">= 0", "got -1"}},
+      {"pcm drift -0.1", nullptr, {"--pcm-drift", "-0.1", "--out", "OUT"}, 1, {"--pcm-drift", ">= 0", "got -0.1"}},
       {"revalidate links -1", nullptr, {"--revalidate-links", "-1", "--out", "OUT"}, 1,
        {"--revalidate-links", ">= 0", "got -1"}},
       {"free-space depth width 8", nullptr, {"--free-space-depth-width", "8", "--out", "OUT"}, 1,
