@@ -255,6 +255,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"link_min_views", opt.server.linker.link_min_views},
       {"pcm_agent_wide", opt.server.linker.pcm_agent_wide},
       {"pcm_drift", opt.server.linker.pcm_drift},
+      {"refused_link_retry", opt.server.linker.refused_retry_submaps},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
@@ -506,6 +507,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--pcm-drift", o.server.linker.pcm_drift,
                   "Linking: inside a linked map, PCM's tolerances for two loops grow by this share per submap "
                   "between their ends on an agent (the drift between them; 0: fixed tolerances)")
+      ->capture_default_str();
+  cmd->add_option("--refused-link-retry", o.server.linker.refused_retry_submaps,
+                  "Linking: the loops of a link the free-space check refused wait, and the link is proposed again "
+                  "once its two sides together hold this many submaps more (0: they are rejected for good)")
       ->capture_default_str();
   cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
                   "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "

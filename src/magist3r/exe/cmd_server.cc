@@ -55,6 +55,7 @@ struct ServerArgs {
   int link_min_views = ComponentLinkerOptions{}.link_min_views;
   bool pcm_agent_wide = ComponentLinkerOptions{}.pcm_agent_wide;
   double pcm_drift = ComponentLinkerOptions{}.pcm_drift;
+  int refused_link_retry = ComponentLinkerOptions{}.refused_retry_submaps;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   int free_space_depth_width = LinkValidatorOptions{}.depth_width;
@@ -102,6 +103,7 @@ void ServerCommand(const ServerArgs& a) {
   so.linker.link_min_views = a.link_min_views;
   so.linker.pcm_agent_wide = a.pcm_agent_wide;
   so.linker.pcm_drift = a.pcm_drift;
+  so.linker.refused_retry_submaps = a.refused_link_retry;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
   so.free_space.depth_width = a.free_space_depth_width;
@@ -257,6 +259,7 @@ void ServerCommand(const ServerArgs& a) {
                                        {"agent_order", a.agent_order}, {"descriptor", a.descriptor},
                                        {"loop_views", a.loop_views}, {"link_min_views", a.link_min_views},
                                        {"pcm_agent_wide", a.pcm_agent_wide}, {"pcm_drift", a.pcm_drift},
+                                       {"refused_link_retry", a.refused_link_retry},
                                        {"salad_weights", a.salad_weights},
                                        {"max_submits_per_second", a.max_submits_per_second},
                                        {"rate_limited_calls", service.rate_limited_calls()},
@@ -361,6 +364,10 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--pcm-drift", a->pcm_drift,
                   "Linking: inside a linked map, PCM's tolerances for two loops grow by this share per submap "
                   "between their ends on an agent (0: fixed tolerances)")
+      ->capture_default_str();
+  cmd->add_option("--refused-link-retry", a->refused_link_retry,
+                  "Linking: the loops of a link the free-space check refused wait, and the link is proposed again "
+                  "once its two sides together hold this many submaps more (0: they are rejected for good)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

@@ -96,6 +96,8 @@ const std::vector<Row>& Rows() {
        {"--single-loop-min-views", ">= 0", "got -1"}},
       {"link min views -1", nullptr, {"--link-min-views", "-1", "--out", "OUT"}, 1,
        {"--link-min-views", ">= 0", "got -1"}},
+      {"refused link retry -2", nullptr, {"--refused-link-retry", "-2", "--out", "OUT"}, 1,
+       {"--refused-link-retry", ">= 0", "got -2"}},
       {"pcm drift -0.1", nullptr, {"--pcm-drift", "-0.1", "--out", "OUT"}, 1, {"--pcm-drift", ">= 0", "got -0.1"}},
       {"revalidate links -1", nullptr, {"--revalidate-links", "-1", "--out", "OUT"}, 1,
        {"--revalidate-links", ">= 0", "got -1"}},

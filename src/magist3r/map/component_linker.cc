@@ -14,6 +14,7 @@ void ComponentLinkerOptions::Check() const {
   MAGIST3R_REQUIRE(single_loop_min_views >= 0, "--single-loop-min-views must be >= 0, got ", single_loop_min_views);
   MAGIST3R_REQUIRE(link_min_views >= 0, "--link-min-views must be >= 0, got ", link_min_views);
   MAGIST3R_REQUIRE(pcm_drift >= 0, "--pcm-drift must be >= 0, got ", pcm_drift);
+  MAGIST3R_REQUIRE(refused_retry_submaps >= 0, "--refused-link-retry must be >= 0, got ", refused_retry_submaps);
   MAGIST3R_REQUIRE(max_rotation_deg > 0, "--link-max-rotation must be > 0, got ",
                    max_rotation_deg);
   MAGIST3R_REQUIRE(max_scale_ratio > 0, "--link-max-scale must be > 0, got ",
@@ -341,17 +342,35 @@ std::vector<std::pair<int, LinkDecision>> ComponentLinker::RetryDeferred(const V
   if (NumDeferred() == 0) return out;
   // By root, counted once (a decision that links or unlinks changes them).
   std::vector<int> size = ComponentSizes();
+  // The loops of a refused link's clique wait again (they take part in PCM).
+  auto release = [&](int i) {
+    for (int j = 0; j < static_cast<int>(loops_.size()); ++j)
+      if (j == i || (loops_[j].refused_by == i && loops_[j].status == Status::kRefused)) {
+        loops_[j].status = Status::kPending;
+        loops_[j].refused_by = -1;
+      }
+    loops_[i].refused_size = -1;
+  };
   for (int i = 0; i < static_cast<int>(loops_.size()); ++i) {
-    if (loops_[i].deferred_views < 0 || loops_[i].status != Status::kPending) continue;
-    const int rt = Find(loops_[i].loop.edge.target), rs = Find(loops_[i].loop.edge.source);
+    Stored& s = loops_[i];
+    const bool refused = s.status == Status::kRefused && s.refused_size >= 0;
+    if (!refused && (s.deferred_views < 0 || s.status != Status::kPending)) continue;
+    const int rt = Find(s.loop.edge.target), rs = Find(s.loop.edge.source);
     if (rt == rs) {
       // Linked meanwhile by other loops: it waits as any pending loop of a
       // linked pair (the next loop of its two agents reconsiders it).
-      loops_[i].deferred_views = -1;
+      if (refused) release(i);
+      s.deferred_views = -1;
       continue;
     }
-    if (!final && std::min(size[rt], size[rs]) <= loops_[i].deferred_views) continue;
+    if (refused) {
+      if (size[rt] + size[rs] < s.refused_size + options_.refused_retry_submaps) continue;
+      release(i);
+    } else if (!final && std::min(size[rt], size[rs]) <= s.deferred_views) {
+      continue;
+    }
     LinkDecision d = Decide(i, validate, final);
+    d.after_refusal = refused;
     if (d.outcome == LinkOutcome::kLinked || d.outcome == LinkOutcome::kUnlinked) size = ComponentSizes();
     out.emplace_back(loops_[i].loop.id, std::move(d));
   }
@@ -360,7 +379,9 @@ std::vector<std::pair<int, LinkDecision>> ComponentLinker::RetryDeferred(const V
 
 int ComponentLinker::NumDeferred() const {
   int n = 0;
-  for (const Stored& s : loops_) n += s.deferred_views >= 0 && s.status == Status::kPending;
+  for (const Stored& s : loops_)
+    n += (s.deferred_views >= 0 && s.status == Status::kPending) ||
+         (s.status == Status::kRefused && s.refused_size >= 0);
   return n;
 }
 
@@ -375,7 +396,7 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
   for (int i = static_cast<int>(loops_.size()) - 1;
        i >= 0 && static_cast<int>(set.size()) + 1 < options_.max_loops_per_pair; --i) {
     const Stored& s = loops_[i];
-    if (i == index || s.status == Status::kRejected) continue;
+    if (i == index || s.status == Status::kRejected || s.status == Status::kRefused) continue;
     const int t = Find(s.loop.edge.target), u = Find(s.loop.edge.source);
     bool same;
     if (!linked)
@@ -492,7 +513,19 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
       return d;
     }
     if (!d.check.ok) {
-      for (std::uint64_t c = with; c != 0; c &= c - 1) loops_[set[std::countr_zero(c)]].status = Status::kRejected;
+      // Rejected for good, or waiting for the link's retry once the sides
+      // have grown (refused_retry_submaps).
+      const bool retry = options_.refused_retry_submaps > 0;
+      for (std::uint64_t c = with; c != 0; c &= c - 1) {
+        Stored& s = loops_[set[std::countr_zero(c)]];
+        s.status = retry ? Status::kRefused : Status::kRejected;
+        s.refused_by = retry && &s != &mine ? index : -1;
+        s.refused_size = -1;
+      }
+      if (retry) {
+        const std::vector<int> size = ComponentSizes();
+        mine.refused_size = size[rt] + size[rs];
+      }
       d.outcome = LinkOutcome::kRefused;
       d.reason = d.check.failure;
       return d;

@@ -109,6 +109,16 @@ struct ComponentLinkerOptions {
   // linked pair fix the map's shape, and true loops farther along a drifting
   // walk are rejected as inconsistent with them.
   double pcm_drift = 0.0;
+  // A link the free-space check refused: with 0 its clique's loops are
+  // rejected for good. With K > 0 they wait instead, and the link is
+  // proposed again (RetryDeferred: PCM and the free-space check at the poses
+  // of then) once its two sides together hold K submaps more than at the
+  // refusal (and again after each further K while refused). A true
+  // link is refused when one side is bent where the other looks at it (a
+  // drifting walk, a loop that bent a linked map); the side's own later
+  // loops can reshape it. Each retry is one more free-space check; a false
+  // link faces the views its sides gained meanwhile.
+  int refused_retry_submaps = 0;
 
   void Check() const;
 };
@@ -150,6 +160,9 @@ struct LinkDecision {
   int contradicted = 0; // size of the largest consistent set without it
   LinkCheck check;      // kLinked / kRefused: the validator's answer
   std::string reason;
+  // RetryDeferred: the link was refused before and is proposed again
+  // (refused_retry_submaps), not held back for evidence.
+  bool after_refusal = false;
   // Ids of the loops that entered the graph with this decision (the new one
   // and pending loops of its clique).
   std::vector<int> entered;
@@ -201,7 +214,8 @@ class ComponentLinker {
   // gives. Returns each retried loop's id (InterAgentLoop::id) with its new
   // decision.
   std::vector<std::pair<int, LinkDecision>> RetryDeferred(const Validator& validate, bool final);
-  // Loops whose link is held back for evidence (see RetryDeferred).
+  // Loops whose link is held back for evidence, or waits after a refusal
+  // (see RetryDeferred).
   int NumDeferred() const;
 
   // Pairwise consistency of two loops under the graph's current poses.
@@ -227,13 +241,21 @@ class ComponentLinker {
  private:
   // kOutvoted: PCM rejected it in a linked component; it never enters the
   // graph but counts as evidence against the link (see the header).
-  enum class Status { kPending, kInGraph, kRejected, kOutvoted };
+  // kRefused: in the clique of a link the free-space check refused; it waits
+  // for the retry of that link (refused_retry_submaps) and takes no part in
+  // PCM until then.
+  enum class Status { kPending, kInGraph, kRejected, kOutvoted, kRefused };
   struct Stored {
     InterAgentLoop loop;
     Status status = Status::kPending;
     // Its link was held back for evidence: the submaps a side the free-space
     // check compared then (-1: not held back).
     int deferred_views = -1;
+    // The loop whose link was refused: the submaps of its two sides
+    // (components) then (-1: none). Its clique's other loops name it in
+    // refused_by.
+    int refused_size = -1;
+    int refused_by = -1;
   };
   // Decides about loops_[index] (AddLoop, RetryDeferred).
   LinkDecision Decide(int index, const Validator& validate, bool final);

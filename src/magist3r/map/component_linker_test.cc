@@ -225,6 +225,115 @@ TEST(ComponentLinker, ALoneLoopAfterALinkEntersOnlyIfTheMapAgrees) {
   EXPECT_FALSE(linker.AgreesWithMap(s.Loop(2, 4, kLookAlike)));
 }
 
+// Three agents side by side (nodes 0-5, 6-11, 12-17), each in a frame of
+// its own; agent 0's is the world.
+struct ThreeAgents {
+  PoseGraph graph;
+  std::vector<Sim3d> truth;  // world_from_node
+  static constexpr int kPerAgent = 6;
+  static int Node(int agent, int submap) { return agent * kPerAgent + submap; }
+
+  ThreeAgents() {
+    const Sim3d frames[3] = {Sim3d(), Pose(1.7, 35, Eigen::Vector3d(4, -2, 0.5)),
+                             Pose(0.6, -50, Eigen::Vector3d(-3, 1, 0))};
+    for (int a = 0; a < 3; ++a)
+      for (int i = 0; i < kPerAgent; ++i) {
+        truth.push_back(Pose(1.0, 10.0 * i, Eigen::Vector3d(0.8 * i, 1.0 * a, 0)));
+        graph.AddNode(frames[a].Inverse() * truth.back(), a == 0 && i == 0);
+        if (i == 0) continue;
+        PoseGraphEdge e;
+        e.target = Node(a, i - 1);
+        e.source = Node(a, i);
+        e.target_from_source = graph.WorldFromNode(e.target).Inverse() * graph.WorldFromNode(e.source);
+        graph.AddEdge(e);
+      }
+  }
+  // A loop (agent a, submap i) <- (agent b, submap j), wrong by `error`.
+  InterAgentLoop Loop(int a, int i, int b, int j, const Sim3d& error = Sim3d(), int id = 0) const {
+    InterAgentLoop l;
+    l.edge.target = Node(a, i);
+    l.edge.source = Node(b, j);
+    l.edge.type = PoseGraphEdgeType::kInterAgentLoop;
+    l.edge.target_from_source = error * truth[Node(a, i)].Inverse() * truth[Node(b, j)];
+    l.target_agent = a;
+    l.source_agent = b;
+    l.id = id;
+    return l;
+  }
+};
+
+// --pcm-agent-wide: agents 1 and 2 each joined agent 0's map on two loops,
+// and one loop between 1 and 2 agrees. Two look-alike loops between 1 and 2
+// from neighbouring submaps agree with each other and outvote that one loop
+// of their pair; every loop of agent 1 with agent 0 holds agent 1 where it
+// is. Without the rule the look-alike pair enters; with it, it waits (loops
+// that agree with it may yet outnumber those), and a true loop of the pair
+// still enters.
+TEST(ComponentLinker, ALoopOntoALookAlikePlaceFacesEveryLoopOfItsAgents) {
+  for (const bool wide : {false, true}) {
+    SCOPED_TRACE(wide);
+    ThreeAgents s;
+    ComponentLinkerOptions o;
+    o.pcm_agent_wide = wide;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    for (int a = 0; a < 3; ++a)
+      for (int i = 0; i < ThreeAgents::kPerAgent; ++i)
+        linker.AddNode(ThreeAgents::Node(a, i), i == 0 ? -1 : ThreeAgents::Node(a, i - 1));
+    auto ok = [](int, int, const Sim3d&, int, int) { return LinkCheck{}; };
+    ASSERT_EQ(linker.AddLoop(s.Loop(0, 1, 1, 1, Sim3d(), 1), ok).outcome, LinkOutcome::kPending);
+    ASSERT_EQ(linker.AddLoop(s.Loop(0, 2, 1, 2, Sim3d(), 2), ok).outcome, LinkOutcome::kLinked);
+    ASSERT_EQ(linker.AddLoop(s.Loop(0, 3, 2, 3, Sim3d(), 3), ok).outcome, LinkOutcome::kPending);
+    ASSERT_EQ(linker.AddLoop(s.Loop(0, 4, 2, 4, Sim3d(), 4), ok).outcome, LinkOutcome::kLinked);
+    ASSERT_EQ(linker.AddLoop(s.Loop(1, 0, 2, 0, Sim3d(), 5), ok).outcome, LinkOutcome::kAdded);
+    const int edges = s.graph.NumEdges();
+    // Agent 1's submaps 4 and 5 onto agent 2's submap 3, 1.5 m and 40
+    // degrees off: one hypothesis, so the two agree with each other.
+    ASSERT_FALSE(linker.AgreesWithMap(s.Loop(2, 3, 1, 4, kLookAlike)));
+    EXPECT_EQ(linker.AddLoop(s.Loop(2, 3, 1, 4, kLookAlike, 6), ok).outcome, LinkOutcome::kPending);
+    const LinkDecision d = linker.AddLoop(s.Loop(2, 3, 1, 5, kLookAlike, 7), ok);
+    if (!wide) {
+      EXPECT_EQ(d.outcome, LinkOutcome::kAdded) << "two against the pair's one: " << d.reason;
+      EXPECT_EQ(s.graph.NumEdges(), edges + 2);
+    } else {
+      EXPECT_EQ(d.outcome, LinkOutcome::kPending) << d.reason;
+      EXPECT_NE(d.reason.find("of one of its agents"), std::string::npos) << d.reason;
+      EXPECT_EQ(d.contradicted, 3) << "agent 1's loops with agent 0 and with agent 2";
+      EXPECT_EQ(s.graph.NumEdges(), edges);
+      EXPECT_EQ(linker.AddLoop(s.Loop(2, 1, 1, 1, Sim3d(), 8), ok).outcome, LinkOutcome::kAdded);
+      EXPECT_EQ(s.graph.NumEdges(), edges + 1);
+    }
+  }
+}
+
+// --pcm-drift: two loops between the same agents, four submaps apart on
+// each, that ask corrections 8 degrees apart (the drift between them) are
+// inconsistent at fixed tolerances (5 degrees) and consistent once they grow
+// with the submaps between the loops' ends (by 10 % a submap, 80 % here);
+// loops at the same submaps are not widened.
+TEST(ComponentLinker, PcmToleranceGrowsWithTheSubmapsBetweenTwoLoops) {
+  for (const double drift : {0.0, 0.1}) {
+    SCOPED_TRACE(drift);
+    TwoAgents s;
+    ComponentLinkerOptions o;
+    o.pcm_drift = drift;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    auto ok = [](int, int, const Sim3d&, int, int) { return LinkCheck{}; };
+    ASSERT_EQ(linker.AddLoop(s.Loop(0, 0, Sim3d(), 1), ok).outcome, LinkOutcome::kPending);
+    ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 2), ok).outcome, LinkOutcome::kLinked);
+    const Sim3d bent = Pose(1.0, 8, Eigen::Vector3d::Zero());
+    EXPECT_EQ(linker.Consistent(s.Loop(1, 1), s.Loop(5, 5, bent)), drift > 0) << "4 + 4 submaps apart";
+    EXPECT_FALSE(linker.Consistent(s.Loop(5, 5), s.Loop(5, 5, bent))) << "no submap apart";
+    EXPECT_TRUE(linker.ConsistentOn(s.Loop(1, 1), s.Loop(1, 1, Pose(1.0, 2, Eigen::Vector3d::Zero())), 1));
+    // Compared on B alone: 4 submaps apart, the tolerances grow by 40 %.
+    EXPECT_FALSE(linker.ConsistentOn(s.Loop(1, 1), s.Loop(5, 5, bent), 1));
+    const Sim3d less = Pose(1.0, 6, Eigen::Vector3d::Zero());
+    EXPECT_EQ(linker.ConsistentOn(s.Loop(1, 1), s.Loop(5, 5, less), 1), drift > 0) << "4 submaps apart on B";
+  }
+}
+
 TEST(ComponentLinker, ARefusedLinkLeavesTheComponentsApart) {
   TwoAgents s;
   ComponentLinker linker(ComponentLinkerOptions{}, &s.graph);
@@ -351,6 +460,86 @@ TEST(ComponentLinker, AHeldBackLinkIsProposedAgainAsItsSidesGrowAndAtTheEnd) {
     ASSERT_EQ(retried.size(), 1u);
     EXPECT_EQ(retried[0].second.outcome, LinkOutcome::kLinked) << retried[0].second.reason;
     EXPECT_TRUE(linker.SameComponent(0, TwoAgents::kPerAgent));
+  }
+}
+
+// --refused-link-retry K: the loops of a link the free-space check refused
+// wait instead of being rejected for good, and the link is proposed again
+// once its two sides together hold K submaps more than at the refusal (and
+// after each further K while it is refused). Linked meanwhile by other
+// loops, they wait as any loop of a linked pair. Off (0), they are out for
+// good. B's submaps arrive one by one; the check is the retry's answer.
+TEST(ComponentLinker, ARefusedLinkIsProposedAgainOnceItsSidesHaveGrown) {
+  const auto check = [](bool ok) { return ViewsCheck(6, 6, ok); };
+  struct Growing {
+    TwoAgents s;
+    ComponentLinker linker;
+    int next = 0;
+    Growing(const ComponentLinkerOptions& o, int b_submaps) : linker(o, &s.graph) {
+      linker.SetWorldNode(0);
+      Grow(TwoAgents::kPerAgent + b_submaps);
+    }
+    void Grow(int until) {
+      for (; next < until; ++next)
+        linker.AddNode(next, next == 0 || next == TwoAgents::kPerAgent ? -1 : next - 1);
+    }
+    // Two consistent true loops whose link the check refuses.
+    void Refuse() {
+      ASSERT_EQ(linker.AddLoop(s.Loop(1, 1, Sim3d(), 1), ViewsCheck(6, 6, false)).outcome, LinkOutcome::kPending);
+      ASSERT_EQ(linker.AddLoop(s.Loop(3, 2, Sim3d(), 2), ViewsCheck(6, 6, false)).outcome, LinkOutcome::kRefused);
+    }
+  };
+  ComponentLinkerOptions o;
+  o.refused_retry_submaps = 2;
+  {
+    Growing g(o, 3);
+    g.Refuse();
+    EXPECT_EQ(g.linker.NumDeferred(), 1);
+    EXPECT_EQ(g.linker.NumPending(), 0);  // the clique waits for the retry, outside PCM
+    EXPECT_TRUE(g.linker.RetryDeferred(check(true), false).empty());
+    g.Grow(TwoAgents::kPerAgent + 4);  // one submap more: not yet
+    EXPECT_TRUE(g.linker.RetryDeferred(check(true), false).empty());
+    g.Grow(TwoAgents::kPerAgent + 5);  // two more: proposed again, refused again
+    auto retried = g.linker.RetryDeferred(check(false), false);
+    ASSERT_EQ(retried.size(), 1u);
+    EXPECT_EQ(retried[0].first, 2);
+    EXPECT_TRUE(retried[0].second.after_refusal);
+    EXPECT_EQ(retried[0].second.outcome, LinkOutcome::kRefused);
+    EXPECT_EQ(retried[0].second.clique, 2);  // the whole clique faced the check again
+    EXPECT_TRUE(g.linker.RetryDeferred(check(true), false).empty());
+    g.Grow(TwoAgents::kPerAgent + 6);  // one more since the second refusal: not yet
+    EXPECT_TRUE(g.linker.RetryDeferred(check(true), /*final=*/true).empty());
+  }
+  {
+    Growing g(o, 3);
+    g.Refuse();
+    g.Grow(TwoAgents::kPerAgent + 5);
+    const auto retried = g.linker.RetryDeferred(check(true), false);
+    ASSERT_EQ(retried.size(), 1u);
+    EXPECT_EQ(retried[0].second.outcome, LinkOutcome::kLinked) << retried[0].second.reason;
+    EXPECT_EQ(retried[0].second.entered.size(), 2u);
+    EXPECT_TRUE(g.linker.SameComponent(0, TwoAgents::kPerAgent));
+    EXPECT_EQ(g.linker.NumDeferred(), 0);
+  }
+  {
+    // Linked meanwhile by two later loops: the refused ones wait as loops of
+    // the linked pair.
+    Growing g(o, 6);
+    g.Refuse();
+    ASSERT_EQ(g.linker.AddLoop(g.s.Loop(4, 4, Sim3d(), 3), check(true)).outcome, LinkOutcome::kPending);
+    ASSERT_EQ(g.linker.AddLoop(g.s.Loop(5, 5, Sim3d(), 4), check(true)).outcome, LinkOutcome::kLinked);
+    EXPECT_TRUE(g.linker.RetryDeferred(check(true), false).empty());
+    EXPECT_EQ(g.linker.NumDeferred(), 0);
+    EXPECT_EQ(g.linker.NumPending(), 2);
+  }
+  {
+    // Off: out for good, however the sides grow.
+    Growing g(ComponentLinkerOptions{}, 3);
+    g.Refuse();
+    EXPECT_EQ(g.linker.NumDeferred(), 0);
+    g.Grow(2 * TwoAgents::kPerAgent);
+    EXPECT_TRUE(g.linker.RetryDeferred(check(true), true).empty());
+    EXPECT_FALSE(g.linker.SameComponent(0, TwoAgents::kPerAgent));
   }
 }
 

@@ -367,11 +367,13 @@ bool MapServer::RetryDeferredLinks(bool final) {
   bool entered = false;
   for (const auto& [id, d] : linker_.RetryDeferred(LinkValidatorFn(), final)) {
     const LoopRecord& r = report_.loops[id];
-    MAGIST3R_LOG(INFO) << "map server: held-back link of loop " << r.query_agent << "/" << r.query_submap << " <-> "
-                       << r.candidate_agent << "/" << r.candidate_submap << " proposed again"
+    MAGIST3R_LOG(INFO) << "map server: " << (d.after_refusal ? "refused" : "held-back") << " link of loop "
+                       << r.query_agent << "/" << r.query_submap << " <-> " << r.candidate_agent << "/"
+                       << r.candidate_submap << " proposed again"
                        << (final ? " at the end" : "") << ": " << LinkOutcomeName(d.outcome)
                        << (d.reason.empty() ? "" : " (" + d.reason + ")");
     report_.link_retries++;
+    if (d.after_refusal) report_.refused_link_retries++;
     if (ApplyLinkDecision(d, id)) entered = true;
   }
   return entered;

@@ -179,9 +179,11 @@ struct MapServerReport {
   double icp_seconds = 0;
   int rejected_loops = 0; // inter-agent loops PCM rejected
   // Links held back for evidence (the linker's single_loop_min_views,
-  // link_min_views) proposed again as their sides grew or at the end
-  // (ComponentLinker::RetryDeferred).
+  // link_min_views) proposed again as their sides grew or at the end, and
+  // refused links proposed again (refused_retry_submaps), of which
+  // refused_link_retries (ComponentLinker::RetryDeferred).
   int link_retries = 0;
+  int refused_link_retries = 0;
   // What the agents sent (Submap::MemoryBytes of each accepted message: the
   // size a transport has to move, before any compression).
   std::int64_t bytes_received = 0;

@@ -374,6 +374,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"pose_graph_chi2_per_dof", calibration},
           {"rejected_loops", r.rejected_loops},
           {"link_retries", r.link_retries},
+          {"refused_link_retries", r.refused_link_retries},
           {"bytes_received", r.bytes_received},
           {"bytes_per_submap", r.submaps > 0 ? static_cast<double>(r.bytes_received) / r.submaps : 0.0},
           {"max_submap_bytes", r.max_submap_bytes},
