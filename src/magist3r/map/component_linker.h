@@ -211,7 +211,10 @@ class ComponentLinker {
   // with `final` (the end of the run: no more views will come), on the views
   // there are, without the minimum. Without this a deferred link waited for
   // a new loop between the same two components, which a short visit never
-  // gives. Returns each retried loop's id (InterAgentLoop::id) with its new
+  // gives. Links the free-space check refused (refused_retry_submaps) are
+  // proposed again once their two sides together hold that many submaps more
+  // than at the refusal, `final` or not (LinkDecision::after_refusal).
+  // Returns each retried loop's id (InterAgentLoop::id) with its new
   // decision.
   std::vector<std::pair<int, LinkDecision>> RetryDeferred(const Validator& validate, bool final);
   // Loops whose link is held back for evidence, or waits after a refusal
