@@ -17,8 +17,8 @@ void AlignerOptions::Check() const {
   MAGIST3R_REQUIRE(min_correspondences >= 3,
                    "aligner option min_correspondences must be >= 3, got ", min_correspondences);
   MAGIST3R_REQUIRE(min_inlier_ratio >= 0 && min_inlier_ratio <= 1,
-                   "aligner option min_inlier_ratio must be in [0, 1], got ", min_inlier_ratio);
-  MAGIST3R_REQUIRE(max_relative_rms > 0, "aligner option max_relative_rms must be > 0, got ",
+                   "aligner option min_inlier_ratio (--merge-min-inliers) must be in [0, 1], got ", min_inlier_ratio);
+  MAGIST3R_REQUIRE(max_relative_rms > 0, "aligner option max_relative_rms (--merge-max-rms) must be > 0, got ",
                    max_relative_rms);
   MAGIST3R_REQUIRE(rms_keep > 0 && rms_keep <= 1, "aligner option rms_keep (--merge-rms-keep) must be in (0, 1], got ",
                    rms_keep);

@@ -234,6 +234,9 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"min_conf", opt.pipeline.submap.min_confidence},
       {"submap_points", opt.pipeline.submap.max_points},
       {"min_voxel_frames", opt.pipeline.submap.min_voxel_frames},
+      {"merge_max_rms", opt.pipeline.aligner.max_relative_rms},
+      {"merge_min_inliers", opt.pipeline.aligner.min_inlier_ratio},
+      {"merge_rms_keep", opt.pipeline.aligner.rms_keep},
       {"width", opt.source.simulated.width},
       {"seed", opt.source.simulated.seed},
       {"sim_preset", args->sim_preset},
@@ -256,6 +259,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"pcm_agent_wide", opt.server.linker.pcm_agent_wide},
       {"pcm_drift", opt.server.linker.pcm_drift},
       {"refused_link_retry", opt.server.linker.refused_retry_submaps},
+      {"link_consensus", opt.server.linker.clique_consensus},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
@@ -474,6 +478,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--merge-max-rms", o.pipeline.aligner.max_relative_rms,
                   "Intra-agent merge: largest RMS of the shared frames' residuals, relative to the depth")
       ->capture_default_str();
+  cmd->add_option("--merge-min-inliers", o.pipeline.aligner.min_inlier_ratio,
+                  "Intra-agent merge: smallest share of the shared frames' correspondences whose residual is under "
+                  "the Huber threshold, in [0, 1]")
+      ->capture_default_str();
   cmd->add_option("--merge-rms-keep", o.pipeline.aligner.rms_keep,
                   "Intra-agent merge: the RMS is over this share of the shared frames' residuals, the smallest "
                   "(1: all, outliers included)")
@@ -511,6 +519,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--refused-link-retry", o.server.linker.refused_retry_submaps,
                   "Linking: the loops of a link the free-space check refused wait, and the link is proposed again "
                   "once its two sides together hold this many submaps more (0: they are rejected for good)")
+      ->capture_default_str();
+  cmd->add_option("--link-consensus", o.server.linker.clique_consensus,
+                  "Linking: check a link between two maps, and make it, at the Sim(3) that fits every loop of its "
+                  "clique, not at its newest loop's (true or false)")
       ->capture_default_str();
   cmd->add_option("--undo-ambiguous-links", o.server.linker.undo_ambiguous_links,
                   "Undo a link when loops that contradict it form a clique as large as its loops in the graph, "

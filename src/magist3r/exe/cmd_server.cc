@@ -56,6 +56,7 @@ struct ServerArgs {
   bool pcm_agent_wide = ComponentLinkerOptions{}.pcm_agent_wide;
   double pcm_drift = ComponentLinkerOptions{}.pcm_drift;
   int refused_link_retry = ComponentLinkerOptions{}.refused_retry_submaps;
+  bool link_consensus = ComponentLinkerOptions{}.clique_consensus;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   int free_space_depth_width = LinkValidatorOptions{}.depth_width;
@@ -104,6 +105,7 @@ void ServerCommand(const ServerArgs& a) {
   so.linker.pcm_agent_wide = a.pcm_agent_wide;
   so.linker.pcm_drift = a.pcm_drift;
   so.linker.refused_retry_submaps = a.refused_link_retry;
+  so.linker.clique_consensus = a.link_consensus;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
   so.free_space.depth_width = a.free_space_depth_width;
@@ -259,7 +261,7 @@ void ServerCommand(const ServerArgs& a) {
                                        {"agent_order", a.agent_order}, {"descriptor", a.descriptor},
                                        {"loop_views", a.loop_views}, {"link_min_views", a.link_min_views},
                                        {"pcm_agent_wide", a.pcm_agent_wide}, {"pcm_drift", a.pcm_drift},
-                                       {"refused_link_retry", a.refused_link_retry},
+                                       {"refused_link_retry", a.refused_link_retry}, {"link_consensus", a.link_consensus},
                                        {"salad_weights", a.salad_weights},
                                        {"max_submits_per_second", a.max_submits_per_second},
                                        {"rate_limited_calls", service.rate_limited_calls()},
@@ -368,6 +370,10 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--refused-link-retry", a->refused_link_retry,
                   "Linking: the loops of a link the free-space check refused wait, and the link is proposed again "
                   "once its two sides together hold this many submaps more (0: they are rejected for good)")
+      ->capture_default_str();
+  cmd->add_option("--link-consensus", a->link_consensus,
+                  "Linking: check a link between two maps, and make it, at the Sim(3) that fits every loop of its "
+                  "clique, not at its newest loop's (true or false)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include <Eigen/Geometry>
 
 #include "magist3r/geometry/rigid3d.h"
 #include "magist3r/util/check.h"
@@ -144,6 +148,37 @@ Sim3d ComponentLinker::Hypothesis(const PoseGraphEdge& e) const {
 // query-submap units), not the candidate's.
 double ComponentLinker::ReferenceLength(const InterAgentLoop& loop) const {
   return loop.reference_depth * graph_->WorldFromNode(loop.edge.target).scale;
+}
+
+Sim3d ComponentLinker::CliqueHypothesis(const std::vector<int>& set, std::uint64_t clique, int target_root) const {
+  // Each loop, oriented to move the other component onto target_root's,
+  // says where a few points of the region its candidate submap sees belong:
+  // its origin and three points about the reference depth in front of it.
+  // The Sim(3) that best fits them all (Umeyama) is where the clique as a
+  // whole puts the other side; with one loop it is that loop's hypothesis.
+  std::vector<Eigen::Vector3d> from, to;
+  for (std::uint64_t c = clique; c != 0; c &= c - 1) {
+    const InterAgentLoop& l = loops_[set[std::countr_zero(c)]].loop;
+    const bool flip = Find(l.edge.target) != target_root;
+    const Sim3d h = flip ? Hypothesis(l.edge).Inverse() : Hypothesis(l.edge);
+    const int moved = flip ? l.edge.target : l.edge.source;
+    // The reference depth is in the query submap's units (the edge's target).
+    const double z = flip ? l.reference_depth : l.reference_depth / l.edge.target_from_source.scale;
+    const Sim3d w = graph_->WorldFromNode(moved);
+    for (const Eigen::Vector3d& local : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, z),
+                                         Eigen::Vector3d(0.5 * z, 0, z), Eigen::Vector3d(0, 0.5 * z, z)}) {
+      from.push_back(w * local);
+      to.push_back(h * from.back());
+    }
+  }
+  MAGIST3R_CHECK(!from.empty(), "CliqueHypothesis needs a loop");
+  Eigen::Matrix3Xd a(3, from.size()), b(3, to.size());
+  for (size_t i = 0; i < from.size(); ++i) {
+    a.col(i) = from[i];
+    b.col(i) = to[i];
+  }
+  const Eigen::Matrix4d m = Eigen::umeyama(a, b, true);
+  return Sim3d::FromMatrix(m.topRows<3>());
 }
 
 bool ComponentLinker::Consistent(const InterAgentLoop& a, const InterAgentLoop& b) const {
@@ -413,6 +448,26 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
   const PcmCliques cliques = CliquesAroundLast(
       n, [&](int i, int j) { return Consistent(loops_[set[i]].loop, loops_[set[j]].loop); });
   const std::vector<std::uint64_t>& adj = cliques.adj;
+  if (!linked && std::getenv("MAGIST3R_DEBUG_PCM")) {
+    for (int i = 0; i + 1 < n; ++i) {
+      const InterAgentLoop& b = loops_[set[i]].loop;
+      bool flip = Find(b.edge.target) != Find(loop.edge.target);
+      const Sim3d ha = Hypothesis(loop.edge);
+      Sim3d hb = Hypothesis(b.edge);
+      if (flip) hb = hb.Inverse();
+      const Eigen::Vector3d pa = graph_->WorldFromNode(loop.edge.source).translation;
+      const Eigen::Vector3d pb = graph_->WorldFromNode(flip ? b.edge.target : b.edge.source).translation;
+      const double ref = ReferenceLength(loop);
+      std::fprintf(stderr, "PCMDBG loop %d (%d:%d<-%d:%d) vs %d (%d:%d<-%d:%d): rot %.2f deg scale %.3f ta %.3f tb %.3f ref %.3f steps %d %d -> %d\n",
+                   loop.id, loop.target_agent, loop.edge.target, loop.source_agent, loop.edge.source, b.id,
+                   b.target_agent, b.edge.target, b.source_agent, b.edge.source,
+                   RotationAngle(ha.rotation, hb.rotation) * 180 / M_PI, std::abs(std::log(ha.scale / hb.scale)),
+                   (ha * pa - hb * pa).norm() / ref, (ha * pb - hb * pb).norm() / ref, ref,
+                   StepsApart(loop.edge.target, flip ? b.edge.source : b.edge.target),
+                   StepsApart(loop.edge.source, flip ? b.edge.target : b.edge.source),
+                   (int)Consistent(loop, b));
+    }
+  }
   const std::uint64_t all = cliques.all, with = cliques.with;
   d.clique = std::popcount(with);
   d.contradicted = std::popcount(cliques.without);
@@ -486,8 +541,11 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
   const bool dominant = d.clique > d.contradicted && (!competing || d.clique >= options_.ambiguity_ratio * rival);
   if ((enough || single) && dominant) {
     // The loop's hypothesis moves the source's component onto the target's.
-    d.check = validate ? validate(rt, rs, Hypothesis(loop.edge), loop.edge.target, loop.edge.source)
-                       : LinkCheck{};
+    // Checked, and linked, where the clique's loops together put the source's
+    // component (clique_consensus), else where the newest loop alone does.
+    const Sim3d link_hypothesis =
+        options_.clique_consensus ? CliqueHypothesis(set, with, rt) : Hypothesis(loop.edge);
+    d.check = validate ? validate(rt, rs, link_hypothesis, loop.edge.target, loop.edge.source) : LinkCheck{};
     // (At the end of the run every side holds all the views it will have:
     // the minimum views no longer hold a link back.)
     const int views = std::min(d.check.views_fixed, d.check.views_moved);
@@ -530,7 +588,11 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
       d.reason = d.check.failure;
       return d;
     }
-    Link(loop.edge.target, loop.edge.source, loop.edge.target_from_source);
+    // The edge that puts the source's node where link_hypothesis moves it.
+    Link(loop.edge.target, loop.edge.source,
+         options_.clique_consensus ? graph_->WorldFromNode(loop.edge.target).Inverse() * link_hypothesis *
+                                         graph_->WorldFromNode(loop.edge.source)
+                                   : loop.edge.target_from_source);
     links_.back().loops = d.clique;
     enter_clique();
     d.outcome = LinkOutcome::kLinked;

@@ -119,6 +119,13 @@ struct ComponentLinkerOptions {
   // loops can reshape it. Each retry is one more free-space check; a false
   // link faces the views its sides gained meanwhile.
   int refused_retry_submaps = 0;
+  // The free-space check of a link between two components, and the link,
+  // use the Sim(3) that fits every loop of its clique (CliqueHypothesis)
+  // instead of the newest loop's alone. Loops of one clique agree only
+  // within the PCM tolerances (5 degrees, 10 % scale): the newest one can be
+  // the least accurate, and a few degrees at room depth put the other side's
+  // far walls in front of this side's views.
+  bool clique_consensus = false;
 
   void Check() const;
 };
@@ -301,6 +308,9 @@ class ComponentLinker {
   }
   // Where the loop puts its source side in its target side's frame.
   Sim3d Hypothesis(const PoseGraphEdge& e) const;
+  // The Sim(3) moving the other component onto target_root's that best fits
+  // the loops of `clique` (bits over `set`, indices into loops_).
+  Sim3d CliqueHypothesis(const std::vector<int>& set, std::uint64_t clique, int target_root) const;
   double ReferenceLength(const InterAgentLoop& loop) const;
   void Link(int target_node, int source_node, const Sim3d& target_from_source);
 

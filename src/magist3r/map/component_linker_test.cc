@@ -543,6 +543,48 @@ TEST(ComponentLinker, ARefusedLinkIsProposedAgainOnceItsSidesHaveGrown) {
   }
 }
 
+// --link-consensus: a link is checked, and made, where the loops of its
+// clique together put the other side, not where the newest loop alone does.
+// Three loops off by -1.5, -1 and +2.5 degrees (pairwise within PCM's 5):
+// the newest is the worst of them.
+TEST(ComponentLinker, ALinkIsCheckedWhereItsWholeCliquePutsTheOtherSide) {
+  const std::vector<Sim3d> errors = {Pose(1.0, -1.5, Eigen::Vector3d(0.02, 0, 0)),
+                                     Pose(1.0, -1.0, Eigen::Vector3d(-0.02, 0.01, 0)),
+                                     Pose(1.03, 2.5, Eigen::Vector3d(0.05, -0.04, 0))};
+  auto link = [&](bool consensus, Sim3d* checked) {
+    TwoAgents s;
+    ComponentLinkerOptions o;
+    o.min_link_loops = 3;
+    o.clique_consensus = consensus;
+    ComponentLinker linker(o, &s.graph);
+    linker.SetWorldNode(0);
+    AddNodes(linker);
+    auto capture = [&](int, int, const Sim3d& T, int, int) {
+      *checked = T;
+      return LinkCheck{};
+    };
+    for (int k = 0; k < 3; ++k) {
+      const LinkDecision d = linker.AddLoop(s.Loop(k + 1, k + 1, errors[k], k + 1), capture);
+      EXPECT_EQ(d.outcome, k < 2 ? LinkOutcome::kPending : LinkOutcome::kLinked) << d.reason;
+    }
+    // Placed where it was checked: B's node now sits at T times its old pose.
+    const Sim3d placed = s.graph.WorldFromNode(TwoAgents::kPerAgent + 2);
+    const Sim3d expected = *checked * s.b_frame_in_world.Inverse() * s.truth[TwoAgents::kPerAgent + 2];
+    EXPECT_LT((placed.translation - expected.translation).norm(), 1e-6);
+    EXPECT_LT(RotationAngle(placed.rotation, expected.rotation), 1e-6);
+    return RotationAngle(checked->rotation, s.b_frame_in_world.rotation) * 180 / M_PI;
+  };
+  Sim3d newest, consensus;
+  const double newest_deg = link(false, &newest), consensus_deg = link(true, &consensus);
+  EXPECT_NEAR(newest_deg, 2.5, 0.01) << "off: the newest loop's hypothesis";
+  // The fit is over the points each loop places (not a mean of rotations):
+  // 0.9 degrees here.
+  EXPECT_LT(consensus_deg, 0.5 * newest_deg) << "on: the clique's errors average out";
+  const TwoAgents s;
+  EXPECT_LT(std::abs(std::log(consensus.scale / s.b_frame_in_world.scale)), 0.015);
+  EXPECT_NEAR(std::log(newest.scale / s.b_frame_in_world.scale), std::log(1.03), 1e-6);
+}
+
 // --single-loop-min-views: one loop links two components only when the
 // free-space check compared enough submaps on each side; with fewer it waits
 // for a second loop; a refused check refuses it as for two loops.
