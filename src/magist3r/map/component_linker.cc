@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 #include <Eigen/Geometry>
 
@@ -448,26 +446,6 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
   const PcmCliques cliques = CliquesAroundLast(
       n, [&](int i, int j) { return Consistent(loops_[set[i]].loop, loops_[set[j]].loop); });
   const std::vector<std::uint64_t>& adj = cliques.adj;
-  if (!linked && std::getenv("MAGIST3R_DEBUG_PCM")) {
-    for (int i = 0; i + 1 < n; ++i) {
-      const InterAgentLoop& b = loops_[set[i]].loop;
-      bool flip = Find(b.edge.target) != Find(loop.edge.target);
-      const Sim3d ha = Hypothesis(loop.edge);
-      Sim3d hb = Hypothesis(b.edge);
-      if (flip) hb = hb.Inverse();
-      const Eigen::Vector3d pa = graph_->WorldFromNode(loop.edge.source).translation;
-      const Eigen::Vector3d pb = graph_->WorldFromNode(flip ? b.edge.target : b.edge.source).translation;
-      const double ref = ReferenceLength(loop);
-      std::fprintf(stderr, "PCMDBG loop %d (%d:%d<-%d:%d) vs %d (%d:%d<-%d:%d): rot %.2f deg scale %.3f ta %.3f tb %.3f ref %.3f steps %d %d -> %d\n",
-                   loop.id, loop.target_agent, loop.edge.target, loop.source_agent, loop.edge.source, b.id,
-                   b.target_agent, b.edge.target, b.source_agent, b.edge.source,
-                   RotationAngle(ha.rotation, hb.rotation) * 180 / M_PI, std::abs(std::log(ha.scale / hb.scale)),
-                   (ha * pa - hb * pa).norm() / ref, (ha * pb - hb * pb).norm() / ref, ref,
-                   StepsApart(loop.edge.target, flip ? b.edge.source : b.edge.target),
-                   StepsApart(loop.edge.source, flip ? b.edge.target : b.edge.source),
-                   (int)Consistent(loop, b));
-    }
-  }
   const std::uint64_t all = cliques.all, with = cliques.with;
   d.clique = std::popcount(with);
   d.contradicted = std::popcount(cliques.without);
