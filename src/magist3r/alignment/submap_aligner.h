@@ -42,8 +42,18 @@ struct AlignerOptions {
   // Fewer correspondences (overlap) or inliers (ricp) than this is a failure.
   int min_correspondences = 200;
   // overlap: fewer inliers (residual under the Huber threshold) than this
-  // fraction of the correspondences is a failure.
-  double min_inlier_ratio = 0.3;
+  // fraction of the correspondences is a failure (--merge-min-inliers). 0.2
+  // since 2026-12-25 (was 0.3): under the vggt-like source's correlated depth
+  // biases two windows agree within 3 % of the depth on only 20-30 % of the
+  // shared pixels in 11 of the 28 failed merges of the tuning split's
+  // full-tier apartment (10 had less, 7 failed on the RMS), and each such
+  // failure split an agent into segments that need loops of their own; the
+  // agents' own-alignment ATE did not grow with them merged. Tuning split,
+  // full tier (with the linker's
+  // clique consensus): apartment coverage 90.1 -> 93.0 %, office 99.7 ->
+  // 99.9 % at the same joint ATE (docs/benchmarks.md, "Links checked where
+  // their whole clique puts them").
+  double min_inlier_ratio = 0.2;
   // A result whose relative RMS exceeds this is a failure.
   double max_relative_rms = 0.1;
   // overlap: the RMS is over this share of the correspondences with the

@@ -124,8 +124,12 @@ struct ComponentLinkerOptions {
   // instead of the newest loop's alone. Loops of one clique agree only
   // within the PCM tolerances (5 degrees, 10 % scale): the newest one can be
   // the least accurate, and a few degrees at room depth put the other side's
-  // far walls in front of this side's views.
-  bool clique_consensus = false;
+  // far walls in front of this side's views. On the tuning split's full-tier
+  // apartment (scene seeds 1-5, sources 1-3) coverage 85.1 -> 90.1 %, two
+  // runs gaining an agent and none losing one; the office, the quick tier
+  // and the look-alike scenes unchanged (docs/benchmarks.md, "Links checked
+  // where their whole clique puts them"). false: the newest loop's.
+  bool clique_consensus = true;
 
   void Check() const;
 };
