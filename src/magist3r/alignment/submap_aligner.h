@@ -49,10 +49,9 @@ struct AlignerOptions {
   // full-tier apartment (10 had less, 7 failed on the RMS), and each such
   // failure split an agent into segments that need loops of their own; the
   // agents' own-alignment ATE did not grow with them merged. Tuning split,
-  // full tier (with the linker's
-  // clique consensus): apartment coverage 90.1 -> 93.0 %, office 99.7 ->
-  // 99.9 % at the same joint ATE (docs/benchmarks.md, "Links checked where
-  // their whole clique puts them").
+  // full tier (with the linker's clique consensus): apartment coverage 90.1
+  // -> 93.0 %, office 99.7 -> 99.9 % at the same joint ATE
+  // (docs/benchmarks.md, "Links checked where their whole clique puts them").
   double min_inlier_ratio = 0.2;
   // A result whose relative RMS exceeds this is a failure.
   double max_relative_rms = 0.1;

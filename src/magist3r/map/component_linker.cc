@@ -4,9 +4,8 @@
 #include <bit>
 #include <cmath>
 
-#include <Eigen/Geometry>
-
 #include "magist3r/geometry/rigid3d.h"
+#include "magist3r/geometry/umeyama.h"
 #include "magist3r/util/check.h"
 
 namespace magist3r {
@@ -170,13 +169,12 @@ Sim3d ComponentLinker::CliqueHypothesis(const std::vector<int>& set, std::uint64
     }
   }
   MAGIST3R_CHECK(!from.empty(), "CliqueHypothesis needs a loop");
-  Eigen::Matrix3Xd a(3, from.size()), b(3, to.size());
-  for (size_t i = 0; i < from.size(); ++i) {
-    a.col(i) = from[i];
-    b.col(i) = to[i];
-  }
-  const Eigen::Matrix4d m = Eigen::umeyama(a, b, true);
-  return Sim3d::FromMatrix(m.topRows<3>());
+  // Four non-coplanar points a loop, unless a submap's depth was degenerate:
+  // then the newest loop's hypothesis, as without the consensus.
+  const Sim3Alignment fit = EstimateSim3(from, to);
+  if (fit.success) return fit.dst_from_src;
+  const InterAgentLoop& newest = loops_[set.back()].loop;
+  return Find(newest.edge.target) == target_root ? Hypothesis(newest.edge) : Hypothesis(newest.edge).Inverse();
 }
 
 bool ComponentLinker::Consistent(const InterAgentLoop& a, const InterAgentLoop& b) const {
@@ -518,9 +516,9 @@ LinkDecision ComponentLinker::Decide(int index, const Validator& validate, bool 
   const bool competing = rival >= options_.min_link_loops;
   const bool dominant = d.clique > d.contradicted && (!competing || d.clique >= options_.ambiguity_ratio * rival);
   if ((enough || single) && dominant) {
-    // The loop's hypothesis moves the source's component onto the target's.
-    // Checked, and linked, where the clique's loops together put the source's
-    // component (clique_consensus), else where the newest loop alone does.
+    // The link moves the source's component onto the target's: checked, and
+    // made, where the clique's loops together put it (clique_consensus), else
+    // where the newest loop alone does.
     const Sim3d link_hypothesis =
         options_.clique_consensus ? CliqueHypothesis(set, with, rt) : Hypothesis(loop.edge);
     d.check = validate ? validate(rt, rs, link_hypothesis, loop.edge.target, loop.edge.source) : LinkCheck{};
