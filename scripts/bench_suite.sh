@@ -16,7 +16,8 @@
 # tier now, the rest later with --resume).
 #
 # Scene seeds are split once and for all (docs/benchmarks.md, "Seeds"):
-#   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices)
+#   tuning     scene seeds 1-5,     source seeds 1-3   (tests and threshold choices;
+#              scene seeds 6-10 too, run only when --only-scenes names them)
 #   evaluation scene seeds 101-105, source seeds 11-13 (the tables, nothing else)
 # Tiers:
 #   quick  2 scenes x 2 source seeds per scene type, 200 frames, 256x144
@@ -60,8 +61,10 @@ while (($#)); do
 done
 case "$TIER" in quick|full) ;; *) echo "bench_suite.sh: --tier must be quick or full, got '$TIER'" >&2; exit 2 ;; esac
 case "$SPLIT" in
-  tuning) SCENE_SEEDS=(1 2 3 4 5); SOURCE_SEEDS=(1 2 3) ;;
-  evaluation) SCENE_SEEDS=(101 102 103 104 105); SOURCE_SEEDS=(11 12 13) ;;
+  # The tuning split's scene seeds 6-10 are there for --only-scenes: more
+  # scenes to choose on, never run by default.
+  tuning) SCENE_SEEDS=(1 2 3 4 5); SOURCE_SEEDS=(1 2 3); SPLIT_SCENES=(1 2 3 4 5 6 7 8 9 10) ;;
+  evaluation) SCENE_SEEDS=(101 102 103 104 105); SOURCE_SEEDS=(11 12 13); SPLIT_SCENES=("${SCENE_SEEDS[@]}") ;;
   *) echo "bench_suite.sh: --split must be tuning or evaluation, got '$SPLIT'" >&2; exit 2 ;;
 esac
 W=${W:-/tmp/magist3r_suite_${TIER}_${SPLIT}}
@@ -87,7 +90,7 @@ subset() {  # option "wanted" allowed...
   echo "${out[@]}"
 }
 if [ -n "$ONLY_SCENES" ]; then
-  sel=$(subset --only-scenes "$ONLY_SCENES" "${SCENE_SEEDS[@]}") || exit 2
+  sel=$(subset --only-scenes "$ONLY_SCENES" "${SPLIT_SCENES[@]}") || exit 2
   read -r -a SCENE_SEEDS <<<"$sel"
 fi
 if [ -n "$ONLY_SOURCES" ]; then

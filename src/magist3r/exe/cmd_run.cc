@@ -260,6 +260,9 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"pcm_drift", opt.server.linker.pcm_drift},
       {"refused_link_retry", opt.server.linker.refused_retry_submaps},
       {"link_consensus", opt.server.linker.clique_consensus},
+      {"loop_proposals", opt.server.loop_proposals},
+      {"proposal_radius", opt.server.proposal_radius_relative},
+      {"proposal_max_angle", opt.server.proposal_max_angle_deg},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
@@ -447,6 +450,16 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--loop-icp-refine", o.server.loop_icp_refine,
                   "Loops: refine each verified loop's feature estimate by ICP on the two submaps' clouds, kept "
                   "when it moves the estimate little and passes the dense check (true or false)")
+      ->capture_default_str();
+  cmd->add_option("--loop-proposals", o.server.loop_proposals,
+                  "Loops: for each verified loop between two components that waits for a second one, verify up "
+                  "to this many more keyframe pairs that its hypothesis puts at the same place (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--proposal-radius", o.server.proposal_radius_relative,
+                  "Loop proposals: camera centres within this share of the loop's reference depth")
+      ->capture_default_str();
+  cmd->add_option("--proposal-max-angle", o.server.proposal_max_angle_deg,
+                  "Loop proposals: viewing directions within this many degrees")
       ->capture_default_str();
   cmd->add_option("--cloud-voxel", o.server.cloud_aligner.ricp_voxel_relative,
                   "Cloud verification: FPFH voxel, relative to the query's median depth")

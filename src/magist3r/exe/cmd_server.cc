@@ -57,6 +57,7 @@ struct ServerArgs {
   double pcm_drift = ComponentLinkerOptions{}.pcm_drift;
   int refused_link_retry = ComponentLinkerOptions{}.refused_retry_submaps;
   bool link_consensus = ComponentLinkerOptions{}.clique_consensus;
+  int loop_proposals = MapServerOptions{}.loop_proposals;
   int loop_optimize_interval = 0;
   int local_optimization_nodes = MapServerOptions{}.local_optimization_nodes;
   int free_space_depth_width = LinkValidatorOptions{}.depth_width;
@@ -106,6 +107,7 @@ void ServerCommand(const ServerArgs& a) {
   so.linker.pcm_drift = a.pcm_drift;
   so.linker.refused_retry_submaps = a.refused_link_retry;
   so.linker.clique_consensus = a.link_consensus;
+  so.loop_proposals = a.loop_proposals;
   so.loop_optimize_interval = a.loop_optimize_interval;
   so.local_optimization_nodes = a.local_optimization_nodes;
   so.free_space.depth_width = a.free_space_depth_width;
@@ -262,6 +264,7 @@ void ServerCommand(const ServerArgs& a) {
                                        {"loop_views", a.loop_views}, {"link_min_views", a.link_min_views},
                                        {"pcm_agent_wide", a.pcm_agent_wide}, {"pcm_drift", a.pcm_drift},
                                        {"refused_link_retry", a.refused_link_retry}, {"link_consensus", a.link_consensus},
+                                       {"loop_proposals", a.loop_proposals},
                                        {"salad_weights", a.salad_weights},
                                        {"max_submits_per_second", a.max_submits_per_second},
                                        {"rate_limited_calls", service.rate_limited_calls()},
@@ -374,6 +377,10 @@ void AddServerCommand(CLI::App& app) {
   cmd->add_option("--link-consensus", a->link_consensus,
                   "Linking: check a link between two maps, and make it, at the Sim(3) that fits every loop of its "
                   "clique, not at its newest loop's (true or false)")
+      ->capture_default_str();
+  cmd->add_option("--loop-proposals", a->loop_proposals,
+                  "Loops: for each verified loop between two components that waits for a second one, verify up "
+                  "to this many more keyframe pairs that its hypothesis puts at the same place (0: off)")
       ->capture_default_str();
   cmd->add_option("--local-optimization-nodes", a->local_optimization_nodes,
                   "Map server: above this many nodes, optimise while the map grows only the nodes nearest to "

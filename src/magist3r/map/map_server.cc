@@ -42,6 +42,10 @@ void MapServerOptions::Check() const {
                    local_optimization_iterations);
   MAGIST3R_REQUIRE(local_optimization_nodes >= 0, "--local-optimization-nodes must be >= 0, got ",
                    local_optimization_nodes);
+  MAGIST3R_REQUIRE(loop_proposals >= 0, "--loop-proposals must be >= 0, got ", loop_proposals);
+  MAGIST3R_REQUIRE(proposal_radius_relative > 0, "--proposal-radius must be > 0, got ", proposal_radius_relative);
+  MAGIST3R_REQUIRE(proposal_max_angle_deg > 0 && proposal_max_angle_deg < 180,
+                   "--proposal-max-angle must be in (0, 180) degrees, got ", proposal_max_angle_deg);
   MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "--cloud-max-per-query must be >= 0, got ",
                    cloud_max_per_query);
   MAGIST3R_REQUIRE(optimize_every >= 0, "option optimize_every must be >= 0, got ", optimize_every);
@@ -558,6 +562,122 @@ void MapServer::RevalidateLinks() {
   }
 }
 
+bool MapServer::HandleCandidate(DetectedLoop& d, bool proposed) {
+  const bool inter = d.query_agent != d.candidate_agent;
+  const int qn = node_of_.at({d.query_agent, d.query_submap}), cn = node_of_.at({d.candidate_agent, d.candidate_submap});
+  tried_pairs_.insert({std::min(qn, cn), std::max(qn, cn)});
+  LoopRecord rec;
+  rec.query_agent = d.query_agent;
+  rec.candidate_agent = d.candidate_agent;
+  rec.query_submap = d.query_submap;
+  rec.candidate_submap = d.candidate_submap;
+  rec.score = d.score;
+  rec.verified = d.verification.verified;
+  rec.failure = d.verification.failure;
+  rec.inliers = d.verification.num_inliers;
+  rec.query_view = d.verification.query_view;
+  rec.candidate_view = d.verification.candidate_view;
+  rec.cloud_verified = d.verification.verified && d.verification.from_clouds;
+  rec.proposed = proposed;
+  if (rec.verified) report_.verified++;
+  const int record = static_cast<int>(report_.loops.size());
+  report_.loops.push_back(rec);
+  if (!rec.verified || !(inter || options_.intra_agent_loops)) return false;
+  if (options_.loop_icp_refine) RefineOnClouds(&d, &report_.loops[record]);
+  const Submap& query = maps_.at(d.query_agent).submap(d.query_submap);
+  const Submap& candidate = maps_.at(d.candidate_agent).submap(d.candidate_submap);
+  Timer t;
+  const LoopMergeResult m = merger_->Merge({&query, &candidate, &d.verification});
+  report_.merge_seconds += t.Seconds();
+  LoopRecord& r = report_.loops[record];
+  if (!m.success) {
+    r.failure = m.failure;
+    return false;
+  }
+  PoseGraphEdge e;
+  e.target = node_of_.at({d.query_agent, d.query_submap});
+  e.source = node_of_.at({d.candidate_agent, d.candidate_submap});
+  e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
+  e.target_from_source = m.query_from_candidate;
+  e.information = m.information;
+  r.accepted = true;
+  r.query_from_candidate = e.target_from_source;
+  (inter ? report_.accepted_inter : report_.accepted_intra)++;
+  if (inter || !linker_.SameComponent(e.target, e.source)) {
+    // Between agents, or between two segments of one agent: the linker.
+    return HandleLinkingLoop(e, query.median_depth, record);
+  } else {
+    // An intra-agent loop inside one component (the robust loss guards it).
+    graph_.AddEdge(e);
+    r.in_graph = true;
+    changed_nodes_.push_back(e.target);
+    changed_nodes_.push_back(e.source);
+    return true;
+  }
+}
+
+Sim3d MapServer::WorldFromKeyframe(int node) const {
+  const Submap& s = maps_.at(nodes_[node].agent).submap(nodes_[node].submap);
+  const Rigid3d& k = s.Keyframe().submap_from_cam;
+  return graph_.WorldFromNode(node) * Sim3d(1.0, k.rotation, k.translation);
+}
+
+bool MapServer::ProposeLoops(int record) {
+  const LoopRecord& r = report_.loops[record];
+  if (!r.pending || r.query_agent == r.candidate_agent) return false;
+  const int qn = node_of_.at({r.query_agent, r.query_submap}), cn = node_of_.at({r.candidate_agent, r.candidate_submap});
+  const int rq = linker_.Find(qn), rc = linker_.Find(cn);
+  if (rq == rc) return false;  // waits inside a linked component
+  // Where the loop puts the candidate's component in the query's frame.
+  const Sim3d hypothesis = graph_.WorldFromNode(qn) * r.query_from_candidate * graph_.WorldFromNode(cn).Inverse();
+  const double reference = maps_.at(r.query_agent).submap(r.query_submap).median_depth * graph_.WorldFromNode(qn).scale;
+  const double radius = options_.proposal_radius_relative * reference;
+  const double cos_max = std::cos(options_.proposal_max_angle_deg * M_PI / 180);
+  struct Camera {
+    int node;
+    Eigen::Vector3d centre, axis;
+  };
+  std::vector<Camera> side_q, side_c;
+  for (int n = 0; n < graph_.NumNodes(); ++n) {
+    const int root = linker_.Find(n);
+    if (root != rq && root != rc) continue;
+    const Sim3d k = root == rq ? WorldFromKeyframe(n) : hypothesis * WorldFromKeyframe(n);
+    (root == rq ? side_q : side_c).push_back({n, k.translation, k.rotation * Eigen::Vector3d::UnitZ()});
+  }
+  // Pairs that see the same place, the closest first (cost: distance and
+  // angle, each relative to its limit).
+  std::vector<std::tuple<double, int, int>> pairs;
+  for (const Camera& a : side_q)
+    for (const Camera& b : side_c) {
+      const double dist = (a.centre - b.centre).norm(), cosine = a.axis.dot(b.axis);
+      if (dist >= radius || cosine <= cos_max || tried_pairs_.count({std::min(a.node, b.node), std::max(a.node, b.node)}))
+        continue;
+      pairs.emplace_back(dist / radius + (1 - cosine) / (1 - cos_max), a.node, b.node);
+    }
+  std::sort(pairs.begin(), pairs.end());
+  bool changed = false;
+  int tried = 0;
+  for (const auto& [cost, a, b] : pairs) {
+    if (tried >= options_.loop_proposals || linker_.SameComponent(qn, cn)) break;
+    // The newer submap queries, as with retrieval.
+    const int query = std::max(a, b), candidate = std::min(a, b);
+    DetectedLoop d;
+    d.query_agent = nodes_[query].agent;
+    d.query_submap = nodes_[query].submap;
+    d.candidate_agent = nodes_[candidate].agent;
+    d.candidate_submap = nodes_[candidate].submap;
+    LoopEnds e;
+    if (!FindLoopEnds(d, &e)) continue;
+    ++tried;
+    report_.proposals_tried++;
+    report_.candidates++;
+    d.verification = VerifyLoop(*e.query_keyframe->features, *e.candidate_keyframe->features, options_.loop.verification);
+    if (d.verification.verified) report_.proposals_verified++;
+    if (HandleCandidate(d, /*proposed=*/true)) changed = true;
+  }
+  return changed;
+}
+
 void MapServer::Process(SubmapMessage message) {
   AgentMap& map = maps_.at(message.agent);  // registered: Submit checked it
   const int local = message.submap.id;
@@ -605,6 +725,7 @@ void MapServer::Process(SubmapMessage message) {
   report_.detection_seconds += t.Seconds();
   bool new_loop = false;
   int cloud_tries = 0;
+  std::vector<int> candidate_records;
   for (DetectedLoop& d : detected) {
     report_.candidates++;
     const bool inter = d.query_agent != d.candidate_agent;
@@ -612,54 +733,14 @@ void MapServer::Process(SubmapMessage message) {
       cloud_tries++;
       VerifyOnClouds(&d);
     }
-    LoopRecord rec;
-    rec.query_agent = d.query_agent;
-    rec.candidate_agent = d.candidate_agent;
-    rec.query_submap = d.query_submap;
-    rec.candidate_submap = d.candidate_submap;
-    rec.score = d.score;
-    rec.verified = d.verification.verified;
-    rec.failure = d.verification.failure;
-    rec.inliers = d.verification.num_inliers;
-    rec.query_view = d.verification.query_view;
-    rec.candidate_view = d.verification.candidate_view;
-    rec.cloud_verified = d.verification.verified && d.verification.from_clouds;
-    if (rec.verified) report_.verified++;
     const int record = static_cast<int>(report_.loops.size());
-    report_.loops.push_back(rec);
-    if (!rec.verified || !(inter || options_.intra_agent_loops)) continue;
-    if (options_.loop_icp_refine) RefineOnClouds(&d, &report_.loops[record]);
-    const Submap& query = maps_.at(d.query_agent).submap(d.query_submap);
-    const Submap& candidate = maps_.at(d.candidate_agent).submap(d.candidate_submap);
-    t.Restart();
-    const LoopMergeResult m = merger_->Merge({&query, &candidate, &d.verification});
-    report_.merge_seconds += t.Seconds();
-    LoopRecord& r = report_.loops[record];
-    if (!m.success) {
-      r.failure = m.failure;
-      continue;
-    }
-    PoseGraphEdge e;
-    e.target = node_of_.at({d.query_agent, d.query_submap});
-    e.source = node_of_.at({d.candidate_agent, d.candidate_submap});
-    e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
-    e.target_from_source = m.query_from_candidate;
-    e.information = m.information;
-    r.accepted = true;
-    r.query_from_candidate = e.target_from_source;
-    (inter ? report_.accepted_inter : report_.accepted_intra)++;
-    if (inter || !linker_.SameComponent(e.target, e.source)) {
-      // Between agents, or between two segments of one agent: the linker.
-      if (HandleLinkingLoop(e, query.median_depth, record)) new_loop = true;
-    } else {
-      // An intra-agent loop inside one component (the robust loss guards it).
-      graph_.AddEdge(e);
-      r.in_graph = true;
-      new_loop = true;
-      changed_nodes_.push_back(e.target);
-      changed_nodes_.push_back(e.source);
-    }
+    if (HandleCandidate(d, /*proposed=*/false)) new_loop = true;
+    candidate_records.push_back(record);
   }
+  // Geometry proposes more pairs for the loops that wait for a second one.
+  if (options_.loop_proposals > 0)
+    for (int record : candidate_records)
+      if (ProposeLoops(record)) new_loop = true;
   const LoopMergerStats ms = merger_->stats();
   report_.joint_windows = ms.joint_windows;
   report_.joint_seconds = ms.joint_seconds;

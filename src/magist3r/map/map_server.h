@@ -115,6 +115,20 @@ struct MapServerOptions {
   // passes the same dense check of the two keyframes; otherwise the feature
   // estimate stays. Loops found on the clouds are not refined again.
   bool loop_icp_refine = false;
+  // Loops proposed by geometry (--loop-proposals K): a verified loop between
+  // two components that waits for a second one (PCM: a link needs
+  // min_link_loops) puts the one side into the other's frame. Pairs of
+  // keyframes of the two sides that then see the same place (camera centres
+  // within proposal_radius_relative of the loop's reference depth, viewing
+  // directions within proposal_max_angle_deg), the closest first, are
+  // verified and merged as if retrieval had proposed them, up to K for each
+  // waiting loop and never a pair tried before. A true loop's hypothesis
+  // finds the co-visible pairs that appearance retrieval ranked too low; the
+  // loops they give must still pass verification, PCM and the free-space
+  // check (a false hypothesis points at views that contradict it). 0: off.
+  int loop_proposals = 0;
+  double proposal_radius_relative = 0.5;
+  double proposal_max_angle_deg = 30;
   // Links re-checked as they grow (option --revalidate-links N): a link
   // whose component no third side has joined is checked again by the
   // free-space check (the same limits, the views nearest its loop at the
@@ -161,6 +175,8 @@ struct LoopRecord {
   bool icp_refined = false;
   double icp_correction_deg = -1;
   std::string icp_failure;
+  // Proposed by geometry (MapServerOptions::loop_proposals), not retrieval.
+  bool proposed = false;
 };
 
 struct MapServerReport {
@@ -176,6 +192,7 @@ struct MapServerReport {
   int cloud_tried = 0, cloud_verified = 0;  // cloud verification (see the options)
   double cloud_seconds = 0;
   int icp_tried = 0, icp_refined = 0;  // ICP refinement of verified loops
+  int proposals_tried = 0, proposals_verified = 0;  // loops proposed by geometry (loop_proposals)
   double icp_seconds = 0;
   int rejected_loops = 0; // inter-agent loops PCM rejected
   // Links held back for evidence (the linker's single_loop_min_views,
@@ -314,6 +331,14 @@ class MapServer {
   // (with `reason`) and their nodes count as changed.
   void TakeOutOfGraph(const std::vector<PoseGraphEdge>& removed, const std::string& reason);
   void VerifyOnClouds(DetectedLoop* d);
+  // A candidate after verification: its record, and for a verified one the
+  // merge, the edge and the linker. Returns whether the graph changed.
+  bool HandleCandidate(DetectedLoop& d, bool proposed);
+  // loop_proposals: pairs that report_.loops[record]'s hypothesis puts at
+  // the same place, verified (HandleCandidate). Returns whether the graph changed.
+  bool ProposeLoops(int record);
+  // A keyframe camera in the world frame (its submap's node pose).
+  Sim3d WorldFromKeyframe(int node) const;
   // loop_icp_refine: refines d's verified estimate on the clouds (see the options).
   void RefineOnClouds(DetectedLoop* d, LoopRecord* rec);
   // revalidate_links_every: re-checks the links that grew enough.
@@ -352,6 +377,8 @@ class MapServer {
   std::vector<std::string> server_agents_;  // agents the server thread knows, in registration order
   std::string world_agent_;
   std::map<std::pair<std::string, int>, int> node_of_;
+  // Pairs of nodes (smaller first) verification has been asked about.
+  std::set<std::pair<int, int>> tried_pairs_;
   std::vector<NodeRef> nodes_;
   PoseGraph graph_;
   ComponentLinker linker_;

@@ -1,6 +1,7 @@
 #include <chrono>
 #include <map>
 #include <cmath>
+#include <set>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -286,6 +287,53 @@ TEST(MapServer, CloudVerificationFindsTheLoopsThatFeatureMatchingMisses) {
     ++cloud_records;
   }
   EXPECT_EQ(cloud_records, r.cloud_verified);
+  ASSERT_EQ(r.components.size(), 1u) << r.Summary();
+  const double ate = JointAte(server, seqs);
+  EXPECT_LT(ate, 0.08) << "joint ATE " << ate << " m";
+}
+
+TEST(MapServer, LoopProposalsVerifyThePairsAWaitingLoopPutsAtOnePlace) {
+  // Retrieval gives each query its best candidate only, and a link needs
+  // more agreeing loops than retrieval finds: the box-room agents stay apart
+  // unless the waiting loops' hypothesis proposes the other pairs that see
+  // the same place.
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.loop.database.top_k = 1;
+  o.linker.min_link_loops = 7;
+  int retrieved = 0;
+  {
+    MapServer server(o);
+    RunAgents(server, seqs);
+    const MapServerReport& r = server.report();
+    EXPECT_EQ(r.proposals_tried, 0);
+    ASSERT_EQ(r.components.size(), 2u) << r.Summary();
+    for (const LoopRecord& l : r.loops) retrieved += l.verified && l.query_agent != l.candidate_agent;
+    ASSERT_LT(retrieved, o.linker.min_link_loops);
+  }
+  // (The box room's agents turn on the spot: a wide radius and angle.)
+  o.loop_proposals = 8;
+  o.proposal_radius_relative = 2;
+  o.proposal_max_angle_deg = 60;
+  MapServer server(o);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  int proposed = 0, waiting = 0;
+  std::set<std::pair<std::string, std::string>> pairs;
+  for (const LoopRecord& l : r.loops) {
+    const std::string q = l.query_agent + "/" + std::to_string(l.query_submap);
+    const std::string c = l.candidate_agent + "/" + std::to_string(l.candidate_submap);
+    EXPECT_TRUE(pairs.insert({std::min(q, c), std::max(q, c)}).second) << q << " <-> " << c << " tried twice";
+    if (l.proposed) {
+      EXPECT_NE(l.query_agent, l.candidate_agent);
+      proposed += l.verified;
+    } else {
+      waiting += l.pending || l.linked_components || l.in_graph;
+    }
+  }
+  EXPECT_GE(proposed, 1) << r.Summary();
+  EXPECT_EQ(proposed, r.proposals_verified);
+  EXPECT_LE(r.proposals_tried, o.loop_proposals * std::max(waiting, 1));
   ASSERT_EQ(r.components.size(), 1u) << r.Summary();
   const double ate = JointAte(server, seqs);
   EXPECT_LT(ate, 0.08) << "joint ATE " << ate << " m";

@@ -326,6 +326,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"icp_refined", l.icp_refined},
                      {"icp_correction_deg", l.icp_correction_deg},
                      {"icp_failure", l.icp_failure},
+                     {"proposed", l.proposed},
                      {"failure", l.failure}});
   }
   // Information calibration of the last optimisation: chi-square per degree
@@ -389,6 +390,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"cloud_verification", {{"tried", r.cloud_tried}, {"verified", r.cloud_verified},
                                   {"seconds", r.cloud_seconds}}},
           {"icp_refinement", {{"tried", r.icp_tried}, {"refined", r.icp_refined}, {"seconds", r.icp_seconds}}},
+          {"loop_proposals", {{"tried", r.proposals_tried}, {"verified", r.proposals_verified}}},
           {"joint_windows", r.joint_windows},
           {"joint_seconds", r.joint_seconds},
           {"magma_merges", r.magma_merges},
