@@ -263,6 +263,7 @@ void RunAfterChecks(RunArgs* args, const std::vector<std::string>& previous_run)
       {"loop_proposals", opt.server.loop_proposals},
       {"proposal_radius", opt.server.proposal_radius_relative},
       {"proposal_max_angle", opt.server.proposal_max_angle_deg},
+      {"proposal_prior_radius", opt.server.proposal_prior_radius},
       {"descriptor", opt.server.loop.descriptor.name},
       {"salad_weights", args->salad_weights},
       {"skipped_agents", dataset->skipped_agents}};
@@ -457,6 +458,10 @@ void AddRunCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--proposal-radius", o.server.proposal_radius_relative,
                   "Loop proposals: camera centres within this share of the loop's reference depth")
+      ->capture_default_str();
+  cmd->add_option("--proposal-prior-radius", o.server.proposal_prior_radius,
+                  "Loop proposals: verify from the matches within this share of the depth of where the hypothesis "
+                  "puts them (0: the ratio-test verification of retrieved candidates)")
       ->capture_default_str();
   cmd->add_option("--proposal-max-angle", o.server.proposal_max_angle_deg,
                   "Loop proposals: viewing directions within this many degrees")

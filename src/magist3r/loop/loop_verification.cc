@@ -145,9 +145,11 @@ DepthConsistency DenseConsistency(const KeyframeFeatures& from, const KeyframeFe
 
 namespace {
 
-// Steps 1-5 on one view of each submap.
+// Steps 1-5 on one view of each submap; with a `prior`, step 1 takes the
+// guided matches within prior_radius of where the prior puts them instead.
 LoopVerification VerifyViewPair(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
-                                const LoopVerificationOptions& options) {
+                                const LoopVerificationOptions& options, const Sim3d* prior = nullptr,
+                                double prior_radius = 0) {
   LoopVerification r;
   r.view_pairs_tried = 1;
   MAGIST3R_CHECK(query.points.size() == query.orb.keypoints.size() &&
@@ -157,7 +159,9 @@ LoopVerification VerifyViewPair(const KeyframeFeatures& query, const KeyframeFea
     r.failure = "the query keyframe has no valid depth";
     return r;
   }
-  const auto matches = MatchOrb(query.orb.descriptors, candidate.orb.descriptors, options);
+  const auto matches = prior ? GuidedMatches(query, candidate, *prior, prior_radius * query.median_depth,
+                                             options.guided_max_hamming)
+                             : MatchOrb(query.orb.descriptors, candidate.orb.descriptors, options);
   r.num_matches = static_cast<int>(matches.size());
   std::vector<Eigen::Vector3d> src, dst;  // candidate, query
   for (const auto& [q, c] : matches) {
@@ -240,7 +244,9 @@ LoopVerification VerifyViewPair(const KeyframeFeatures& query, const KeyframeFea
   };
   count();
   int denominator = r.num_lifted;
-  if (options.guided_min_inliers > 0 && static_cast<int>(inlier_src.size()) < options.min_inliers &&
+  // (After a prior's wide matches always: the tight guided matches decide.)
+  if (options.guided_min_inliers > 0 &&
+      (prior != nullptr || static_cast<int>(inlier_src.size()) < options.min_inliers) &&
       static_cast<int>(inlier_src.size()) >= options.guided_min_inliers && T.scale > 0 && std::isfinite(T.scale)) {
     for (int round = 0; round < 2; ++round) {
       const auto guided = GuidedMatches(query, candidate, T, options.guided_radius_relative * query.median_depth,
@@ -339,6 +345,18 @@ LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeature
                           agree / compared, " below ", options.min_depth_consistency);
   }
   return best;
+}
+
+LoopVerification VerifyLoopNear(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                                const Sim3d& prior, double prior_radius_relative,
+                                const LoopVerificationOptions& options) {
+  options.Check();
+  MAGIST3R_REQUIRE(prior_radius_relative > 0 && prior_radius_relative < 1,
+                   "VerifyLoopNear: the prior's radius must be in (0, 1) of the query's median depth, got ",
+                   prior_radius_relative);
+  LoopVerification r = VerifyViewPair(query, candidate, options, &prior, prior_radius_relative);
+  r.from_prior = true;
+  return r;
 }
 
 bool CheckLoopDenseConsistency(const KeyframeFeatures& query, const KeyframeFeatures& candidate,

@@ -95,6 +95,8 @@ struct LoopVerification {
   // The estimate came from a registration of the two submaps' clouds (the
   // map server's cloud verification), not from feature matches.
   bool from_clouds = false;
+  // Verified from matches near a prior (VerifyLoopNear), not from the ratio test.
+  bool from_prior = false;
   // The views the estimate came from (KeyframeFeatures::View; 0 0: the
   // keyframes), how many view pairs were tried, and how many pairs the
   // all-pairs dense check compared.
@@ -136,5 +138,20 @@ bool CheckLoopDenseConsistency(const KeyframeFeatures& query, const KeyframeFeat
 // With several views a side, see LoopVerificationOptions::check_all_view_pairs.
 LoopVerification VerifyLoop(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
                             const LoopVerificationOptions& options);
+
+// Verification near a prior estimate (the map server's loop proposals: where
+// a waiting loop puts the candidate's side): step 1 takes, per query keypoint
+// with a point, the candidate keypoint of the nearest descriptor (at most
+// guided_max_hamming) among those whose points the prior puts within
+// prior_radius_relative of the query's median depth, instead of the ratio
+// test. RANSAC then estimates a model from those matches alone; with
+// guided_min_inliers > 0, guided matching at guided_radius_relative around
+// that model decides the inliers (else the wide matches do), and the same
+// gates and dense check follow. The keyframes only (view 0 of each side).
+// At wide baselines the ratio test keeps few true matches; a prior within the
+// radius finds more of them, a prior far off finds none.
+LoopVerification VerifyLoopNear(const KeyframeFeatures& query, const KeyframeFeatures& candidate,
+                                const Sim3d& prior, double prior_radius_relative,
+                                const LoopVerificationOptions& options);
 
 }  // namespace magist3r

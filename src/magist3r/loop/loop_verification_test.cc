@@ -145,6 +145,43 @@ TEST(VerifyLoop, GuidedMatchingRecoversAModelWithTooFewInliers) {
   EXPECT_FALSE(apart.verified);
 }
 
+TEST(VerifyLoopNear, APriorFindsTheMatchesTheRatioTestDropsAndAFarOneNone) {
+  const TwoAgents& t = BoxRoomAgents();
+  LoopVerificationOptions o;
+  o.max_hamming_distance = 8;  // the ratio test keeps (almost) nothing
+  LoopVerificationOptions plain_options = o;
+  plain_options.guided_min_inliers = 0;  // and nothing recovers it
+  int checked = 0;
+  for (int k : {1, 2, 3}) {
+    const KeyframeFeatures q = ExtractKeyframeFeatures(t.b[k], OrbOptions());
+    const KeyframeFeatures c = ExtractKeyframeFeatures(t.a[k], OrbOptions());
+    const LoopVerification plain = VerifyLoop(q, c, plain_options);
+    if (plain.verified) continue;
+    const Sim3d truth = TrueQueryFromCandidate(t.b[k], *t.seq_b, t.a[k], *t.seq_a);
+    // The prior is 4 degrees and 10 % of the depth off, as a waiting loop's
+    // hypothesis may be a few metres from the loop.
+    const Sim3d off(1.0, Eigen::Quaterniond(Eigen::AngleAxisd(4 * M_PI / 180, Eigen::Vector3d::UnitY())),
+                    Eigen::Vector3d(0.1 * q.median_depth, 0, 0));
+    const LoopVerification r = VerifyLoopNear(q, c, off * truth, 0.3, o);
+    ASSERT_TRUE(r.verified) << "submap " << k << ": " << r.failure << " (ratio test: " << plain.failure << ")";
+    EXPECT_TRUE(r.from_prior);
+    EXPECT_GE(r.num_inliers, o.min_inliers);
+    const Sim3d& est = r.query_submap_from_candidate_submap;
+    // The estimate is the matches', not the prior's.
+    EXPECT_LT(RotationAngle(est.rotation, truth.rotation), 2.0 * M_PI / 180) << k;
+    EXPECT_LT((est.translation - truth.translation).norm() / q.median_depth, 0.07) << k;
+    // A prior a depth away finds no matches near it.
+    const Sim3d far(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(q.median_depth, 0, 0));
+    const LoopVerification f = VerifyLoopNear(q, c, far * truth, 0.3, o);
+    EXPECT_FALSE(f.verified) << k;
+    ++checked;
+  }
+  EXPECT_GE(checked, 1) << "the ratio test verified every pair: the test checks nothing";
+  EXPECT_THROW(VerifyLoopNear(ExtractKeyframeFeatures(t.b[1], OrbOptions()), ExtractKeyframeFeatures(t.a[1], OrbOptions()),
+                              Sim3d(), 1.5, o),
+               Error);
+}
+
 TEST(VerifyLoop, DifferentPlacesAreNotVerified) {
   const TwoAgents& t = BoxRoomAgents();
   // Keyframes 40 frames apart look at walls about 115 degrees apart.

@@ -44,6 +44,8 @@ void MapServerOptions::Check() const {
                    local_optimization_nodes);
   MAGIST3R_REQUIRE(loop_proposals >= 0, "--loop-proposals must be >= 0, got ", loop_proposals);
   MAGIST3R_REQUIRE(proposal_radius_relative > 0, "--proposal-radius must be > 0, got ", proposal_radius_relative);
+  MAGIST3R_REQUIRE(proposal_prior_radius >= 0 && proposal_prior_radius < 1,
+                   "--proposal-prior-radius must be in [0, 1), got ", proposal_prior_radius);
   MAGIST3R_REQUIRE(proposal_max_angle_deg > 0 && proposal_max_angle_deg < 180,
                    "--proposal-max-angle must be in (0, 180) degrees, got ", proposal_max_angle_deg);
   MAGIST3R_REQUIRE(cloud_max_per_query >= 0, "--cloud-max-per-query must be >= 0, got ",
@@ -562,7 +564,7 @@ void MapServer::RevalidateLinks() {
   }
 }
 
-bool MapServer::HandleCandidate(DetectedLoop& d, bool proposed) {
+bool MapServer::HandleCandidate(DetectedLoop& d, int proposed_by) {
   const bool inter = d.query_agent != d.candidate_agent;
   const int qn = node_of_.at({d.query_agent, d.query_submap}), cn = node_of_.at({d.candidate_agent, d.candidate_submap});
   tried_pairs_.insert({std::min(qn, cn), std::max(qn, cn)});
@@ -578,7 +580,7 @@ bool MapServer::HandleCandidate(DetectedLoop& d, bool proposed) {
   rec.query_view = d.verification.query_view;
   rec.candidate_view = d.verification.candidate_view;
   rec.cloud_verified = d.verification.verified && d.verification.from_clouds;
-  rec.proposed = proposed;
+  rec.proposed_by = proposed_by;
   if (rec.verified) report_.verified++;
   const int record = static_cast<int>(report_.loops.size());
   report_.loops.push_back(rec);
@@ -671,9 +673,17 @@ bool MapServer::ProposeLoops(int record) {
     ++tried;
     report_.proposals_tried++;
     report_.candidates++;
-    d.verification = VerifyLoop(*e.query_keyframe->features, *e.candidate_keyframe->features, options_.loop.verification);
+    if (options_.proposal_prior_radius > 0) {
+      // Near where the hypothesis puts the candidate's submap in the query's.
+      auto placed = [&](int n) { return linker_.Find(n) == rc ? hypothesis * graph_.WorldFromNode(n) : graph_.WorldFromNode(n); };
+      const Sim3d prior = placed(query).Inverse() * placed(candidate);
+      d.verification = VerifyLoopNear(*e.query_keyframe->features, *e.candidate_keyframe->features, prior,
+                                      options_.proposal_prior_radius, options_.loop.verification);
+    } else {
+      d.verification = VerifyLoop(*e.query_keyframe->features, *e.candidate_keyframe->features, options_.loop.verification);
+    }
     if (d.verification.verified) report_.proposals_verified++;
-    if (HandleCandidate(d, /*proposed=*/true)) changed = true;
+    if (HandleCandidate(d, record)) changed = true;
   }
   return changed;
 }
@@ -734,7 +744,7 @@ void MapServer::Process(SubmapMessage message) {
       VerifyOnClouds(&d);
     }
     const int record = static_cast<int>(report_.loops.size());
-    if (HandleCandidate(d, /*proposed=*/false)) new_loop = true;
+    if (HandleCandidate(d, /*proposed_by=*/-1)) new_loop = true;
     candidate_records.push_back(record);
   }
   // Geometry proposes more pairs for the loops that wait for a second one.

@@ -129,6 +129,11 @@ struct MapServerOptions {
   int loop_proposals = 0;
   double proposal_radius_relative = 0.5;
   double proposal_max_angle_deg = 30;
+  // A proposed pair is verified from the matches near where the hypothesis
+  // puts them (within this share of the query's median depth;
+  // loop/loop_verification.h, VerifyLoopNear), then the model RANSAC finds
+  // in them alone; 0: the ratio-test verification of retrieved candidates.
+  double proposal_prior_radius = 0.3;
   // Links re-checked as they grow (option --revalidate-links N): a link
   // whose component no third side has joined is checked again by the
   // free-space check (the same limits, the views nearest its loop at the
@@ -175,8 +180,10 @@ struct LoopRecord {
   bool icp_refined = false;
   double icp_correction_deg = -1;
   std::string icp_failure;
-  // Proposed by geometry (MapServerOptions::loop_proposals), not retrieval.
-  bool proposed = false;
+  // Proposed by geometry (MapServerOptions::loop_proposals), not retrieval:
+  // the index (in MapServerReport::loops) of the waiting loop whose
+  // hypothesis proposed it; -1: retrieved.
+  int proposed_by = -1;
 };
 
 struct MapServerReport {
@@ -333,7 +340,7 @@ class MapServer {
   void VerifyOnClouds(DetectedLoop* d);
   // A candidate after verification: its record, and for a verified one the
   // merge, the edge and the linker. Returns whether the graph changed.
-  bool HandleCandidate(DetectedLoop& d, bool proposed);
+  bool HandleCandidate(DetectedLoop& d, int proposed_by);
   // loop_proposals: pairs that report_.loops[record]'s hypothesis puts at
   // the same place, verified (HandleCandidate). Returns whether the graph changed.
   bool ProposeLoops(int record);

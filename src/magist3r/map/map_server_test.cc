@@ -324,7 +324,10 @@ TEST(MapServer, LoopProposalsVerifyThePairsAWaitingLoopPutsAtOnePlace) {
     const std::string q = l.query_agent + "/" + std::to_string(l.query_submap);
     const std::string c = l.candidate_agent + "/" + std::to_string(l.candidate_submap);
     EXPECT_TRUE(pairs.insert({std::min(q, c), std::max(q, c)}).second) << q << " <-> " << c << " tried twice";
-    if (l.proposed) {
+    if (l.proposed_by >= 0) {
+      EXPECT_LT(l.proposed_by, static_cast<int>(r.loops.size()));
+      EXPECT_TRUE(r.loops[l.proposed_by].verified);
+      EXPECT_LT(r.loops[l.proposed_by].proposed_by, 0);  // proposed by a retrieved loop
       EXPECT_NE(l.query_agent, l.candidate_agent);
       proposed += l.verified;
     } else {

@@ -326,7 +326,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"icp_refined", l.icp_refined},
                      {"icp_correction_deg", l.icp_correction_deg},
                      {"icp_failure", l.icp_failure},
-                     {"proposed", l.proposed},
+                     {"proposed_by", l.proposed_by},
                      {"failure", l.failure}});
   }
   // Information calibration of the last optimisation: chi-square per degree
