@@ -71,6 +71,11 @@ std::string MapServerReport::Summary() const {
                   rejected_loops, refused_links, undone_links);
     s += buf;
   }
+  if (proposals_tried > 0) {
+    std::snprintf(buf, sizeof(buf), "  loop proposals (--loop-proposals): %d pairs tried, %d verified\n", proposals_tried,
+                  proposals_verified);
+    s += buf;
+  }
   if (optimizations > 0 && !last_optimization.edge_stats.empty()) {
     s += "  pose graph calibration (variance factor = chi-square / redundancy of the inlier edges, 1 = "
          "calibrated):";

@@ -335,6 +335,7 @@ TEST(MapServer, LoopProposalsVerifyThePairsAWaitingLoopPutsAtOnePlace) {
     }
   }
   EXPECT_GE(proposed, 1) << r.Summary();
+  EXPECT_NE(r.Summary().find("loop proposals"), std::string::npos) << r.Summary();
   EXPECT_EQ(proposed, r.proposals_verified);
   EXPECT_LE(r.proposals_tried, o.loop_proposals * std::max(waiting, 1));
   ASSERT_EQ(r.components.size(), 1u) << r.Summary();
