@@ -53,8 +53,14 @@ struct ComponentLinkerOptions {
   // Pairwise consistency: rotation within max_rotation_deg, scale within
   // max_scale_ratio (|log|), the other side's submap origins within
   // max_translation_relative of the loops' reference depth (the query
-  // submap's median depth in world units).
-  double max_rotation_deg = 5.0;
+  // submap's median depth in world units). 7.5 degrees since 2026-12-25
+  // (5 before): two true loops between the same components disagree by
+  // 3-8 degrees under the vggt-like source, so the first pair often stayed
+  // two cliques of one. On the tuning split's full-tier apartment, coverage
+  // 74.3 -> 80.9 % on scene seeds 6-10 and 93.0 -> 91.8 % on 1-5, joint
+  // ATE 13.70 -> 13.32 and 16.52 -> 15.99 cm; the look-alike scenes link as
+  // before (docs/benchmarks.md, "PCM at 7.5 degrees").
+  double max_rotation_deg = 7.5;
   double max_scale_ratio = 0.1;
   double max_translation_relative = 0.3;
   // PCM looks at most at this many of the newest loops of a pair (the
