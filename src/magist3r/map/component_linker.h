@@ -128,7 +128,7 @@ struct ComponentLinkerOptions {
   // The free-space check of a link between two components, and the link,
   // use the Sim(3) that fits every loop of its clique (CliqueHypothesis)
   // instead of the newest loop's alone. Loops of one clique agree only
-  // within the PCM tolerances (5 degrees, 10 % scale): the newest one can be
+  // within the PCM tolerances (7.5 degrees, 10 % scale): the newest one can be
   // the least accurate, and a few degrees at room depth put the other side's
   // far walls in front of this side's views. On the tuning split's full-tier
   // apartment (scene seeds 1-5, sources 1-3) coverage 85.1 -> 90.1 %, two

@@ -1,5 +1,6 @@
 #include "magist3r/map/submap_scheduler.h"
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -113,6 +114,11 @@ TEST(SubmapScheduler, OneThreadRunningTheAgentsInTurnCannotDeadlockOnAFullInbox)
   s.Register("b");
   std::vector<std::string> served;
   std::thread server([&] {
+    // The server starts once a push is blocked: a server thread that serves
+    // each push before the next one never lets the inbox stay full (a race
+    // a loaded machine once lost), and the situation under test never arises.
+    for (int i = 0; i < 10000 && s.blocked_pushes() == 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     for (auto next = s.Next(); next; next = s.Next()) served.push_back(Entry(next->second));
   });
   for (const std::string agent : {"a", "b"}) {
