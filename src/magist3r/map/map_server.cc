@@ -572,7 +572,7 @@ void MapServer::RevalidateLinks() {
 bool MapServer::HandleCandidate(DetectedLoop& d, int proposed_by) {
   const bool inter = d.query_agent != d.candidate_agent;
   const int qn = node_of_.at({d.query_agent, d.query_submap}), cn = node_of_.at({d.candidate_agent, d.candidate_submap});
-  tried_pairs_.insert({std::min(qn, cn), std::max(qn, cn)});
+  if (options_.loop_proposals > 0) tried_pairs_.insert({std::min(qn, cn), std::max(qn, cn)});
   LoopRecord rec;
   rec.query_agent = d.query_agent;
   rec.candidate_agent = d.candidate_agent;
@@ -602,8 +602,8 @@ bool MapServer::HandleCandidate(DetectedLoop& d, int proposed_by) {
     return false;
   }
   PoseGraphEdge e;
-  e.target = node_of_.at({d.query_agent, d.query_submap});
-  e.source = node_of_.at({d.candidate_agent, d.candidate_submap});
+  e.target = qn;
+  e.source = cn;
   e.type = inter ? PoseGraphEdgeType::kInterAgentLoop : PoseGraphEdgeType::kIntraAgentLoop;
   e.target_from_source = m.query_from_candidate;
   e.information = m.information;
@@ -623,12 +623,6 @@ bool MapServer::HandleCandidate(DetectedLoop& d, int proposed_by) {
   }
 }
 
-Sim3d MapServer::WorldFromKeyframe(int node) const {
-  const Submap& s = maps_.at(nodes_[node].agent).submap(nodes_[node].submap);
-  const Rigid3d& k = s.Keyframe().submap_from_cam;
-  return graph_.WorldFromNode(node) * Sim3d(1.0, k.rotation, k.translation);
-}
-
 bool MapServer::ProposeLoops(int record) {
   const LoopRecord& r = report_.loops[record];
   if (!r.pending || r.query_agent == r.candidate_agent) return false;
@@ -640,6 +634,8 @@ bool MapServer::ProposeLoops(int record) {
   const double reference = maps_.at(r.query_agent).submap(r.query_submap).median_depth * graph_.WorldFromNode(qn).scale;
   const double radius = options_.proposal_radius_relative * reference;
   const double cos_max = std::cos(options_.proposal_max_angle_deg * M_PI / 180);
+  // A node's submap where the hypothesis puts it (the query's side stays).
+  auto placed = [&](int n) { return linker_.Find(n) == rc ? hypothesis * graph_.WorldFromNode(n) : graph_.WorldFromNode(n); };
   struct Camera {
     int node;
     Eigen::Vector3d centre, axis;
@@ -648,7 +644,8 @@ bool MapServer::ProposeLoops(int record) {
   for (int n = 0; n < graph_.NumNodes(); ++n) {
     const int root = linker_.Find(n);
     if (root != rq && root != rc) continue;
-    const Sim3d k = root == rq ? WorldFromKeyframe(n) : hypothesis * WorldFromKeyframe(n);
+    const Rigid3d& kf = maps_.at(nodes_[n].agent).submap(nodes_[n].submap).Keyframe().submap_from_cam;
+    const Sim3d k = placed(n) * Sim3d(1.0, kf.rotation, kf.translation);
     (root == rq ? side_q : side_c).push_back({n, k.translation, k.rotation * Eigen::Vector3d::UnitZ()});
   }
   // Pairs that see the same place, the closest first (cost: distance and
@@ -680,7 +677,6 @@ bool MapServer::ProposeLoops(int record) {
     report_.candidates++;
     if (options_.proposal_prior_radius > 0) {
       // Near where the hypothesis puts the candidate's submap in the query's.
-      auto placed = [&](int n) { return linker_.Find(n) == rc ? hypothesis * graph_.WorldFromNode(n) : graph_.WorldFromNode(n); };
       const Sim3d prior = placed(query).Inverse() * placed(candidate);
       d.verification = VerifyLoopNear(*e.query_keyframe->features, *e.candidate_keyframe->features, prior,
                                       options_.proposal_prior_radius, options_.loop.verification);

@@ -344,8 +344,6 @@ class MapServer {
   // loop_proposals: pairs that report_.loops[record]'s hypothesis puts at
   // the same place, verified (HandleCandidate). Returns whether the graph changed.
   bool ProposeLoops(int record);
-  // A keyframe camera in the world frame (its submap's node pose).
-  Sim3d WorldFromKeyframe(int node) const;
   // loop_icp_refine: refines d's verified estimate on the clouds (see the options).
   void RefineOnClouds(DetectedLoop* d, LoopRecord* rec);
   // revalidate_links_every: re-checks the links that grew enough.
@@ -384,7 +382,8 @@ class MapServer {
   std::vector<std::string> server_agents_;  // agents the server thread knows, in registration order
   std::string world_agent_;
   std::map<std::pair<std::string, int>, int> node_of_;
-  // Pairs of nodes (smaller first) verification has been asked about.
+  // Pairs of nodes (smaller first) verification has been asked about
+  // (kept with loop_proposals only).
   std::set<std::pair<int, int>> tried_pairs_;
   std::vector<NodeRef> nodes_;
   PoseGraph graph_;
