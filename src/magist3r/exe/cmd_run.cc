@@ -578,6 +578,10 @@ void AddRunCommand(CLI::App& app) {
                   "Link validation: also compare in the other views of each submap (--loop-views; their coarse "
                   "depth), true or false (off by default: docs/benchmarks.md, \"Several views per submap\")")
       ->capture_default_str();
+  cmd->add_option("--free-space-self-margin", o.server.free_space.self_margin,
+                  "Link validation: pooled limit max(--free-space-max-violation, this + the larger side's own "
+                  "violation) (0 = off)")
+      ->capture_default_str();
   cmd->add_option("--free-space-min-confidence-quantile", o.server.free_space.min_confidence_quantile,
                   "Link validation: only points at or above this quantile of their submap's confidence (0 = all)")
       ->capture_default_str();

@@ -109,6 +109,8 @@ const std::vector<Row>& Rows() {
       {"pcm drift -0.1", nullptr, {"--pcm-drift", "-0.1", "--out", "OUT"}, 1, {"--pcm-drift", ">= 0", "got -0.1"}},
       {"revalidate links -1", nullptr, {"--revalidate-links", "-1", "--out", "OUT"}, 1,
        {"--revalidate-links", ">= 0", "got -1"}},
+      {"free-space self margin 1", nullptr, {"--free-space-self-margin", "1", "--out", "OUT"}, 1,
+       {"--free-space-self-margin", "[0, 1)", "got 1"}},
       {"free-space depth width 8", nullptr, {"--free-space-depth-width", "8", "--out", "OUT"}, 1,
        {"--free-space-depth-width", ">= 16", "got 8"}},
       {"replay order from a missing run", nullptr, {"--replay-order", "SCENE/nothing_here", "--out", "OUT"}, 1,

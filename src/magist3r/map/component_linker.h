@@ -169,6 +169,8 @@ struct LinkCheck {
   double worst_view_violation = -1;  // the largest share of one view (-1: not measured)
   // The evidence: submaps of each side that took part (-1: not measured).
   int views_fixed = -1, views_moved = -1;
+  // The larger side's own violation (LinkValidatorOptions::self_margin; -1: not measured).
+  double self_violation = -1;
 };
 
 struct LinkDecision {

@@ -800,5 +800,60 @@ TEST(LinkValidator, LowConfidencePointsCanBeLeftOut) {
   EXPECT_THROW(LinkValidator{o}, Error);
 }
 
+// A wall (2 m) whose points in every `every`-th place float at 1.5 m, in
+// front of what a view of the plain wall saw.
+Submap WallWithFloaters(int every) {
+  Submap s = Wall();
+  const PinholeCamera& cam = s.frames[0].camera;
+  s.points.points.clear();
+  int i = 0;
+  for (int v = 0; v < 24; v += 2)
+    for (int u = 0; u < 32; u += 2, ++i)
+      s.points.points.push_back(cam.Unproject(Eigen::Vector2d(u, v), i % every == 0 ? 1.5 : 2.0).cast<float>());
+  return s;
+}
+
+// --free-space-self-margin: the fixed side is twenty views of the wall plus
+// one drifted submap whose points all float 0.5 m in front of it (its own
+// view saw the wall): the side contradicts itself at 20 / 420 = 4.8 %. The
+// moved wall has 9 % floaters: 7.1 % pooled, refused by the absolute 5 %,
+// linked under max(5 %, 3.5 % + 4.8 %). A side that agrees with itself
+// keeps the absolute limit, and a moved wall with 17 % floaters is refused
+// either way.
+TEST(LinkValidator, ASideThatContradictsItselfRaisesThePooledLimit) {
+  const Submap wall = Wall(), drifted = WallWithFloaters(1), moved_wall = WallWithFloaters(11),
+               worse = WallWithFloaters(6);
+  const std::vector<Submap> walls(20, wall);  // twenty submaps (a side's own view is its submap's)
+  std::vector<LinkView> clean;
+  for (const Submap& w : walls) clean.push_back({&w, Sim3d()});
+  std::vector<LinkView> bent = clean;
+  bent.push_back({&drifted, Sim3d()});
+  const std::vector<LinkView> moved{{&moved_wall, Sim3d()}}, moved_worse{{&worse, Sim3d()}};
+  LinkValidatorOptions absolute;
+  absolute.max_views = 32;
+  LinkValidatorOptions relative = absolute;
+  relative.self_margin = 0.035;
+  const Eigen::Vector3d o = Eigen::Vector3d::Zero();
+  const LinkValidation before = LinkValidator(absolute).Validate(bent, moved, Sim3d(), o, o);
+  EXPECT_FALSE(before.ok);
+  EXPECT_NEAR(before.violation, (21.0 * 18 + 192) / 8064.0, 1e-9);
+  EXPECT_DOUBLE_EQ(before.self_violation, -1);
+  const LinkValidation after = LinkValidator(relative).Validate(bent, moved, Sim3d(), o, o);
+  EXPECT_NEAR(after.self_violation, 20.0 / 420.0, 1e-9);
+  EXPECT_NEAR(after.pooled_limit, 0.035 + 20.0 / 420.0, 1e-9);
+  EXPECT_DOUBLE_EQ(after.violation, before.violation);
+  EXPECT_TRUE(after.ok) << after.failure;
+  const LinkValidation worse_bent = LinkValidator(relative).Validate(bent, moved_worse, Sim3d(), o, o);
+  EXPECT_FALSE(worse_bent.ok);
+  EXPECT_NE(worse_bent.failure.find("the sides contradict themselves at 4.8%"), std::string::npos)
+      << worse_bent.failure;
+  const LinkValidation worse_clean = LinkValidator(relative).Validate(clean, moved_worse, Sim3d(), o, o);
+  EXPECT_DOUBLE_EQ(worse_clean.self_violation, 0.0);
+  EXPECT_DOUBLE_EQ(worse_clean.pooled_limit, 0.05);
+  EXPECT_FALSE(worse_clean.ok);
+  relative.self_margin = 1.0;
+  EXPECT_THROW(LinkValidator{relative}, Error);
+}
+
 }  // namespace
 }  // namespace magist3r

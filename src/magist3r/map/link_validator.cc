@@ -25,6 +25,8 @@ void LinkValidatorOptions::Check() const {
                    max_points_per_submap);
   MAGIST3R_REQUIRE(min_confidence_quantile >= 0 && min_confidence_quantile < 1,
                    "--free-space-min-confidence-quantile must be in [0, 1), got ", min_confidence_quantile);
+  MAGIST3R_REQUIRE(self_margin >= 0 && self_margin < 1, "--free-space-self-margin must be in [0, 1), got ",
+                   self_margin);
   MAGIST3R_REQUIRE(depth_width == 0 || depth_width >= 16, "--free-space-depth-width must be 0 (as predicted) or >= 16, got ",
                    depth_width);
 }
@@ -72,7 +74,7 @@ float ConfidenceFloor(const PointCloud& cloud, double quantile) {
 // added to *other_views.)
 void Project(const std::vector<LinkView>& points, const std::vector<LinkView>& views, double tolerance,
              int max_points, double quantile, bool other_views, std::vector<DepthConsistency>* per_view,
-             int* num_other_views) {
+             int* num_other_views, bool skip_own_view = false) {
   std::vector<float> floors;
   for (const LinkView& p : points) floors.push_back(ConfidenceFloor(p.submap->points, quantile));
   // One depth map (camera, its pose in the view's submap) against every point.
@@ -81,6 +83,7 @@ void Project(const std::vector<LinkView>& points, const std::vector<LinkView>& v
     const Sim3d cam_from_world = (v.world_from_submap * Sim3d(submap_from_cam)).Inverse();
     DepthConsistency view;
     for (std::size_t j = 0; j < points.size(); ++j) {
+      if (skip_own_view && points[j].submap == v.submap) continue;
       const PointCloud& cloud = points[j].submap->points;
       const Sim3d to_cam = cam_from_world * points[j].world_from_submap;
       const bool filter = std::isfinite(floors[j]);
@@ -127,10 +130,28 @@ LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const
   for (const DepthConsistency& v : per_view)
     if (v.Comparable() >= options_.min_view_points)
       out.worst_view_violation = std::max(out.worst_view_violation, v.ViolationRatio());
-  out.ok = out.violation <= options_.max_violation && out.worst_view_violation <= options_.max_view_violation;
-  if (out.violation > options_.max_violation)
-    out.failure = StrCat("link refused: ", Percent(out.violation),
-                         "% of the points contradict what the other side saw");
+  out.pooled_limit = options_.max_violation;
+  if (options_.self_margin > 0) {
+    // Each side's points in its own views: how far the side already
+    // contradicts itself where the check looks.
+    out.self_violation = 0;
+    for (const std::vector<LinkView>* side : {&f, &m}) {
+      std::vector<DepthConsistency> own;
+      int unused = 0;
+      Project(*side, *side, options_.tolerance, options_.max_points_per_submap, q, false, &own, &unused, true);
+      DepthConsistency pooled;
+      for (const DepthConsistency& v : own) pooled.Add(v);
+      out.self_violation = std::max(out.self_violation, pooled.ViolationRatio());
+    }
+    out.pooled_limit = std::max(out.pooled_limit, options_.self_margin + out.self_violation);
+  }
+  out.ok = out.violation <= out.pooled_limit && out.worst_view_violation <= options_.max_view_violation;
+  if (out.violation > out.pooled_limit)
+    out.failure = StrCat("link refused: ", Percent(out.violation), "% of the points contradict what the other side saw",
+                         out.self_violation >= 0
+                             ? StrCat(" (limit ", Percent(out.pooled_limit), "%: the sides contradict themselves at ",
+                                      Percent(out.self_violation), "%)")
+                             : std::string());
   else if (!out.ok)
     out.failure = StrCat("link refused: one view has ", Percent(out.worst_view_violation),
                          "% of the other side's points in its free space");

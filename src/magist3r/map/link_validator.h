@@ -62,6 +62,14 @@ struct LinkValidatorOptions {
   // 3) it refused one true apartment link and none of the look-alike links
   // it was meant for (docs/benchmarks.md, "Several views per submap").
   bool use_other_views = false;
+  // Relative to each side's own consistency (0: off, the limits above
+  // alone). A side drifts: far from the loop, its submaps contradict one
+  // another too, and a rigid link cannot undo that. With a margin m, the
+  // pooled limit is max(max_violation, m + the larger side's own violation),
+  // where a side's own violation is its points in its own views (each
+  // submap's points out of its own view). The worst-view limit stays. Off:
+  // docs/benchmarks.md, "Free-space violations by distance to the loop".
+  double self_margin = 0;
   void Check() const;
 };
 
@@ -82,6 +90,10 @@ struct LinkValidation {
   double worst_view_violation = 0;
   int views_fixed = 0, views_moved = 0;  // submaps that took part per side
   int other_views = 0;  // other views (LinkValidatorOptions::use_other_views) that took part
+  // The larger side's own violation (LinkValidatorOptions::self_margin; -1:
+  // not measured) and the pooled limit that applied.
+  double self_violation = -1;
+  double pooled_limit = 0;
   std::string failure;
 };
 

@@ -355,6 +355,7 @@ LinkCheck MapServer::ValidateLink(int fixed_root, int moved_root, const Sim3d& T
   c.failure = v.failure;
   c.views_fixed = v.views_fixed;
   c.views_moved = v.views_moved;
+  c.self_violation = v.self_violation;
   return c;
 }
 
@@ -394,6 +395,7 @@ bool MapServer::ApplyLinkDecision(const LinkDecision& d, int record) {
   LoopRecord& rec = report_.loops[record];
   rec.free_space_violation = d.check.violation;
   rec.free_space_worst_view = d.check.worst_view_violation;
+  rec.free_space_self_violation = d.check.self_violation;
   for (int id : d.entered) {
     LoopRecord& r = report_.loops[id];
     r.in_graph = true;

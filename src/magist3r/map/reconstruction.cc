@@ -320,6 +320,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"in_graph", l.in_graph},
                      {"free_space_violation", l.free_space_violation},
                      {"free_space_worst_view", l.free_space_worst_view},
+                     {"free_space_self_violation", l.free_space_self_violation},
                      {"inliers", l.inliers},
                      {"views", {l.query_view, l.candidate_view}},
                      {"cloud_verified", l.cloud_verified},
