@@ -9,7 +9,8 @@
 // Cost is bounded: only the max_views submaps of each side nearest to the
 // loop take part (as views and as points), max_points_per_submap points each,
 // so a check costs at most 2 * max_views^2 * max_points_per_submap
-// projections however large the components grow.
+// projections however large the components grow (twice that with
+// self_margin, which projects each side into its own views too).
 #pragma once
 
 #include <string>
