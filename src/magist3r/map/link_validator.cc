@@ -131,9 +131,10 @@ LinkValidation LinkValidator::Validate(const std::vector<LinkView>& fixed, const
     if (v.Comparable() >= options_.min_view_points)
       out.worst_view_violation = std::max(out.worst_view_violation, v.ViolationRatio());
   out.pooled_limit = options_.max_violation;
-  if (options_.self_margin > 0) {
+  if (options_.self_margin > 0 && out.violation > options_.max_violation) {
     // Each side's points in its own views: how far the side already
-    // contradicts itself where the check looks.
+    // contradicts itself where the check looks. Only measured when it can
+    // matter (the limit is never below max_violation).
     out.self_violation = 0;
     for (const std::vector<LinkView>* side : {&f, &m}) {
       std::vector<DepthConsistency> own;

@@ -10,7 +10,8 @@
 // loop take part (as views and as points), max_points_per_submap points each,
 // so a check costs at most 2 * max_views^2 * max_points_per_submap
 // projections however large the components grow (twice that with
-// self_margin, which projects each side into its own views too).
+// self_margin, which projects each side into its own views too when the
+// pooled share exceeds max_violation).
 #pragma once
 
 #include <string>
@@ -92,7 +93,8 @@ struct LinkValidation {
   int views_fixed = 0, views_moved = 0;  // submaps that took part per side
   int other_views = 0;  // other views (LinkValidatorOptions::use_other_views) that took part
   // The larger side's own violation (LinkValidatorOptions::self_margin; -1:
-  // not measured) and the pooled limit that applied.
+  // not measured: the option is off, or the pooled share is within
+  // max_violation anyway) and the pooled limit that applied.
   double self_violation = -1;
   double pooled_limit = 0;
   std::string failure;

@@ -168,7 +168,7 @@ struct LoopRecord {
   bool in_graph = false; // its edge is in the pose graph (possibly entered later)
   double free_space_violation = -1;  // of the proposed link (-1: not checked)
   double free_space_worst_view = -1;  // the largest share of one view (-1: not checked)
-  double free_space_self_violation = -1;  // the larger side's own violation (-1: not measured)
+  double free_space_self_violation = -1;  // the larger side's own violation (-1: not measured or not needed)
   std::string failure;
   Sim3d query_from_candidate;
   int inliers = 0;
