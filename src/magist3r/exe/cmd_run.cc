@@ -90,6 +90,9 @@ void CheckRunArgs(const RunArgs& a) {
                    "--submap-points must be in [100, 100000000], got ", o.pipeline.submap.max_points);
   MAGIST3R_REQUIRE(o.server.merger.joint_frames_per_side >= 1 && o.server.merger.joint_frames_per_side <= 64,
                    "--joint-frames must be in [1, 64], got ", o.server.merger.joint_frames_per_side);
+  MAGIST3R_REQUIRE(std::isfinite(o.server.merger.joint_max_rotation_deg) && o.server.merger.joint_max_rotation_deg > 0 &&
+                       o.server.merger.joint_max_rotation_deg <= 180,
+                   "--joint-max-rotation must be in (0, 180] degrees, got ", o.server.merger.joint_max_rotation_deg);
   MAGIST3R_REQUIRE(o.pipeline.submap.min_voxel_frames >= 1 && o.pipeline.submap.min_voxel_frames <= 1000,
                    "--min-voxel-frames must be in [1, 1000], got ", o.pipeline.submap.min_voxel_frames);
   MAGIST3R_REQUIRE(std::isfinite(o.pipeline.submap.min_confidence) && o.pipeline.submap.min_confidence >= 0 &&
@@ -443,6 +446,14 @@ void AddRunCommand(CLI::App& app) {
                   "the order is server.order there)");
   cmd->add_option("--joint-frames", o.server.merger.joint_frames_per_side,
                   "--merge joint: frames per side in the joint window")
+      ->capture_default_str();
+  cmd->add_option("--joint-max-rotation", o.server.merger.joint_max_rotation_deg,
+                  "--merge joint: a joint estimate more than this many degrees from the verified feature matches' "
+                  "fails")
+      ->capture_default_str();
+  cmd->add_option("--joint-fallback-points", o.server.merger.joint_fallback_points,
+                  "--merge joint: where the joint estimate fails, use the feature matches' own (the points merge) "
+                  "instead of losing the loop")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
   cmd->add_flag("--cloud-verification", args->cloud_verification,

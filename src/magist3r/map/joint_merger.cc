@@ -20,21 +20,36 @@ namespace {
 class JointMerger final : public LoopMerger {
  public:
   JointMerger(const LoopMergerOptions& options, JointPredictor joint)
-      : options_(options), joint_(std::move(joint)), overlap_(CreateSubmapAligner("overlap", options.aligner)) {}
+      : options_(options), joint_(std::move(joint)), overlap_(CreateSubmapAligner("overlap", options.aligner)),
+        points_(CreatePointsMerger()) {}
   MergeStrategy strategy() const override { return MergeStrategy::kJoint; }
   LoopMergeResult Merge(const LoopMergeInput& input) override;
+  // The joint estimate alone (Merge adds the fallback).
+  LoopMergeResult MergeJoint(const LoopMergeInput& input);
   LoopMergerStats stats() const override { return stats_; }
 
  private:
   LoopMergerOptions options_;
   JointPredictor joint_;
   std::unique_ptr<SubmapAligner> overlap_;  // each side to the joint prediction
+  std::unique_ptr<LoopMerger> points_;     // joint_fallback_points
   LoopMergerStats stats_;
 };
 
 }  // namespace
 
 LoopMergeResult JointMerger::Merge(const LoopMergeInput& input) {
+  LoopMergeResult out = MergeJoint(input);
+  if (out.success || !options_.joint_fallback_points) return out;
+  // The verified feature matches' own estimate; the loop keeps no failure
+  // (it is accepted); `fallback` says why the joint estimate was not used.
+  stats_.joint_fallbacks++;
+  LoopMergeResult points = points_->Merge(input);
+  points.fallback = out.failure;
+  return points;
+}
+
+LoopMergeResult JointMerger::MergeJoint(const LoopMergeInput& input) {
   MAGIST3R_CHECK(input.query != nullptr && input.candidate != nullptr && input.verification != nullptr);
   const Submap& query = *input.query;
   const Submap& candidate = *input.candidate;

@@ -45,6 +45,9 @@ struct LoopMergeInput {
 struct LoopMergeResult {
   bool success = false;
   std::string failure;  // why not, prefixed with the strategy's name
+  // Succeeded on another strategy's estimate (joint_fallback_points): why
+  // the strategy's own failed.
+  std::string fallback;
   Sim3d query_from_candidate;
   Eigen::Matrix<double, 7, 7> information = Eigen::Matrix<double, 7, 7>::Zero();
 };
@@ -52,6 +55,7 @@ struct LoopMergeResult {
 // Work a merger did, for the server's report.
 struct LoopMergerStats {
   int joint_windows = 0;      // joint predictions requested
+  int joint_fallbacks = 0;    // joint estimates replaced by `points` (joint_fallback_points)
   double joint_seconds = 0;   // of which in the point-map source
   int magma_merges = 0;       // MAGMA registrations requested
   double magma_seconds = 0;   // in the networks (sources, backbones, MAGMA)
@@ -72,6 +76,14 @@ struct LoopMergerOptions {
   double joint_max_rotation_deg = 5.0;
   double joint_max_scale_ratio = 0.1;
   double joint_max_translation_relative = 0.3;
+  // joint: where the joint estimate fails (the joint window could not be
+  // predicted, a side could not be aligned to it, or it disagrees with the
+  // feature matches), use the `points` estimate (the verified feature
+  // matches' own) instead of refusing the loop. The joint windows' poses are
+  // only as good as the frames' shared view: where it is small the joint
+  // estimate fails the feature check and the loop is lost, though its
+  // features were verified. Off by default.
+  bool joint_fallback_points = false;
   // magma: frames per group (the query's and the candidate's keyframe and
   // their nearest frames; the paper's N = 10), the official gates on MAGMA's
   // registration (recon.py's min inlier ratio and mean inlier confidence), and

@@ -104,6 +104,11 @@ std::string MapServerReport::Summary() const {
     std::snprintf(buf, sizeof(buf), "  joint merge: %d joint windows predicted (%.2f s)\n",
                   joint_windows, joint_seconds);
     s += buf;
+    if (joint_fallbacks > 0) {
+      std::snprintf(buf, sizeof(buf), "  joint merge: %d loops on the points estimate (the joint one failed)\n",
+                    joint_fallbacks);
+      s += buf;
+    }
   }
   if (magma_merges > 0) {
     std::snprintf(buf, sizeof(buf), "  magma merge: %d MAGMA registrations (%.2f s in the networks)\n", magma_merges,
@@ -610,6 +615,7 @@ bool MapServer::HandleCandidate(DetectedLoop& d, int proposed_by) {
   e.target_from_source = m.query_from_candidate;
   e.information = m.information;
   r.accepted = true;
+  r.merge_fallback = m.fallback;
   r.query_from_candidate = e.target_from_source;
   (inter ? report_.accepted_inter : report_.accepted_intra)++;
   if (inter || !linker_.SameComponent(e.target, e.source)) {
@@ -757,6 +763,7 @@ void MapServer::Process(SubmapMessage message) {
   const LoopMergerStats ms = merger_->stats();
   report_.joint_windows = ms.joint_windows;
   report_.joint_seconds = ms.joint_seconds;
+  report_.joint_fallbacks = ms.joint_fallbacks;
   report_.magma_merges = ms.magma_merges;
   report_.magma_seconds = ms.magma_seconds;
 

@@ -185,6 +185,9 @@ struct LoopRecord {
   // the index (in MapServerReport::loops) of the waiting loop whose
   // hypothesis proposed it; -1: retrieved.
   int proposed_by = -1;
+  // Accepted on the `points` estimate because the joint one failed
+  // (--joint-fallback-points): why it failed; "" otherwise.
+  std::string merge_fallback;
 };
 
 struct MapServerReport {
@@ -220,6 +223,7 @@ struct MapServerReport {
   int blocked_submits = 0;
   int joint_windows = 0;  // joint predictions requested (merge "joint")
   double joint_seconds = 0;  // of which in the point-map source
+  int joint_fallbacks = 0;   // loops accepted on the points estimate instead (joint_fallback_points)
   int magma_merges = 0;       // MAGMA registrations requested (merge "magma")
   double magma_seconds = 0;   // in the networks
   int optimizations = 0;

@@ -180,6 +180,48 @@ TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
   EXPECT_TRUE(reported);
 }
 
+TEST(MapServer, JointFallbackKeepsTheFeatureEstimateWhereTheJointOneFails) {
+  // The same shifted "network" with joint_fallback_points: the loops are
+  // accepted on the feature matches' own estimate, each says why the joint
+  // one failed, and the agents are linked where they truly are.
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = MergeStrategy::kJoint;
+  o.merger.joint_fallback_points = true;
+  int requests = 0;
+  JointPredictor inner = SimulatedJoint(seqs, &requests);
+  const int per_side = o.merger.joint_frames_per_side;
+  JointPredictor shifted = [inner, per_side](const JointWindowRequest& r) {
+    WindowPrediction p = inner(r);
+    std::vector<float> depths;
+    for (float d : p.frames[0].depth.data)
+      if (d > 0) depths.push_back(d);
+    std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+    const float shift = depths[depths.size() / 2];
+    for (std::size_t i = per_side; i < p.frames.size(); ++i) {
+      p.frames[i].window_from_cam.translation.x() += shift;
+      for (Eigen::Vector3f& x : p.frames[i].point_map) x.x() += shift;
+    }
+    return p;
+  };
+  MapServer server(o, nullptr, shifted);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  ASSERT_GT(requests, 0);
+  EXPECT_GE(r.accepted_inter, 1) << r.Summary();
+  EXPECT_EQ(r.joint_fallbacks, r.accepted_inter + r.accepted_intra) << r.Summary();
+  int fallbacks = 0;
+  for (const LoopRecord& l : r.loops) {
+    if (l.merge_fallback.empty()) continue;
+    ++fallbacks;
+    EXPECT_TRUE(l.accepted);
+    EXPECT_NE(l.merge_fallback.find("disagrees with the verified feature"), std::string::npos) << l.merge_fallback;
+  }
+  EXPECT_EQ(fallbacks, r.joint_fallbacks);
+  ASSERT_EQ(r.components.size(), 1u) << r.Summary();
+  EXPECT_LT(JointAte(server, seqs), 0.05) << r.Summary();
+}
+
 // The simulated source knows a joint window's relative pose only as far as
 // its frames see the same place. A "network" asked about frames of the
 // candidate agent that see least of the query's keyframe answers with a

@@ -328,6 +328,7 @@ nlohmann::json ServerJson(const MapServer& server) {
                      {"icp_correction_deg", l.icp_correction_deg},
                      {"icp_failure", l.icp_failure},
                      {"proposed_by", l.proposed_by},
+                     {"merge_fallback", l.merge_fallback},
                      {"failure", l.failure}});
   }
   // Information calibration of the last optimisation: chi-square per degree
@@ -394,6 +395,7 @@ nlohmann::json ServerJson(const MapServer& server) {
           {"loop_proposals", {{"tried", r.proposals_tried}, {"verified", r.proposals_verified}}},
           {"joint_windows", r.joint_windows},
           {"joint_seconds", r.joint_seconds},
+          {"joint_fallbacks", r.joint_fallbacks},
           {"magma_merges", r.magma_merges},
           {"magma_seconds", r.magma_seconds},
           {"optimizations", r.optimizations},
