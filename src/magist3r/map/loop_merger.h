@@ -82,8 +82,13 @@ struct LoopMergerOptions {
   // matches' own) instead of refusing the loop. The joint windows' poses are
   // only as good as the frames' shared view: where it is small the joint
   // estimate fails the feature check and the loop is lost, though its
-  // features were verified. Off by default.
-  bool joint_fallback_points = false;
+  // features were verified. On since 2026-12-25 (the paper's joint merge is
+  // false): on the tuning split's full tier (joint ATE / coverage) the
+  // apartment, scene seeds 6-10, 13.13 cm / 72.6 % -> 12.35 cm / 80.4 %
+  // (points: 13.32 cm / 80.9 %), the office, scene seeds 1-2, 12.22 ->
+  // 12.02 cm at 99.9 % (points: 14.83 cm); docs/benchmarks.md, "The joint
+  // merge with the points fallback".
+  bool joint_fallback_points = true;
   // magma: frames per group (the query's and the candidate's keyframe and
   // their nearest frames; the paper's N = 10), the official gates on MAGMA's
   // registration (recon.py's min inlier ratio and mean inlier confidence), and

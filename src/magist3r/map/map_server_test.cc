@@ -126,6 +126,7 @@ TEST(MapServer, JointMergeFailuresAreLoopFailuresNotCrashes) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
   o.merge = MergeStrategy::kJoint;
+  o.merger.joint_fallback_points = false;  // the joint estimate alone (the paper's merge)
   int requests = 0;
   // A source whose frames cannot be read: every joint loop fails with the
   // reason, the run goes on and the agents stay apart.
@@ -151,6 +152,7 @@ TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
   o.merge = MergeStrategy::kJoint;
+  o.merger.joint_fallback_points = false;  // the joint estimate alone (the paper's merge)
   int requests = 0;
   // A "network" that returns the candidate side shifted by the scene's depth:
   // the features disagree, so no loop is accepted.
@@ -230,6 +232,7 @@ TEST(MapServer, JointMergeRefusesAJointWindowWithoutCommonView) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
   o.merge = MergeStrategy::kJoint;
+  o.merger.joint_fallback_points = false;  // the joint estimate alone (the paper's merge)
   int requests = 0;
   JointPredictor inner = SimulatedJoint(seqs, &requests);
   const auto& seqs_ref = seqs;
