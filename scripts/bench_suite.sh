@@ -29,7 +29,10 @@
 # apartment4 (4 rooms, 4 agents), office8 (office, 4 zones, 8 agents); every
 # one with --view-overlap (0.4, aria-like 0.35) so that the agents meet: the
 # generator keeps their co-visibility graph connected (overlap.json).
-# Configurations: points, joint, ricp (full tier), points without the pose
+# Configurations: points, joint (the joint estimate, falling back to the
+# feature matches' where it fails: --joint-fallback-points, on by default
+# since 2026-12-25; add --extra "--joint-fallback-points false" for the
+# paper's joint merge), ricp (full tier), points without the pose
 # graph, each agent alone then RICP (the paper's baseline), single agent
 # (--no-fusion: every agent in its own frame, scored with its own alignment);
 # on request (--configs magma) MAGMA as the inter-agent merge with the shipped
