@@ -93,6 +93,11 @@ void CheckRunArgs(const RunArgs& a) {
   MAGIST3R_REQUIRE(std::isfinite(o.server.merger.joint_max_rotation_deg) && o.server.merger.joint_max_rotation_deg > 0 &&
                        o.server.merger.joint_max_rotation_deg <= 180,
                    "--joint-max-rotation must be in (0, 180] degrees, got ", o.server.merger.joint_max_rotation_deg);
+  MAGIST3R_REQUIRE(std::isfinite(o.server.merger.joint_fallback_max_rotation_deg) &&
+                       o.server.merger.joint_fallback_max_rotation_deg >= 0 &&
+                       o.server.merger.joint_fallback_max_rotation_deg <= 180,
+                   "--joint-fallback-max-rotation must be in [0, 180] degrees, got ",
+                   o.server.merger.joint_fallback_max_rotation_deg);
   MAGIST3R_REQUIRE(o.pipeline.submap.min_voxel_frames >= 1 && o.pipeline.submap.min_voxel_frames <= 1000,
                    "--min-voxel-frames must be in [1, 1000], got ", o.pipeline.submap.min_voxel_frames);
   MAGIST3R_REQUIRE(std::isfinite(o.pipeline.submap.min_confidence) && o.pipeline.submap.min_confidence >= 0 &&
@@ -454,6 +459,10 @@ void AddRunCommand(CLI::App& app) {
   cmd->add_option("--joint-fallback-points", o.server.merger.joint_fallback_points,
                   "--merge joint: where the joint estimate fails, use the feature matches' own (the points merge) "
                   "instead of losing the loop")
+      ->capture_default_str();
+  cmd->add_option("--joint-fallback-max-rotation", o.server.merger.joint_fallback_max_rotation_deg,
+                  "--merge joint: no fallback where the joint estimate is more than this many degrees from the "
+                  "feature matches' (the loop fails)")
       ->capture_default_str();
   cmd->add_flag("--no-pgo", args->no_pgo, "Do not optimise the pose graph (loops still link agents)");
   cmd->add_flag("--cloud-verification", args->cloud_verification,

@@ -113,6 +113,8 @@ const std::vector<Row>& Rows() {
        {"--free-space-self-margin", "[0, 1)", "got 1"}},
       {"joint max rotation 0", nullptr, {"--joint-max-rotation", "0", "--out", "OUT"}, 1,
        {"--joint-max-rotation", "(0, 180]", "got 0"}},
+      {"joint fallback max rotation 200", nullptr, {"--joint-fallback-max-rotation", "200", "--out", "OUT"}, 1,
+       {"--joint-fallback-max-rotation", "[0, 180]", "got 200"}},
       {"joint fallback points maybe (CLI11's conversion error)", nullptr,
        {"--joint-fallback-points", "maybe", "--out", "OUT"}, 104, {"--joint-fallback-points", "maybe"}},
       {"free-space depth width 8", nullptr, {"--free-space-depth-width", "8", "--out", "OUT"}, 1,

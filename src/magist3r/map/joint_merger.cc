@@ -25,7 +25,9 @@ class JointMerger final : public LoopMerger {
   MergeStrategy strategy() const override { return MergeStrategy::kJoint; }
   LoopMergeResult Merge(const LoopMergeInput& input) override;
   // The joint estimate alone (Merge adds the fallback).
-  LoopMergeResult MergeJoint(const LoopMergeInput& input);
+  // *rotation_deg: degrees between it and the feature matches' estimate
+  // (-1 where no joint estimate was made).
+  LoopMergeResult MergeJoint(const LoopMergeInput& input, double* rotation_deg);
   LoopMergerStats stats() const override { return stats_; }
 
  private:
@@ -39,8 +41,14 @@ class JointMerger final : public LoopMerger {
 }  // namespace
 
 LoopMergeResult JointMerger::Merge(const LoopMergeInput& input) {
-  LoopMergeResult out = MergeJoint(input);
+  double rotation_deg = -1;
+  LoopMergeResult out = MergeJoint(input, &rotation_deg);
   if (out.success || !options_.joint_fallback_points) return out;
+  if (rotation_deg > options_.joint_fallback_max_rotation_deg) {
+    out.failure += StrCat("; too far from them for the points fallback (over ",
+                          options_.joint_fallback_max_rotation_deg, " deg)");
+    return out;
+  }
   // The verified feature matches' own estimate; the loop keeps no failure
   // (it is accepted); `fallback` says why the joint estimate was not used.
   stats_.joint_fallbacks++;
@@ -49,7 +57,7 @@ LoopMergeResult JointMerger::Merge(const LoopMergeInput& input) {
   return points;
 }
 
-LoopMergeResult JointMerger::MergeJoint(const LoopMergeInput& input) {
+LoopMergeResult JointMerger::MergeJoint(const LoopMergeInput& input, double* rotation_deg) {
   MAGIST3R_CHECK(input.query != nullptr && input.candidate != nullptr && input.verification != nullptr);
   const Submap& query = *input.query;
   const Submap& candidate = *input.candidate;
@@ -95,7 +103,7 @@ LoopMergeResult JointMerger::MergeJoint(const LoopMergeInput& input) {
       A * (CovarianceOf(aq.information) + CovarianceOf(ac.information)) * A.transpose();
   out.information = CovarianceOf(cov);
   out.information = 0.5 * (out.information + out.information.transpose()).eval();
-  out.failure = FeatureDisagreement(out.query_from_candidate, input, options_, "joint");
+  out.failure = FeatureDisagreement(out.query_from_candidate, input, options_, "joint", rotation_deg);
   if (!out.failure.empty()) return out;
   out.success = true;
   return out;

@@ -34,6 +34,8 @@ void LoopMergerOptions::Check() const {
                    joint_frames_per_side);
   MAGIST3R_REQUIRE(joint_max_rotation_deg > 0, "option joint_max_rotation_deg must be > 0, got ",
                    joint_max_rotation_deg);
+  MAGIST3R_REQUIRE(joint_fallback_max_rotation_deg >= 0 && joint_fallback_max_rotation_deg <= 180,
+                   "--joint-fallback-max-rotation must be in [0, 180] degrees, got ", joint_fallback_max_rotation_deg);
   MAGIST3R_REQUIRE(joint_max_scale_ratio > 0, "option joint_max_scale_ratio must be > 0, got ",
                    joint_max_scale_ratio);
   MAGIST3R_REQUIRE(joint_max_translation_relative > 0,
@@ -81,11 +83,12 @@ Eigen::Matrix<double, 7, 7> CovarianceOf(const Eigen::Matrix<double, 7, 7>& info
 }
 
 std::string FeatureDisagreement(const Sim3d& j, const LoopMergeInput& input, const LoopMergerOptions& options,
-                                const std::string& strategy) {
-  if (!options.joint_check_features) return "";
+                                const std::string& strategy, double* rotation_deg) {
   const Sim3d& feature_estimate = input.verification->query_submap_from_candidate_submap;
-  const Submap& query = *input.query;
   const double rot_deg = RotationAngle(j.rotation, feature_estimate.rotation) * 180 / M_PI;
+  if (rotation_deg != nullptr) *rotation_deg = rot_deg;
+  if (!options.joint_check_features) return "";
+  const Submap& query = *input.query;
   const double dscale = std::abs(std::log(j.scale / feature_estimate.scale));
   // Where each puts the candidate's keyframe camera, relative to the query's depth.
   const Eigen::Vector3d c = input.candidate->Keyframe().submap_from_cam.translation;

@@ -89,6 +89,13 @@ struct LoopMergerOptions {
   // 12.02 cm at 99.9 % (points: 14.83 cm); docs/benchmarks.md, "The joint
   // merge with the points fallback".
   bool joint_fallback_points = true;
+  // ... except where the joint estimate is more than this many degrees from
+  // the feature matches' (the loop then fails as without the fallback): a
+  // joint window that turns one side by tens of degrees, or round, against
+  // its verified matches does not see the two frames as one place. On the
+  // tuning split's full tier the fallbacks' disagreements were below 30
+  // degrees but for 11 of 389 (1 at 30-60, 10 at 60 or more).
+  double joint_fallback_max_rotation_deg = 30.0;
   // magma: frames per group (the query's and the candidate's keyframe and
   // their nearest frames; the paper's N = 10), the official gates on MAGMA's
   // registration (recon.py's min inlier ratio and mean inlier confidence), and
@@ -127,8 +134,9 @@ Submap OneFrameSubmap(const WindowPrediction& prediction, std::size_t i, int fra
 Eigen::Matrix<double, 7, 7> CovarianceOf(const Eigen::Matrix<double, 7, 7>& information);
 // "" when `estimate` agrees with the verified feature matches within the
 // joint_* limits, else why not (prefixed with `strategy`).
+// `rotation_deg` (if given): the rotation between the two estimates.
 std::string FeatureDisagreement(const Sim3d& estimate, const LoopMergeInput& input, const LoopMergerOptions& options,
-                                const std::string& strategy);
+                                const std::string& strategy, double* rotation_deg = nullptr);
 
 class LoopMerger {
  public:

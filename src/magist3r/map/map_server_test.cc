@@ -228,6 +228,40 @@ TEST(MapServer, JointFallbackKeepsTheFeatureEstimateWhereTheJointOneFails) {
 // its frames see the same place. A "network" asked about frames of the
 // candidate agent that see least of the query's keyframe answers with a
 // (confidently) wrong relative pose; the server must refuse every such loop.
+TEST(MapServer, JointFallbackStopsWhereTheJointEstimateTurnsASideRound) {
+  // A "network" that turns the candidate side half round (about the window
+  // frame's vertical axis): the joint estimate is 180 degrees from the
+  // feature matches, beyond joint_fallback_max_rotation_deg, so no loop falls
+  // back and none is accepted.
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = MergeStrategy::kJoint;
+  ASSERT_TRUE(o.merger.joint_fallback_points);
+  int requests = 0;
+  JointPredictor inner = SimulatedJoint(seqs, &requests);
+  const int per_side = o.merger.joint_frames_per_side;
+  JointPredictor turned = [inner, per_side](const JointWindowRequest& r) {
+    WindowPrediction p = inner(r);
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    for (std::size_t i = per_side; i < p.frames.size(); ++i) {
+      Rigid3d& w = p.frames[i].window_from_cam;
+      w = Rigid3d(Eigen::Quaterniond(R * w.rotation.toRotationMatrix()), R * w.translation);
+      for (Eigen::Vector3f& x : p.frames[i].point_map) x = (R.cast<float>() * x).eval();
+    }
+    return p;
+  };
+  MapServer server(o, nullptr, turned);
+  RunAgents(server, seqs);
+  const MapServerReport& r = server.report();
+  ASSERT_GT(requests, 0);
+  EXPECT_EQ(r.accepted_inter, 0) << r.Summary();
+  EXPECT_EQ(r.joint_fallbacks, 0) << r.Summary();
+  bool reported = false;
+  for (const LoopRecord& l : r.loops)
+    reported = reported || l.failure.find("too far from them for the points fallback") != std::string::npos;
+  EXPECT_TRUE(reported) << r.Summary();
+}
+
 TEST(MapServer, JointMergeRefusesAJointWindowWithoutCommonView) {
   auto seqs = TwoBoxRoomAgents();
   MapServerOptions o;
