@@ -148,17 +148,10 @@ TEST(MapServer, JointMergeFailuresAreLoopFailuresNotCrashes) {
   EXPECT_TRUE(reported);
 }
 
-TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
-  auto seqs = TwoBoxRoomAgents();
-  MapServerOptions o;
-  o.merge = MergeStrategy::kJoint;
-  o.merger.joint_fallback_points = false;  // the joint estimate alone (the paper's merge)
-  int requests = 0;
-  // A "network" that returns the candidate side shifted by the scene's depth:
-  // the features disagree, so no loop is accepted.
-  JointPredictor inner = SimulatedJoint(seqs, &requests);
-  const int per_side = o.merger.joint_frames_per_side;
-  JointPredictor shifted = [inner, per_side](const JointWindowRequest& r) {
+// A joint "network" that returns the candidate side (the frames after the
+// query's per_side) shifted by the query keyframe's median depth.
+JointPredictor ShiftedCandidateSide(JointPredictor inner, int per_side) {
+  return [inner, per_side](const JointWindowRequest& r) {
     WindowPrediction p = inner(r);
     std::vector<float> depths;
     for (float d : p.frames[0].depth.data)
@@ -171,6 +164,18 @@ TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
     }
     return p;
   };
+}
+
+TEST(MapServer, JointMergeRefusesAnEstimateThatContradictsTheFeatureMatches) {
+  auto seqs = TwoBoxRoomAgents();
+  MapServerOptions o;
+  o.merge = MergeStrategy::kJoint;
+  o.merger.joint_fallback_points = false;  // the joint estimate alone (the paper's merge)
+  int requests = 0;
+  // A "network" that returns the candidate side shifted by the scene's depth:
+  // the features disagree, so no loop is accepted.
+  JointPredictor inner = SimulatedJoint(seqs, &requests);
+  JointPredictor shifted = ShiftedCandidateSide(inner, o.merger.joint_frames_per_side);
   MapServer server(o, nullptr, shifted);
   RunAgents(server, seqs);
   const MapServerReport& r = server.report();
@@ -192,20 +197,7 @@ TEST(MapServer, JointFallbackKeepsTheFeatureEstimateWhereTheJointOneFails) {
   o.merger.joint_fallback_points = true;
   int requests = 0;
   JointPredictor inner = SimulatedJoint(seqs, &requests);
-  const int per_side = o.merger.joint_frames_per_side;
-  JointPredictor shifted = [inner, per_side](const JointWindowRequest& r) {
-    WindowPrediction p = inner(r);
-    std::vector<float> depths;
-    for (float d : p.frames[0].depth.data)
-      if (d > 0) depths.push_back(d);
-    std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
-    const float shift = depths[depths.size() / 2];
-    for (std::size_t i = per_side; i < p.frames.size(); ++i) {
-      p.frames[i].window_from_cam.translation.x() += shift;
-      for (Eigen::Vector3f& x : p.frames[i].point_map) x.x() += shift;
-    }
-    return p;
-  };
+  JointPredictor shifted = ShiftedCandidateSide(inner, o.merger.joint_frames_per_side);
   MapServer server(o, nullptr, shifted);
   RunAgents(server, seqs);
   const MapServerReport& r = server.report();
