@@ -24,13 +24,14 @@ class JointMerger final : public LoopMerger {
         points_(CreatePointsMerger()) {}
   MergeStrategy strategy() const override { return MergeStrategy::kJoint; }
   LoopMergeResult Merge(const LoopMergeInput& input) override;
+  LoopMergerStats stats() const override { return stats_; }
+
+ private:
   // The joint estimate alone (Merge adds the fallback).
   // *rotation_deg: degrees between it and the feature matches' estimate
   // (-1 where no joint estimate was made).
   LoopMergeResult MergeJoint(const LoopMergeInput& input, double* rotation_deg);
-  LoopMergerStats stats() const override { return stats_; }
 
- private:
   LoopMergerOptions options_;
   JointPredictor joint_;
   std::unique_ptr<SubmapAligner> overlap_;  // each side to the joint prediction
